@@ -1,0 +1,134 @@
+"""Plain-data state: JSON that round-trips numpy arrays and generator states exactly.
+
+``state_dict()`` of every teacher returns plain data: dicts, lists, strings, bools, ints,
+floats and numpy arrays. :func:`to_json` / :func:`from_json` encode arrays as
+``{"__ndarray__": [...], "dtype": ..., "shape": [...]}`` (float64 values survive exactly,
+since Python writes the shortest repr that reads back to the same double). Never pickle.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "to_plain",
+    "from_plain",
+    "to_json",
+    "from_json",
+    "save_json",
+    "load_json",
+    "atomic_write_text",
+    "rng_state",
+    "rng_from_state",
+]
+
+_ARRAY_KEY = "__ndarray__"
+_ALLOWED_DTYPES = {"float64", "float32", "int64", "int32", "bool", "uint64", "uint32", "int8", "uint8"}
+
+
+def to_plain(obj: Any) -> Any:
+    """Convert nested state to JSON-ready data (arrays become tagged dicts)."""
+    if isinstance(obj, np.ndarray):
+        if obj.dtype.name not in _ALLOWED_DTYPES:
+            raise ValueError(f"cannot serialise arrays of dtype {obj.dtype}")
+        return {_ARRAY_KEY: obj.ravel().tolist(), "dtype": obj.dtype.name, "shape": list(obj.shape)}
+    if isinstance(obj, dict):
+        return {str(k): to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_plain(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if obj is None or isinstance(obj, (bool, int, float, str)):
+        return obj
+    raise ValueError(f"state holds a value of type {type(obj).__name__}, which is not plain data")
+
+
+def from_plain(obj: Any) -> Any:
+    """Inverse of :func:`to_plain`."""
+    if isinstance(obj, dict):
+        if _ARRAY_KEY in obj:
+            dtype = obj.get("dtype")
+            if dtype not in _ALLOWED_DTYPES:
+                raise ValueError(f"corrupt state: array dtype {dtype!r} is not allowed")
+            arr = np.asarray(obj[_ARRAY_KEY], dtype=dtype)
+            try:
+                return arr.reshape(obj["shape"])
+            except (KeyError, ValueError, TypeError) as exc:
+                raise ValueError(f"corrupt state: array shape does not match data ({exc})") from None
+        return {k: from_plain(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [from_plain(v) for v in obj]
+    return obj
+
+
+def to_json(state: Any) -> str:
+    """Serialise plain-data state to a JSON string."""
+    return json.dumps(to_plain(state), allow_nan=False)
+
+
+def from_json(text: str) -> Any:
+    """Parse a JSON string written by :func:`to_json`; ValueError if it is not valid."""
+    try:
+        return from_plain(json.loads(text))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"corrupt state: not valid JSON ({exc})") from None
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename (never half-written)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with_suppressed_unlink(tmp)
+        raise
+
+
+def with_suppressed_unlink(path: str) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def save_json(path: str | os.PathLike, state: Any) -> None:
+    """Atomically write plain-data state as JSON."""
+    atomic_write_text(path, to_json(state))
+
+
+def load_json(path: str | os.PathLike) -> Any:
+    """Read state written by :func:`save_json`; ValueError naming the file if corrupt."""
+    text = Path(path).read_text()
+    try:
+        return from_json(text)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def rng_state(rng: np.random.Generator) -> dict[str, Any]:
+    """The generator's bit-generator state as plain data (PCG64's state holds Python ints)."""
+    return to_plain(rng.bit_generator.state)
+
+
+def rng_from_state(state: dict[str, Any]) -> np.random.Generator:
+    """Rebuild a generator from :func:`rng_state`; ValueError when the state is not valid."""
+    try:
+        name = state["bit_generator"]
+        bit_gen_cls = getattr(np.random, name)
+        bit_gen = bit_gen_cls()
+        bit_gen.state = from_plain(state)
+    except (KeyError, TypeError, AttributeError, ValueError) as exc:
+        raise ValueError(f"corrupt generator state: {exc}") from None
+    return np.random.Generator(bit_gen)

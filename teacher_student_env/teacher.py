@@ -1,0 +1,267 @@
+"""The Teacher base class: every teacher (baselines, RL-trained, yours) derives from it.
+
+A teacher proposes tasks ``p`` in a bounded task space and learns from the episodic return
+the student obtained on each. Subclasses implement four hooks and never validate input
+themselves: the public methods validate first, so a rejected call changes nothing.
+
+========================  =====================================================
+hook                      contract
+========================  =====================================================
+``_sample()``             one task, shape ``(d,)``, inside the bounds
+``_sample_many(n)``       ``(n, d)`` draws (default: ``n`` calls of ``_sample``)
+``_update(task, r)``      learn from one (task, scaled return) pair
+``_update_many(T, R)``    same as ``len(T)`` ``_update`` calls in order (default loop)
+``_get_state()``          the algorithm's own state as plain data
+``_set_state(state)``     inverse of ``_get_state``; raise ValueError if inconsistent
+========================  =====================================================
+
+Hyperparameters are keyword-only constructor arguments with the paper's values as defaults,
+stored under their own names (scikit-learn's convention); :meth:`get_params` lists them.
+"""
+
+from __future__ import annotations
+
+import copy
+import inspect
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+
+from .serialization import rng_from_state, rng_state
+from .spaces import (
+    as_task_space,
+    check_return,
+    check_returns,
+    check_task,
+    check_tasks,
+    task_space_from_dict,
+    task_space_to_dict,
+)
+
+__all__ = ["Teacher"]
+
+STATE_FORMAT = 1
+
+
+class Teacher:
+    """Base class of every teacher.
+
+    Parameters
+    ----------
+    task_space:
+        A bounded 1-D ``gymnasium.spaces.Box``; tasks are float64 arrays of its shape.
+    seed:
+        Seed of the teacher's own ``np.random.Generator`` (``None``: fresh entropy; ``0`` is
+        a seed like any other).
+    reward_bounds:
+        Optional ``(lo, hi)``: returns are mapped linearly onto [0, 1] by
+        ``(r - lo) / (hi - lo)`` before the algorithm sees them (not clipped). The original
+        implementation used ``(-150, 350)`` for the walkers. ``None``: identity.
+    **hyperparameters:
+        Subclasses declare theirs as keyword arguments; any unknown name is a ValueError.
+    """
+
+    #: Registry name of the teacher (set by subclasses, e.g. ``"alp-gmm"``).
+    name: ClassVar[str] = "teacher"
+
+    def __init__(
+        self,
+        task_space: spaces.Box,
+        *,
+        seed: int | None = None,
+        reward_bounds: tuple[float, float] | None = None,
+        **hyperparameters: Any,
+    ) -> None:
+        if hyperparameters:
+            allowed = sorted(type(self)._param_names())
+            unknown = sorted(hyperparameters)
+            raise ValueError(
+                f"unknown hyperparameter(s) {unknown} for {type(self).__name__}; "
+                f"allowed: {allowed}"
+            )
+        self.task_space = as_task_space(task_space)
+        self.seed = seed
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed must be a non-negative int or None; got {seed!r}")
+        self.reward_bounds = self._check_reward_bounds(reward_bounds)
+        self.rng = np.random.default_rng(seed)
+        self.n_updates = 0
+
+    # ------------------------------------------------------------------ parameters
+    @classmethod
+    def _param_names(cls) -> list[str]:
+        names: list[str] = []
+        for klass in cls.__mro__:
+            init = klass.__dict__.get("__init__")
+            if init is None:
+                continue
+            for p in inspect.signature(init).parameters.values():
+                if p.kind == p.KEYWORD_ONLY and p.name not in names:
+                    names.append(p.name)
+        return [n for n in names if n != "seed"]
+
+    def get_params(self) -> dict[str, Any]:
+        """The constructor's hyperparameters (without ``task_space`` and ``seed``)."""
+        return {n: copy.deepcopy(getattr(self, n)) for n in self._param_names()}
+
+    @staticmethod
+    def _check_reward_bounds(bounds: Any) -> tuple[float, float] | None:
+        if bounds is None:
+            return None
+        try:
+            lo, hi = (float(b) for b in bounds)
+        except (TypeError, ValueError):
+            raise ValueError(f"reward_bounds must be a pair (lo, hi) or None; got {bounds!r}") from None
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise ValueError(f"reward_bounds must be finite with lo < hi; got ({lo}, {hi})")
+        return (lo, hi)
+
+    def scale_return(self, episodic_return: float | np.ndarray) -> float | np.ndarray:
+        """Map raw returns through ``reward_bounds`` onto [0, 1] (identity when unset)."""
+        if self.reward_bounds is None:
+            return episodic_return
+        lo, hi = self.reward_bounds
+        return (np.asarray(episodic_return, dtype=np.float64) - lo) / (hi - lo) if isinstance(
+            episodic_return, np.ndarray
+        ) else (float(episodic_return) - lo) / (hi - lo)
+
+    # ------------------------------------------------------------------ public API
+    def sample_task(self) -> np.ndarray:
+        """Propose one task: a float64 array of shape ``(d,)`` inside the task space."""
+        task = np.asarray(self._sample(), dtype=np.float64)
+        return np.clip(task, self.task_space.low, self.task_space.high)
+
+    def sample_tasks(self, n: int) -> np.ndarray:
+        """Propose ``n`` tasks from the current distribution, shape ``(n, d)``.
+
+        Vectorised where the teacher allows; it need not consume the generator as ``n``
+        calls of :meth:`sample_task` would.
+        """
+        if not isinstance(n, (int, np.integer)) or n < 0:
+            raise ValueError(f"n must be a non-negative int; got {n!r}")
+        d = self.task_space.shape[0]
+        if n == 0:
+            return np.empty((0, d))
+        tasks = np.asarray(self._sample_many(int(n)), dtype=np.float64).reshape(n, d)
+        return np.clip(tasks, self.task_space.low, self.task_space.high)
+
+    def update(self, task: Any, episodic_return: float) -> None:
+        """Learn from the return a student obtained on ``task`` (raw, before scaling)."""
+        task_a = check_task(task, self.task_space, "task")
+        r = check_return(episodic_return, "episodic_return")
+        self._update(task_a, float(self.scale_return(r)))
+        self.n_updates += 1
+
+    def update_many(self, tasks: Any, returns: Any) -> None:
+        """Same effect as ``update(tasks[i], returns[i])`` for i in order."""
+        tasks_a = check_tasks(tasks, self.task_space, "tasks")
+        returns_a = check_returns(returns, tasks_a.shape[0], "returns")
+        if tasks_a.shape[0] == 0:
+            return
+        self._update_many(tasks_a, np.asarray(self.scale_return(returns_a), dtype=np.float64))
+        self.n_updates += tasks_a.shape[0]
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        """The teacher's whole state as plain data (round-trips through JSON or ``np.savez``)."""
+        return {
+            "format": STATE_FORMAT,
+            "teacher": type(self).__name__,
+            "name": self.name,
+            "task_space": task_space_to_dict(self.task_space),
+            "params": self._plain_params(),
+            "seed": self.seed,
+            "rng": rng_state(self.rng),
+            "n_updates": int(self.n_updates),
+            "algorithm": self._get_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a state written by :meth:`state_dict` of the same class and task space.
+
+        Raises ValueError (and leaves this teacher unchanged) when the state belongs to
+        another class, another task space, other hyperparameters, or is corrupt.
+        """
+        if not isinstance(state, dict):
+            raise ValueError(f"state must be a dict from state_dict(); got {type(state).__name__}")
+        missing = {"format", "teacher", "task_space", "rng", "algorithm", "params"} - set(state)
+        if missing:
+            raise ValueError(f"inconsistent state dict: missing keys {sorted(missing)}")
+        if state["format"] != STATE_FORMAT:
+            raise ValueError(f"state dict format {state['format']!r} is not supported ({STATE_FORMAT})")
+        if state["teacher"] != type(self).__name__:
+            raise ValueError(
+                f"state dict is for teacher {state['teacher']!r}, not {type(self).__name__!r}"
+            )
+        space = task_space_from_dict(state["task_space"])
+        if space.shape != self.task_space.shape or not (
+            np.array_equal(space.low, self.task_space.low)
+            and np.array_equal(space.high, self.task_space.high)
+        ):
+            raise ValueError(
+                "state dict task space "
+                f"{task_space_to_dict(space)} differs from this teacher's "
+                f"{task_space_to_dict(self.task_space)}"
+            )
+        if _plain_equal(state["params"], self._plain_params()) is False:
+            raise ValueError(
+                f"state dict hyperparameters {state['params']} differ from this teacher's "
+                f"{self._plain_params()}"
+            )
+        rng = rng_from_state(state["rng"])
+        backup = self._get_state()
+        try:
+            self._set_state(state["algorithm"])
+        except (KeyError, TypeError, IndexError, ValueError) as exc:
+            self._set_state(backup)
+            raise ValueError(f"inconsistent state dict for {type(self).__name__}: {exc}") from None
+        self.rng = rng
+        self.n_updates = int(state.get("n_updates", 0))
+
+    def _plain_params(self) -> dict[str, Any]:
+        from .serialization import to_plain
+
+        return to_plain(self.get_params())
+
+    # ------------------------------------------------------------------ hooks
+    def _sample(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _sample_many(self, n: int) -> np.ndarray:
+        return np.stack([self._sample() for _ in range(n)])
+
+    def _update(self, task: np.ndarray, episodic_return: float) -> None:
+        """Default: the teacher ignores feedback (e.g. Random)."""
+
+    def _update_many(self, tasks: np.ndarray, returns: np.ndarray) -> None:
+        for task, r in zip(tasks, returns):
+            self._update(task, float(r))
+
+    def _get_state(self) -> dict[str, Any]:
+        return {}
+
+    def _set_state(self, state: dict[str, Any]) -> None:
+        if state:
+            raise ValueError(f"unexpected algorithm state keys {sorted(state)}")
+
+    # ------------------------------------------------------------------ introspection
+    def snapshot(self) -> dict[str, Any]:
+        """What the teacher's sampling distribution looks like now, for plots.
+
+        Plain data with at least ``{"kind": str}``. GMM teachers add ``means``,
+        ``covariances``, ``weights``; RIAC adds ``regions``; Oracle adds ``window``.
+        """
+        return {"kind": self.name}
+
+    def __repr__(self) -> str:
+        params = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}(d={self.task_space.shape[0]}, {params})"
+
+
+def _plain_equal(a: Any, b: Any) -> bool:
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_plain_equal(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_plain_equal(x, y) for x, y in zip(a, b))
+    return a == b
