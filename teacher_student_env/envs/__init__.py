@@ -1,0 +1,46 @@
+"""Environments: the parametric-env contract, the small PointMassReach env, and the three
+views of the teacher-student loop (``TeacherStudentEnv``, ``TeacherEnv``, ``CurriculumWrapper``).
+
+Names are imported lazily so that ``import teacher_student_env.envs`` stays cheap and never
+pulls an optional dependency.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__all__ = [
+    "CurriculumVectorEnv",
+    "CurriculumWrapper",
+    "ParametricEnv",
+    "PointMassReachEnv",
+    "PolicyStudent",
+    "TeacherEnv",
+    "TeacherPolicy",
+    "TeacherStudentEnv",
+    "VectorToyTeacherEnv",
+]
+
+_WHERE = {
+    "ParametricEnv": "parametric",
+    "PointMassReachEnv": "point_mass",
+    "TeacherStudentEnv": "teacher_student",
+    "TeacherEnv": "teacher_env",
+    "VectorToyTeacherEnv": "vector_toy",
+    "CurriculumWrapper": "curriculum",
+    "CurriculumVectorEnv": "curriculum",
+    "TeacherPolicy": "teacher_agent",
+    "PolicyStudent": "policy_student",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        module = importlib.import_module(f".{_WHERE[name]}", __name__)
+        return getattr(module, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(list(globals()) + __all__)
