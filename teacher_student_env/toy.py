@@ -1,0 +1,751 @@
+"""The n-dimensional toy space of the paper's Appendix A: a simulated student without RL.
+
+The task space is ``[0, 1]^(n_dims + irrelevant_dims)``. The first ``n_dims`` dimensions are
+cut into ``cubes_per_dim`` equal bins each, giving ``cubes_per_dim ** n_dims`` hypercubes; the
+``irrelevant_dims`` extra dimensions change nothing. A task maps to a reward that depends only
+on the history of earlier tasks:
+
+* **Cube of a task** ``p``: ``idx_i = min(floor(p_i * cubes_per_dim), cubes_per_dim - 1)`` for
+  each relevant dimension ``i`` (left-closed bins, the right edge 1.0 belongs to the last bin;
+  correct for every cube count, unlike the original code's ``np.arange`` bin edges, which
+  crashed for counts such as 6 and 9).
+* **Unlocked cubes**: the cube at the origin ``(0, ..., 0)`` starts unlocked. A cube ``c``
+  becomes unlocked as soon as one of its *lower neighbours* ``c - e`` (``e`` in
+  ``{0, 1}^n_dims`` minus the zero vector, staying inside the grid) holds at least
+  :data:`UNLOCK_COUNT` = 75 counted tasks (``>= 75``, the original implementation's test
+  ``cube_competence[prev] >= 3 * 100 / 4``). Unlocks are immediate: the task after the 75th
+  task of a cube already sees its neighbours unlocked, also inside one batch.
+* **Reward**: a task in an unlocked cube is counted there and gets
+  ``min(1 + n_before, 100) / 100`` where ``n_before`` is the number of tasks counted in that
+  cube before it (so the first task gets 0.01, the 100th and later 1.0): the paper's 1..100
+  on the [0, 1] scale of the original implementation. A task in a locked cube gets 0.0 and is
+  not counted.
+
+Metrics (percentages of *all* ``cubes_per_dim ** n_dims`` cubes, in [0, 100]):
+
+* :meth:`ToyStudent.percent_mastered`: cubes with **more than 75** counted tasks (``> 75``,
+  the original ``get_score``; what the paper plots).
+* :meth:`ToyStudent.percent_unlocked`: cubes where a task would get a reward > 0 now, i.e.
+  the origin cube and every unlocked cube, visited or not. It starts at ``100 / n_cubes``.
+
+Storage is sparse: a dict of counts for the cubes that were counted and a set of unlocked
+cubes, keyed by the flat cube index ``sum_i idx_i * cubes_per_dim ** i`` as a Python int
+(exact for any size; no ``cubes_per_dim ** n_dims`` array is ever allocated). Unlocking is
+eager: when a cube reaches 75 tasks its up to ``2 ** n_dims - 1`` upper neighbours are added
+to the unlocked set, which costs ``O(2 ** n_dims)`` once per cube and nothing per episode.
+:class:`VectorToyStudent` steps many independent toy students in numpy (dense per-student
+arrays when they fit, ToyStudents otherwise).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from .serialization import rng_from_state, rng_state
+from .spaces import check_task, check_tasks, make_task_space
+
+__all__ = ["MASTERED_COUNT", "MAX_COUNT", "UNLOCK_COUNT", "ToyStudent", "VectorToyStudent"]
+
+#: A cube unlocks its upper neighbours once it holds this many counted tasks (``>=``).
+UNLOCK_COUNT = 75
+#: A cube is "mastered" when it holds more than this many counted tasks (``>``).
+MASTERED_COUNT = 75
+#: The reward count saturates here: reward = min(1 + n_before, MAX_COUNT) / MAX_COUNT.
+MAX_COUNT = 100
+
+MAX_N_DIMS = 20
+MAX_CUBES_PER_DIM = 1 << 20
+MAX_IRRELEVANT_DIMS = 100_000
+_INT64_SAFE = 1 << 62
+STATE_FORMAT = 1
+
+
+def _check_int(value: Any, name: str, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an int in [{lo}, {hi}]; got {value!r}")  # noqa: TRY004
+    if not lo <= int(value) <= hi:
+        raise ValueError(f"{name} must be an int in [{lo}, {hi}]; got {value}")
+    return int(value)
+
+
+def _check_seed(seed: Any) -> int | None:
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int or None; got {seed!r}")
+    return int(seed)
+
+
+def _toy_task_space(n_dims: int, irrelevant_dims: int) -> spaces.Box:
+    d = n_dims + irrelevant_dims
+    names = [f"x{i}" for i in range(n_dims)] + [f"irrelevant{i}" for i in range(irrelevant_dims)]
+    return make_task_space(np.zeros(d), np.ones(d), names)
+
+
+def _neighbour_codes(n_dims: int) -> np.ndarray:
+    """All nonzero ``e`` in ``{0, 1}^n_dims`` as a bool array ``(2**n_dims - 1, n_dims)``."""
+    codes = np.arange(1, 1 << n_dims, dtype=np.int64)
+    return ((codes[:, None] >> np.arange(n_dims, dtype=np.int64)) & 1).astype(bool)
+
+
+class ToyStudent:
+    """A simulated student on the n-D toy space (paper, Appendix A); see the module docstring.
+
+    Implements the :class:`teacher_student_env.Student` protocol. The student is
+    deterministic; ``seed`` only seeds its (unused) generator, kept for uniformity.
+
+    Parameters
+    ----------
+    n_dims:
+        Relevant dimensions, in [1, 20].
+    cubes_per_dim:
+        Bins per relevant dimension, in [1, 2**20].
+    irrelevant_dims:
+        Extra task dimensions that change nothing, in [0, 100000].
+    seed:
+        Non-negative int or None (0 is a seed like any other).
+    """
+
+    def __init__(
+        self,
+        n_dims: int = 2,
+        cubes_per_dim: int = 10,
+        irrelevant_dims: int = 0,
+        seed: int | None = None,
+    ) -> None:
+        self.n_dims = _check_int(n_dims, "n_dims", 1, MAX_N_DIMS)
+        self.cubes_per_dim = _check_int(cubes_per_dim, "cubes_per_dim", 1, MAX_CUBES_PER_DIM)
+        self.irrelevant_dims = _check_int(irrelevant_dims, "irrelevant_dims", 0, MAX_IRRELEVANT_DIMS)
+        self.seed = _check_seed(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.task_space = _toy_task_space(self.n_dims, self.irrelevant_dims)
+        #: Total number of cubes, ``cubes_per_dim ** n_dims`` (a Python int, may be huge).
+        self.n_cubes: int = self.cubes_per_dim**self.n_dims
+        k = self.cubes_per_dim
+        self._strides = [k**i for i in range(self.n_dims)]
+        self._small = self.n_cubes <= _INT64_SAFE
+        if self._small:
+            self._strides_np = np.asarray(self._strides, dtype=np.int64)
+        else:
+            # Group dimensions so that each group's flat index fits in int64; combine in Python.
+            per_group = max(1, int(62 // math.log2(k)))
+            self._groups = [
+                (lo, min(lo + per_group, self.n_dims)) for lo in range(0, self.n_dims, per_group)
+            ]
+            self._group_base = k**per_group
+            self._group_strides = [
+                np.asarray([k**i for i in range(hi - lo)], dtype=np.int64) for lo, hi in self._groups
+            ]
+        self._codes: np.ndarray | None = None  # neighbour codes, built on the first unlock
+        self._offsets: Any = None
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget all tasks: only the origin cube is unlocked."""
+        self._counts: dict[int, int] = {}
+        self._unlocked: set[int] = {0}
+        self._n_mastered = 0
+        self.n_episodes = 0
+
+    # ------------------------------------------------------------------ cubes
+    def cube_index(self, tasks: Any) -> np.ndarray:
+        """Cube indices of tasks (shape ``(n, d)`` or ``(d,)``): int64, ``(n, n_dims)`` or
+        ``(n_dims,)``, each in ``[0, cubes_per_dim - 1]``."""
+        arr = np.asarray(tasks, dtype=np.float64)
+        if arr.ndim == 1:
+            return self._index(check_task(arr, self.task_space)[None])[0]
+        return self._index(check_tasks(arr, self.task_space))
+
+    def _index(self, tasks: np.ndarray) -> np.ndarray:
+        k = self.cubes_per_dim
+        idx = np.floor(tasks[:, : self.n_dims] * k).astype(np.int64)
+        np.minimum(idx, k - 1, out=idx)
+        return idx
+
+    def _keys(self, idx: np.ndarray) -> list[int]:
+        """Flat cube keys (Python ints) of index rows ``(n, n_dims)``."""
+        if self._small:
+            return (idx @ self._strides_np).tolist()
+        keys: list[int] | None = None
+        base = self._group_base
+        for (lo, hi), strides in zip(reversed(self._groups), reversed(self._group_strides)):
+            part = (idx[:, lo:hi] @ strides).tolist()
+            keys = part if keys is None else [a * base + b for a, b in zip(keys, part)]
+        assert keys is not None
+        return keys
+
+    def _unlock_above(self, idx_row: np.ndarray, key: int) -> None:
+        """Unlock the upper neighbours ``idx + e`` (inside the grid) of a cube."""
+        if self._codes is None:
+            self._codes = _neighbour_codes(self.n_dims)
+            if self._small:
+                self._offsets = self._codes.astype(np.int64) @ self._strides_np
+            else:
+                self._offsets = [
+                    sum(s for s, bit in zip(self._strides, row) if bit) for row in self._codes
+                ]
+        at_top = idx_row == self.cubes_per_dim - 1
+        if at_top.any():
+            valid = ~self._codes[:, at_top].any(axis=1)
+        else:
+            valid = None
+        if self._small:
+            offs = self._offsets if valid is None else self._offsets[valid]
+            self._unlocked.update((offs + key).tolist())
+        else:
+            flags = [True] * len(self._offsets) if valid is None else valid.tolist()
+            self._unlocked.update(o + key for o, f in zip(self._offsets, flags) if f)
+
+    # ------------------------------------------------------------------ episodes
+    def run_episode(self, task: Any) -> float:
+        """Play one task (shape ``(d,)``, inside [0, 1]^d) and learn; returns the reward in
+        [0, 1] (see the module docstring for the rules)."""
+        arr = check_task(task, self.task_space)
+        idx = self._index(arr[None])
+        key = self._keys(idx)[0]
+        self.n_episodes += 1
+        if key not in self._unlocked:
+            return 0.0
+        c = self._counts.get(key, 0) + 1
+        self._counts[key] = c
+        if c == UNLOCK_COUNT:
+            self._unlock_above(idx[0], key)
+        if c == MASTERED_COUNT + 1:
+            self._n_mastered += 1
+        return (min(MAX_COUNT, c)) / MAX_COUNT
+
+    def run_episodes(self, tasks: Any) -> np.ndarray:
+        """Play tasks ``(n, d)`` in order and learn; returns rewards ``(n,)``.
+
+        Exactly the same rewards and final state as ``n`` calls of :meth:`run_episode`
+        (tasks in the same cube and unlocks within the batch included). The whole batch is
+        validated first: a rejected batch changes nothing.
+        """
+        arr = check_tasks(tasks, self.task_space)
+        n = arr.shape[0]
+        if n == 0:
+            return np.zeros(0)
+        idx = self._index(arr)
+        keys = self._keys(idx)
+        unlocked = self._unlocked
+        counts = self._counts
+        out = [0] * n
+        n_mastered = self._n_mastered
+        for i, key in enumerate(keys):
+            if key in unlocked:
+                c = counts.get(key, 0) + 1
+                counts[key] = c
+                out[i] = min(MAX_COUNT, c)
+                if c == UNLOCK_COUNT:
+                    self._unlock_above(idx[i], key)
+                elif c == MASTERED_COUNT + 1:
+                    n_mastered += 1
+        self._n_mastered = n_mastered
+        self.n_episodes += n
+        return np.asarray(out, dtype=np.float64) / MAX_COUNT
+
+    def evaluate(self, tasks: Any) -> np.ndarray:
+        """Rewards ``(n,)`` that tasks ``(n, d)`` would get now, each against the current
+        state, without learning (nothing is counted or unlocked)."""
+        arr = check_tasks(tasks, self.task_space)
+        if arr.shape[0] == 0:
+            return np.zeros(0)
+        keys = self._keys(self._index(arr))
+        out = [
+            min(self._counts.get(k, 0) + 1, MAX_COUNT) if k in self._unlocked else 0 for k in keys
+        ]
+        return np.asarray(out, dtype=np.float64) / MAX_COUNT
+
+    def is_unlocked(self, tasks: Any) -> np.ndarray:
+        """Whether the cube of each task ``(n, d)`` is unlocked now: bool ``(n,)``."""
+        arr = check_tasks(tasks, self.task_space)
+        return np.asarray([k in self._unlocked for k in self._keys(self._index(arr))], dtype=bool)
+
+    def counts(self, tasks: Any) -> np.ndarray:
+        """Number of tasks counted so far in the cube of each task ``(n, d)``: int64 ``(n,)``."""
+        arr = check_tasks(tasks, self.task_space)
+        keys = self._keys(self._index(arr))
+        return np.asarray([self._counts.get(k, 0) for k in keys], dtype=np.int64)
+
+    # ------------------------------------------------------------------ metrics
+    def percent_unlocked(self) -> float:
+        """Percentage (0-100) of all cubes where a task would now get a reward > 0."""
+        return 100.0 * (len(self._unlocked) / self.n_cubes)
+
+    def percent_mastered(self) -> float:
+        """Percentage (0-100) of all cubes holding more than 75 counted tasks."""
+        return 100.0 * (self._n_mastered / self.n_cubes)
+
+    @property
+    def n_unlocked(self) -> int:
+        """Number of unlocked cubes (the origin included)."""
+        return len(self._unlocked)
+
+    @property
+    def n_mastered(self) -> int:
+        """Number of cubes holding more than 75 counted tasks."""
+        return self._n_mastered
+
+    # ------------------------------------------------------------------ state dict
+    def _unflatten(self, keys: Sequence[int]) -> np.ndarray:
+        k = self.cubes_per_dim
+        out = np.empty((len(keys), self.n_dims), dtype=np.int64)
+        for r, key in enumerate(keys):
+            for i in range(self.n_dims):
+                key, out[r, i] = divmod(key, k)
+        return out
+
+    def state_dict(self) -> dict[str, Any]:
+        """Plain data: the configuration, the counted cubes (indices ``(m, n_dims)`` and counts
+        ``(m,)``, sorted by flat key) and the unlocked cubes (indices ``(u, n_dims)``)."""
+        count_keys = sorted(self._counts)
+        unlocked_keys = sorted(self._unlocked)
+        return {
+            "format": STATE_FORMAT,
+            "student": "ToyStudent",
+            "n_dims": self.n_dims,
+            "cubes_per_dim": self.cubes_per_dim,
+            "irrelevant_dims": self.irrelevant_dims,
+            "seed": self.seed,
+            "rng": rng_state(self.rng),
+            "n_episodes": int(self.n_episodes),
+            "count_cubes": self._unflatten(count_keys),
+            "counts": np.asarray([self._counts[k] for k in count_keys], dtype=np.int64),
+            "unlocked_cubes": self._unflatten(unlocked_keys),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output of a ToyStudent with the same configuration.
+
+        Raises ValueError (and changes nothing) for another configuration or a corrupt state.
+        """
+        if not isinstance(state, dict):
+            raise ValueError(f"state must be a dict from state_dict(); got {type(state).__name__}")  # noqa: TRY004
+        need = {"format", "student", "n_dims", "cubes_per_dim", "irrelevant_dims", "rng",
+                "count_cubes", "counts", "unlocked_cubes"}
+        missing = need - set(state)
+        if missing:
+            raise ValueError(f"inconsistent state dict: missing keys {sorted(missing)}")
+        if state["student"] != "ToyStudent" or state["format"] != STATE_FORMAT:
+            raise ValueError(
+                f"state dict is for {state['student']!r} format {state['format']!r}, "
+                f"not ToyStudent format {STATE_FORMAT}"
+            )
+        cfg = (state["n_dims"], state["cubes_per_dim"], state["irrelevant_dims"])
+        if cfg != (self.n_dims, self.cubes_per_dim, self.irrelevant_dims):
+            raise ValueError(
+                f"state dict configuration (n_dims, cubes_per_dim, irrelevant_dims)={cfg} differs "
+                f"from this student's {(self.n_dims, self.cubes_per_dim, self.irrelevant_dims)}"
+            )
+        cc = np.asarray(state["count_cubes"], dtype=np.int64).reshape(-1, self.n_dims)
+        counts = np.asarray(state["counts"], dtype=np.int64).reshape(-1)
+        uc = np.asarray(state["unlocked_cubes"], dtype=np.int64).reshape(-1, self.n_dims)
+        k = self.cubes_per_dim
+        if cc.shape[0] != counts.shape[0]:
+            raise ValueError("inconsistent state dict: count_cubes and counts differ in length")
+        for name, a in (("count_cubes", cc), ("unlocked_cubes", uc)):
+            if a.size and (a.min() < 0 or a.max() >= k):
+                raise ValueError(f"inconsistent state dict: {name} outside [0, {k - 1}]")
+        if counts.size and counts.min() < 1:
+            raise ValueError("inconsistent state dict: counts must be >= 1")
+        rng = rng_from_state(state["rng"])
+        count_keys = self._keys(cc) if cc.shape[0] else []
+        unlocked = set(self._keys(uc)) if uc.shape[0] else set()
+        if 0 not in unlocked or not set(count_keys) <= unlocked:
+            raise ValueError("inconsistent state dict: counted cubes must be unlocked, origin too")
+        self._counts = dict(zip(count_keys, counts.tolist()))
+        self._unlocked = unlocked
+        self._n_mastered = int(np.count_nonzero(counts > MASTERED_COUNT))
+        self.n_episodes = int(state.get("n_episodes", 0))
+        self.rng = rng
+
+    def __repr__(self) -> str:
+        return (
+            f"ToyStudent(n_dims={self.n_dims}, cubes_per_dim={self.cubes_per_dim}, "
+            f"irrelevant_dims={self.irrelevant_dims})"
+        )
+
+
+#: VectorToyStudent keeps dense per-student arrays while num_students * max cubes stays below.
+DENSE_LIMIT = 1 << 24
+
+
+class VectorToyStudent:
+    """``num_students`` independent toy students stepped together in numpy.
+
+    Row ``b`` behaves exactly like a :class:`ToyStudent` with ``cubes_per_dim[b]`` given the
+    same tasks. Student ``b`` plays ``tasks[b]`` in :meth:`run_episodes_batch`. While
+    ``num_students * max_b cubes_per_dim[b] ** n_dims <= 2**24`` the state is two dense arrays
+    (counts int32 and unlocked bool, shape ``(num_students, max cubes)``) and a step is a few
+    vectorised operations (about 0.1 ms for 1024 students on the 2-D toy space); otherwise it
+    holds one sparse :class:`ToyStudent` per row and loops (same results, slower).
+
+    Parameters
+    ----------
+    num_students:
+        Number of students ``B``, in [1, 2**20].
+    n_dims, irrelevant_dims:
+        As for :class:`ToyStudent` (shared by all rows: one task space).
+    cubes_per_dim:
+        An int for all rows, or an int array of shape ``(B,)`` (one per student).
+    seed:
+        Non-negative int or None; seeds the (unused) generator.
+    """
+
+    def __init__(
+        self,
+        num_students: int,
+        n_dims: int = 2,
+        cubes_per_dim: int | Sequence[int] | np.ndarray = 10,
+        irrelevant_dims: int = 0,
+        seed: int | None = None,
+    ) -> None:
+        self.num_students = _check_int(num_students, "num_students", 1, 1 << 20)
+        self.n_dims = _check_int(n_dims, "n_dims", 1, MAX_N_DIMS)
+        self.irrelevant_dims = _check_int(irrelevant_dims, "irrelevant_dims", 0, MAX_IRRELEVANT_DIMS)
+        self.seed = _check_seed(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.task_space = _toy_task_space(self.n_dims, self.irrelevant_dims)
+        self._codes_T = _neighbour_codes(self.n_dims).T.astype(np.int64)  # (n_dims, 2**n - 1)
+        self._rows = np.arange(self.num_students)
+        ks = self._check_cubes(cubes_per_dim, self.num_students)
+        self._configure(ks)
+
+    # ------------------------------------------------------------------ layout
+    def _check_cubes(self, cubes_per_dim: Any, n: int) -> np.ndarray:
+        if isinstance(cubes_per_dim, (int, np.integer)) and not isinstance(cubes_per_dim, bool):
+            _check_int(cubes_per_dim, "cubes_per_dim", 1, MAX_CUBES_PER_DIM)
+            return np.full(n, int(cubes_per_dim), dtype=np.int64)
+        arr = np.asarray(cubes_per_dim)
+        if arr.shape != (n,) or arr.dtype.kind not in "iu":
+            raise ValueError(
+                f"cubes_per_dim must be an int or an int array of shape ({n},); "
+                f"got {cubes_per_dim!r}"
+            )
+        if arr.min() < 1 or arr.max() > MAX_CUBES_PER_DIM:
+            raise ValueError(f"cubes_per_dim must be in [1, {MAX_CUBES_PER_DIM}]; got {arr}")
+        return arr.astype(np.int64)
+
+    def _configure(self, ks: np.ndarray) -> None:
+        """Fresh students with cubes_per_dim ``ks`` (B,), choosing the storage mode."""
+        self.cubes_per_dim = ks.copy()
+        max_k = int(ks.max())
+        width = max_k**self.n_dims
+        self._dense = self.num_students * width <= DENSE_LIMIT
+        if self._dense:
+            self._width = width
+            self._counts = np.zeros((self.num_students, width), dtype=np.int32)
+            self._unlocked = np.zeros((self.num_students, width), dtype=bool)
+            self._unlocked[:, 0] = True
+            self._n_unlocked = np.ones(self.num_students, dtype=np.int64)
+            self._n_mastered = np.zeros(self.num_students, dtype=np.int64)
+            self._set_geometry()
+            self._students: list[ToyStudent] | None = None
+        else:
+            self._students = [
+                ToyStudent(self.n_dims, int(k), self.irrelevant_dims) for k in ks.tolist()
+            ]
+
+    def _set_geometry(self) -> None:
+        ks = self.cubes_per_dim
+        self._k_col = ks[:, None].astype(np.float64)
+        self._kmax_col = (ks - 1)[:, None]
+        self._strides = ks[:, None] ** np.arange(self.n_dims, dtype=np.int64)[None, :]
+        self._totals = (ks**self.n_dims).astype(np.float64)
+
+    @property
+    def dense(self) -> bool:
+        """True while the state is held in dense numpy arrays."""
+        return self._dense
+
+    @property
+    def n_cubes(self) -> np.ndarray:
+        """Total cubes per student, ``cubes_per_dim ** n_dims``: int64 ``(B,)`` (object dtype
+        when some count exceeds int64)."""
+        return np.asarray([int(k) ** self.n_dims for k in self.cubes_per_dim.tolist()],
+                          dtype=object if not self._dense else np.int64)
+
+    def _index(self, tasks: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Flat cube index per task; ``tasks`` (B, d) or (B, m, d)."""
+        k_col, kmax, strides = self._k_col, self._kmax_col, self._strides
+        if rows is not None:
+            k_col, kmax, strides = k_col[rows], kmax[rows], strides[rows]
+        if tasks.ndim == 3:
+            idx = np.floor(tasks[:, :, : self.n_dims] * k_col[:, :, None]).astype(np.int64)
+            np.minimum(idx, kmax[:, :, None], out=idx)
+            return (idx * strides[:, None, :]).sum(axis=2)
+        idx = np.floor(tasks[:, : self.n_dims] * k_col).astype(np.int64)
+        np.minimum(idx, kmax, out=idx)
+        return idx, (idx * strides).sum(axis=1)  # type: ignore[return-value]
+
+    # ------------------------------------------------------------------ episodes
+    def _check_batch(self, tasks: Any, validate: bool) -> np.ndarray:
+        if validate:
+            arr = check_tasks(tasks, self.task_space)
+        else:
+            arr = np.asarray(tasks, dtype=np.float64)
+        if arr.shape != (self.num_students, self.task_space.shape[0]):
+            raise ValueError(
+                f"tasks must have shape ({self.num_students}, {self.task_space.shape[0]}), one "
+                f"task per student; got shape {arr.shape}"
+            )
+        return arr
+
+    def run_episodes_batch(self, tasks: Any, *, validate: bool = True) -> np.ndarray:
+        """Student ``b`` plays ``tasks[b]`` (shape ``(B, d)``) and learns; returns ``(B,)``
+        rewards in [0, 1].
+
+        ``validate=False`` skips the bounds check (for callers whose tasks are already inside
+        [0, 1]^d, e.g. denormalised actions); out-of-range tasks then give undefined results.
+        """
+        arr = self._check_batch(tasks, validate)
+        if not self._dense:
+            assert self._students is not None
+            return np.asarray([s.run_episode(t) for s, t in zip(self._students, arr)])
+        rows = self._rows
+        idx, flat = self._index(arr)
+        u = self._unlocked[rows, flat]
+        c = self._counts[rows, flat] + u
+        self._counts[rows, flat] = c
+        ev = c == UNLOCK_COUNT
+        ev &= u
+        if ev.any():
+            self._unlock_above(np.flatnonzero(ev), idx[ev], flat[ev])
+        m = c == MASTERED_COUNT + 1
+        m &= u
+        self._n_mastered += m
+        np.minimum(c, MAX_COUNT, out=c)
+        c *= u
+        return c / MAX_COUNT
+
+    def _unlock_above(self, b: np.ndarray, idx: np.ndarray, flat: np.ndarray) -> None:
+        at_top = (idx == self._kmax_col[b]).astype(np.int64)  # (m, n)
+        valid = (at_top @ self._codes_T) == 0  # (m, 2**n - 1)
+        targets = flat[:, None] + self._strides[b] @ self._codes_T
+        rr = np.broadcast_to(b[:, None], targets.shape)[valid]
+        tt = targets[valid]
+        newly = ~self._unlocked[rr, tt]
+        self._unlocked[rr, tt] = True
+        self._n_unlocked += np.bincount(rr[newly], minlength=self.num_students)
+
+    def evaluate(self, tasks: Any) -> np.ndarray:
+        """Rewards without learning. ``tasks`` of shape ``(B, d)`` (student ``b`` scores
+        ``tasks[b]``) gives ``(B,)``; ``(B, m, d)`` gives ``(B, m)``."""
+        arr = np.asarray(tasks, dtype=np.float64)
+        B, d = self.num_students, self.task_space.shape[0]
+        if arr.ndim == 3 and arr.shape[0] == B and arr.shape[2] == d:
+            flat_tasks = check_tasks(arr.reshape(-1, d), self.task_space)
+            arr3 = flat_tasks.reshape(arr.shape)
+        else:
+            arr3 = self._check_batch(arr, True)[:, None, :]
+        if not self._dense:
+            assert self._students is not None
+            out = np.stack([s.evaluate(t) for s, t in zip(self._students, arr3)])
+        else:
+            flat = self._index(arr3)
+            rows = self._rows[:, None]
+            c = np.minimum(self._counts[rows, flat] + 1, MAX_COUNT) * self._unlocked[rows, flat]
+            out = c / MAX_COUNT
+        return out if arr.ndim == 3 else out[:, 0]
+
+    # ------------------------------------------------------------------ metrics
+    def percent_unlocked(self) -> np.ndarray:
+        """Per student, the percentage (0-100) of its cubes where a task gets reward > 0: (B,)."""
+        if not self._dense:
+            assert self._students is not None
+            return np.asarray([s.percent_unlocked() for s in self._students])
+        return 100.0 * (self._n_unlocked / self._totals)
+
+    def percent_mastered(self) -> np.ndarray:
+        """Per student, the percentage (0-100) of its cubes with more than 75 tasks: (B,)."""
+        if not self._dense:
+            assert self._students is not None
+            return np.asarray([s.percent_mastered() for s in self._students])
+        return 100.0 * (self._n_mastered / self._totals)
+
+    # ------------------------------------------------------------------ resets
+    def _selection(self, which: Any) -> np.ndarray:
+        arr = np.asarray(which)
+        if arr.dtype == bool:
+            if arr.shape != (self.num_students,):
+                raise ValueError(
+                    f"mask_or_indices as a mask must have shape ({self.num_students},); "
+                    f"got {arr.shape}"
+                )
+            return np.flatnonzero(arr)
+        if arr.dtype.kind not in "iu" or arr.ndim > 1:
+            raise ValueError("mask_or_indices must be a bool mask (B,) or an int index array")
+        sel = arr.reshape(-1).astype(np.int64)
+        if sel.size and (sel.min() < 0 or sel.max() >= self.num_students):
+            raise ValueError(
+                f"mask_or_indices holds indices outside [0, {self.num_students - 1}]: {sel}"
+            )
+        return sel
+
+    def reset_students(self, mask_or_indices: Any, cubes_per_dim: Any = None) -> None:
+        """Reset the selected students to fresh (only their origin cube unlocked).
+
+        ``mask_or_indices``: bool mask ``(B,)`` or int indices. ``cubes_per_dim``: None (keep),
+        an int for all selected, or an int array with one entry per selected student or of
+        shape ``(B,)`` (then the selected entries are used).
+        """
+        sel = self._selection(mask_or_indices)
+        if sel.size == 0:
+            return
+        new_k = self.cubes_per_dim.copy()
+        if cubes_per_dim is not None:
+            if isinstance(cubes_per_dim, (int, np.integer)) and not isinstance(cubes_per_dim, bool):
+                new_k[sel] = self._check_cubes(cubes_per_dim, sel.size)
+            else:
+                arr = np.asarray(cubes_per_dim)
+                if arr.shape == (self.num_students,):
+                    new_k[sel] = self._check_cubes(arr, self.num_students)[sel]
+                else:
+                    new_k[sel] = self._check_cubes(arr, sel.size)
+        if self._dense:
+            width = int(new_k.max()) ** self.n_dims
+            if width > self._width:
+                if self.num_students * width > DENSE_LIMIT:
+                    self._to_students()
+                else:
+                    pad = ((0, 0), (0, width - self._width))
+                    self._counts = np.pad(self._counts, pad)
+                    self._unlocked = np.pad(self._unlocked, pad)
+                    self._width = width
+        self.cubes_per_dim = new_k
+        if self._dense:
+            self._counts[sel] = 0
+            self._unlocked[sel] = False
+            self._unlocked[sel, 0] = True
+            self._n_unlocked[sel] = 1
+            self._n_mastered[sel] = 0
+            self._set_geometry()
+        else:
+            assert self._students is not None
+            for b in sel.tolist():
+                self._students[b] = ToyStudent(self.n_dims, int(new_k[b]), self.irrelevant_dims)
+
+    def _to_students(self) -> None:
+        """Switch from dense arrays to one ToyStudent per row (same state)."""
+        self._students = [self.student(b) for b in range(self.num_students)]
+        self._dense = False
+        del self._counts, self._unlocked
+
+    # ------------------------------------------------------------------ conversion
+    def student(self, b: int) -> ToyStudent:
+        """A :class:`ToyStudent` holding a copy of row ``b``'s state."""
+        b = _check_int(b, "b", 0, self.num_students - 1)
+        k = int(self.cubes_per_dim[b])
+        toy = ToyStudent(self.n_dims, k, self.irrelevant_dims)
+        if not self._dense:
+            assert self._students is not None
+            toy.load_state_dict(self._students[b].state_dict())
+            return toy
+        state = toy.state_dict()
+        nz = np.flatnonzero(self._counts[b])
+        un = np.flatnonzero(self._unlocked[b])
+        state["count_cubes"] = self._unravel(nz, k)
+        state["counts"] = self._counts[b, nz].astype(np.int64)
+        state["unlocked_cubes"] = self._unravel(un, k)
+        toy.load_state_dict(state)
+        return toy
+
+    def _unravel(self, flat: np.ndarray, k: int) -> np.ndarray:
+        return (flat[:, None] // (k ** np.arange(self.n_dims, dtype=np.int64))) % k
+
+    def _set_row(self, b: int, toy_state: dict[str, Any]) -> None:
+        k = int(self.cubes_per_dim[b])
+        strides = k ** np.arange(self.n_dims, dtype=np.int64)
+        cc = np.asarray(toy_state["count_cubes"], dtype=np.int64).reshape(-1, self.n_dims)
+        uc = np.asarray(toy_state["unlocked_cubes"], dtype=np.int64).reshape(-1, self.n_dims)
+        counts = np.asarray(toy_state["counts"], dtype=np.int64)
+        self._counts[b] = 0
+        self._unlocked[b] = False
+        self._counts[b, cc @ strides] = counts
+        self._unlocked[b, uc @ strides] = True
+        self._n_unlocked[b] = uc.shape[0]
+        self._n_mastered[b] = int(np.count_nonzero(counts > MASTERED_COUNT))
+
+    # ------------------------------------------------------------------ state dict
+    def state_dict(self) -> dict[str, Any]:
+        """Plain data: configuration, ``cubes_per_dim`` ``(B,)`` and either the dense arrays
+        (``counts`` int32 and ``unlocked`` bool, ``(B, W)``) or one ToyStudent state per row."""
+        state: dict[str, Any] = {
+            "format": STATE_FORMAT,
+            "student": "VectorToyStudent",
+            "num_students": self.num_students,
+            "n_dims": self.n_dims,
+            "irrelevant_dims": self.irrelevant_dims,
+            "cubes_per_dim": self.cubes_per_dim.copy(),
+            "seed": self.seed,
+            "rng": rng_state(self.rng),
+        }
+        if self._dense:
+            state["counts"] = self._counts.copy()
+            state["unlocked"] = self._unlocked.copy()
+        else:
+            assert self._students is not None
+            state["students"] = [s.state_dict() for s in self._students]
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output of a VectorToyStudent with the same
+        ``num_students``, ``n_dims`` and ``irrelevant_dims``; ValueError otherwise (this
+        object is then unchanged)."""
+        if not isinstance(state, dict) or state.get("student") != "VectorToyStudent":
+            raise ValueError("state must be a dict from VectorToyStudent.state_dict()")
+        cfg = (state.get("num_students"), state.get("n_dims"), state.get("irrelevant_dims"))
+        mine = (self.num_students, self.n_dims, self.irrelevant_dims)
+        if cfg != mine:
+            raise ValueError(
+                f"state dict configuration (num_students, n_dims, irrelevant_dims)={cfg} "
+                f"differs from this student's {mine}"
+            )
+        ks = self._check_cubes(np.asarray(state["cubes_per_dim"]), self.num_students)
+        rng = rng_from_state(state["rng"])
+        new = VectorToyStudent(self.num_students, self.n_dims, ks, self.irrelevant_dims)
+        if "students" in state:
+            toys = state["students"]
+            if len(toys) != self.num_students:
+                raise ValueError("inconsistent state dict: one student state per row expected")
+            if not new._dense:
+                for b, st in enumerate(toys):
+                    new._students[b].load_state_dict(st)  # type: ignore[index]
+            else:
+                for b, st in enumerate(toys):
+                    check = ToyStudent(self.n_dims, int(ks[b]), self.irrelevant_dims)
+                    check.load_state_dict(st)
+                    new._set_row(b, st)
+        else:
+            counts = np.asarray(state["counts"])
+            unlocked = np.asarray(state["unlocked"], dtype=bool)
+            if counts.ndim != 2 or counts.shape != unlocked.shape or counts.shape[0] != self.num_students:
+                raise ValueError("inconsistent state dict: counts and unlocked must be (B, W)")
+            need = int(ks.max()) ** self.n_dims
+            if counts.shape[1] < need or counts.min() < 0:
+                raise ValueError("inconsistent state dict: counts too narrow or negative")
+            if not unlocked[:, 0].all():
+                raise ValueError("inconsistent state dict: the origin cube must be unlocked")
+            if new._dense:
+                new._counts[:] = counts[:, : new._width]
+                new._unlocked[:] = unlocked[:, : new._width]
+                new._n_unlocked = unlocked.sum(axis=1).astype(np.int64)
+                new._n_mastered = (counts > MASTERED_COUNT).sum(axis=1).astype(np.int64)
+            else:  # pragma: no cover - a dense state always fits a dense layout
+                raise ValueError("inconsistent state dict: dense arrays for a sparse layout")
+        new.rng = rng
+        new.seed = state.get("seed", self.seed)
+        self.__dict__.update(new.__dict__)
+
+    def __repr__(self) -> str:
+        ks = np.unique(self.cubes_per_dim).tolist()
+        return (
+            f"VectorToyStudent(num_students={self.num_students}, n_dims={self.n_dims}, "
+            f"cubes_per_dim={ks[0] if len(ks) == 1 else ks}, irrelevant_dims={self.irrelevant_dims})"
+        )
