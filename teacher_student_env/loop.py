@@ -1,0 +1,477 @@
+"""The bookkeeping of the Continuous Teacher-Student loop, written once for all three views.
+
+One *teacher episode* is a sequence of student episodes under a budget. Each student episode
+is one ``(task, episodic_return)`` pair; the loop keeps their history, counts the budget
+(student episodes and/or student steps), computes the teacher's reward and builds the
+teacher's observation. :class:`CTSLoop` serves one loop (``TeacherStudentEnv``,
+``TeacherEnv``, ``CurriculumWrapper``); :class:`VectorCTSLoop` is its vectorised twin over
+``B`` independent loops (the vectorised toy teacher env), tested to give the same numbers.
+
+Teacher observation
+-------------------
+A float32 vector of size ``obs_size(d, H) = d + 2 + H * (d + 2)``:
+
+==========================  ========  ===================================================
+slice                       size      content
+==========================  ========  ===================================================
+``[0, d)``                  d         last task, normalised to [-1, 1]^d (0 before any)
+``d``                       1         last episodic return, scaled (0 before any)
+``d + 1``                   1         fraction of the budget used, in [0, 1] (0: no budget)
+``d + 2 + i (d + 2) + ...`` H x (d+2) window of the last H pairs, oldest first, each
+                                      ``(task normalised (d), return scaled, valid)``;
+                                      ``valid`` is 1 for a real pair, rows before the first
+                                      episodes are all zeros
+==========================  ========  ===================================================
+
+"Scaled" returns are ``(r - lo) / (hi - lo)`` with ``return_bounds=(lo, hi)``, or raw when
+``return_bounds`` is None. The raw values are in :meth:`CTSLoop.info`.
+
+Teacher rewards
+---------------
+``"alp"`` (default)
+    ``|r - r_nn|``, ``r_nn`` the scaled return of the nearest earlier task of this teacher
+    episode (Euclidean distance in the normalised task space; ties go to the earliest task);
+    0 for the first episode (:class:`teacher_student_env.alp.NearestNeighbourALP`).
+``"return"``
+    the scaled episodic return.
+``"competence"``
+    every ``probe_every`` episodes the loop measures the student on a fixed probe set of
+    tasks (through the ``evaluate`` callable the view supplies: ``evaluate(tasks (n, d)) ->
+    returns (n,)``, no learning) and the reward is the change of the metric since the last
+    measurement (the first one is taken at :meth:`CTSLoop.reset`); other episodes get 0.
+    ``competence_metric="mean_return"`` (scaled mean return) or ``"percent_mastered"``
+    (percent of probe returns ``>= mastered_threshold``, raw returns).
+a callable ``fn(task, episodic_return, loop) -> float``
+    called after the pair is recorded (it is ``loop.tasks[-1]``, ``loop.returns[-1]``; raw
+    task, raw return).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from .alp import NearestNeighbourALP
+from .spaces import as_task_space, check_return, check_task, check_tasks, normalise_task
+
+__all__ = [
+    "BUILTIN_TEACHER_REWARDS",
+    "CTSLoop",
+    "VectorCTSLoop",
+    "make_teacher_observation_space",
+    "obs_size",
+]
+
+BUILTIN_TEACHER_REWARDS = ("alp", "return", "competence")
+COMPETENCE_METRICS = ("mean_return", "percent_mastered")
+
+
+def obs_size(d: int, history: int) -> int:
+    """Size of the teacher observation for task dimension ``d`` and window ``history``."""
+    return d + 2 + history * (d + 2)
+
+
+def make_teacher_observation_space(d: int, history: int) -> spaces.Box:
+    """The teacher's observation Box: float32, shape ``(obs_size(d, history),)``, unbounded."""
+    return spaces.Box(-np.inf, np.inf, shape=(obs_size(d, history),), dtype=np.float32)
+
+
+def _check_budget(value: Any, name: str) -> int | None:
+    if value is None:
+        return None
+    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+        raise ValueError(f"{name} must be an int >= 1 or None; got {value!r}")
+    return int(value)
+
+
+def _check_history(history: Any) -> int:
+    if not isinstance(history, (int, np.integer)) or isinstance(history, bool) or history < 0:
+        raise ValueError(f"history must be an int >= 0 (window of past pairs); got {history!r}")
+    return int(history)
+
+
+def _check_return_bounds(bounds: Any) -> tuple[float, float] | None:
+    if bounds is None:
+        return None
+    try:
+        lo, hi = (float(b) for b in bounds)
+    except (TypeError, ValueError):
+        raise ValueError(f"return_bounds must be a pair (lo, hi) or None; got {bounds!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        raise ValueError(f"return_bounds must be finite with lo < hi; got ({lo}, {hi})")
+    return (lo, hi)
+
+
+class CTSLoop:
+    """Bookkeeping of one teacher-student loop (see the module docstring).
+
+    Parameters
+    ----------
+    task_space:
+        The bounded task Box (shape ``(d,)``).
+    teacher_reward:
+        ``"alp"``, ``"return"``, ``"competence"``, or a callable ``fn(task, return, loop)``.
+    history:
+        ``H``, the number of past (task, return) pairs in the observation window (>= 0).
+    max_episodes, max_steps:
+        Budget in student episodes and/or student steps (``None``: unlimited). The loop is
+        exhausted when either is reached.
+    return_bounds:
+        ``(lo, hi)`` scaling of returns in the observation and the built-in rewards.
+    evaluate:
+        ``evaluate(tasks) -> returns`` without learning; required for ``"competence"``.
+    probe_tasks:
+        The competence probe set: an ``(n, d)`` array of tasks, or an int ``n`` (tasks drawn
+        uniformly with ``seed`` once, at construction). Default 20.
+    probe_every:
+        ``K``: measure competence every K episodes (>= 1; default 10).
+    competence_metric:
+        ``"mean_return"`` or ``"percent_mastered"``.
+    mastered_threshold:
+        Raw return at or above which a probe task counts as mastered (required for
+        ``"percent_mastered"``).
+    seed:
+        Seed for drawing the probe tasks.
+    """
+
+    def __init__(
+        self,
+        task_space: spaces.Box,
+        *,
+        teacher_reward: str | Callable[..., float] = "alp",
+        history: int = 10,
+        max_episodes: int | None = None,
+        max_steps: int | None = None,
+        return_bounds: tuple[float, float] | None = None,
+        evaluate: Callable[[np.ndarray], Any] | None = None,
+        probe_tasks: Any = 20,
+        probe_every: int = 10,
+        competence_metric: str = "mean_return",
+        mastered_threshold: float | None = None,
+        seed: int | None = None,
+    ) -> None:
+        self.task_space = as_task_space(task_space)
+        self.d = int(self.task_space.shape[0])
+        if isinstance(teacher_reward, str):
+            if teacher_reward not in BUILTIN_TEACHER_REWARDS:
+                raise ValueError(
+                    f"teacher_reward must be one of {list(BUILTIN_TEACHER_REWARDS)} or a callable "
+                    f"fn(task, episodic_return, loop); got {teacher_reward!r}"
+                )
+        elif not callable(teacher_reward):
+            raise ValueError(  # noqa: TRY004  (the project reports bad arguments as ValueError)
+                f"teacher_reward must be a string or a callable; got {teacher_reward!r}"
+            )
+        self.teacher_reward = teacher_reward
+        self.history = _check_history(history)
+        self.max_episodes = _check_budget(max_episodes, "max_episodes")
+        self.max_steps = _check_budget(max_steps, "max_steps")
+        self.return_bounds = _check_return_bounds(return_bounds)
+        if competence_metric not in COMPETENCE_METRICS:
+            raise ValueError(
+                f"competence_metric must be one of {list(COMPETENCE_METRICS)}; "
+                f"got {competence_metric!r}"
+            )
+        self.competence_metric = competence_metric
+        if not isinstance(probe_every, (int, np.integer)) or probe_every < 1:
+            raise ValueError(f"probe_every must be an int >= 1; got {probe_every!r}")
+        self.probe_every = int(probe_every)
+        self.mastered_threshold = None if mastered_threshold is None else float(mastered_threshold)
+        self.evaluate = evaluate
+        self.probe_tasks: np.ndarray | None = None
+        if teacher_reward == "competence":
+            if evaluate is None:
+                raise ValueError(
+                    'teacher_reward="competence" needs a way to evaluate the student on probe '
+                    "tasks (a probe policy for TeacherStudentEnv, a Student for TeacherEnv)"
+                )
+            if competence_metric == "percent_mastered" and self.mastered_threshold is None:
+                raise ValueError(
+                    'competence_metric="percent_mastered" needs mastered_threshold '
+                    "(the env's mastered_threshold, or pass one)"
+                )
+            if isinstance(probe_tasks, (int, np.integer)) and not isinstance(probe_tasks, bool):
+                if probe_tasks < 1:
+                    raise ValueError(f"probe_tasks must be >= 1 tasks; got {probe_tasks}")
+                rng = np.random.default_rng(seed)
+                self.probe_tasks = rng.uniform(
+                    self.task_space.low, self.task_space.high, (int(probe_tasks), self.d)
+                )
+            else:
+                self.probe_tasks = check_tasks(probe_tasks, self.task_space, "probe_tasks")
+                if self.probe_tasks.shape[0] == 0:
+                    raise ValueError("probe_tasks must hold at least one task")
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Start a new teacher episode: empty history, zero budget used; measure competence."""
+        self.tasks: list[np.ndarray] = []
+        self.returns: list[float] = []
+        self.rewards: list[float] = []
+        self._norm_tasks: list[np.ndarray] = []
+        self._scaled: list[float] = []
+        self.n_episodes = 0
+        self.n_steps = 0
+        self._alp = NearestNeighbourALP(self.d) if self.teacher_reward == "alp" else None
+        self.competence: float | None = None
+        if self.teacher_reward == "competence":
+            self.competence = self._measure()
+
+    def scale(self, episodic_return: float) -> float:
+        """A raw return mapped through ``return_bounds`` (identity when unset)."""
+        if self.return_bounds is None:
+            return float(episodic_return)
+        lo, hi = self.return_bounds
+        return (float(episodic_return) - lo) / (hi - lo)
+
+    def _measure(self) -> float:
+        assert self.evaluate is not None and self.probe_tasks is not None
+        returns = np.asarray(self.evaluate(self.probe_tasks), dtype=np.float64).reshape(-1)
+        if returns.shape[0] != self.probe_tasks.shape[0]:
+            raise ValueError(
+                f"evaluate must return one return per probe task ({self.probe_tasks.shape[0]}); "
+                f"got shape {returns.shape}"
+            )
+        if self.competence_metric == "percent_mastered":
+            return float(100.0 * np.mean(returns >= self.mastered_threshold))
+        return float(np.mean([self.scale(r) for r in returns]))
+
+    # ------------------------------------------------------------------ budget
+    @property
+    def budget_fraction(self) -> float:
+        """Fraction of the budget used, in [0, 1] (0 when there is no budget)."""
+        f = 0.0
+        if self.max_episodes is not None:
+            f = max(f, self.n_episodes / self.max_episodes)
+        if self.max_steps is not None:
+            f = max(f, self.n_steps / self.max_steps)
+        return min(f, 1.0)
+
+    @property
+    def exhausted(self) -> bool:
+        """Whether the budget (episodes or steps) is used up."""
+        return (self.max_episodes is not None and self.n_episodes >= self.max_episodes) or (
+            self.max_steps is not None and self.n_steps >= self.max_steps
+        )
+
+    def count_steps(self, n: int = 1) -> None:
+        """Count ``n`` student steps against ``max_steps``."""
+        self.n_steps += int(n)
+
+    # ------------------------------------------------------------------ recording
+    def record(self, task: Any, episodic_return: Any, n_steps: int = 0) -> float:
+        """Record one finished student episode; return the teacher's reward for it.
+
+        ``task`` is raw (inside the task space), ``episodic_return`` raw. ``n_steps`` student
+        steps are added to the step count (pass 0 when they were counted with
+        :meth:`count_steps`). Raises ValueError for a bad task or a non-finite return.
+        """
+        task_a = check_task(task, self.task_space, "task")
+        r = check_return(episodic_return, "episodic_return")
+        norm = normalise_task(task_a, self.task_space)
+        scaled = self.scale(r)
+        self.tasks.append(task_a)
+        self.returns.append(r)
+        self._norm_tasks.append(norm)
+        self._scaled.append(scaled)
+        self.n_episodes += 1
+        self.n_steps += int(n_steps)
+        if self.teacher_reward == "alp":
+            assert self._alp is not None
+            reward = self._alp.add(norm, scaled)
+        elif self.teacher_reward == "return":
+            reward = scaled
+        elif self.teacher_reward == "competence":
+            reward = 0.0
+            if self.n_episodes % self.probe_every == 0:
+                new = self._measure()
+                reward = new - float(self.competence)  # type: ignore[arg-type]
+                self.competence = new
+        else:
+            reward = check_return(
+                self.teacher_reward(task_a.copy(), r, self), "teacher_reward(...)"
+            )
+        reward = float(reward)
+        self.rewards.append(reward)
+        return reward
+
+    # ------------------------------------------------------------------ observation
+    @property
+    def obs_size(self) -> int:
+        return obs_size(self.d, self.history)
+
+    def observation(self) -> np.ndarray:
+        """The teacher observation (float32, shape ``(obs_size,)``; layout in module docs)."""
+        d, h = self.d, self.history
+        out = np.zeros(self.obs_size, dtype=np.float64)
+        if self.n_episodes:
+            out[:d] = self._norm_tasks[-1]
+            out[d] = self._scaled[-1]
+        out[d + 1] = self.budget_fraction
+        k = min(h, self.n_episodes)
+        if k:
+            rows = out[d + 2 :].reshape(h, d + 2)
+            rows[h - k :, :d] = np.asarray(self._norm_tasks[-k:])
+            rows[h - k :, d] = self._scaled[-k:]
+            rows[h - k :, d + 1] = 1.0
+        return out.astype(np.float32)
+
+    def info(self) -> dict[str, Any]:
+        """Raw values behind the observation: last task and return, counts, budget, reward."""
+        return {
+            "last_task": self.tasks[-1].copy() if self.tasks else None,
+            "last_return": self.returns[-1] if self.returns else None,
+            "n_episodes": self.n_episodes,
+            "n_steps": self.n_steps,
+            "budget_fraction": self.budget_fraction,
+            "teacher_reward": self.rewards[-1] if self.rewards else None,
+            **({"competence": self.competence} if self.competence is not None else {}),
+        }
+
+
+class VectorCTSLoop:
+    """``B`` independent :class:`CTSLoop` bookkeepings in numpy (rewards ``"alp"``/``"return"``).
+
+    Each loop ``i`` has its own episode budget ``max_episodes[i]`` (settable at each of its
+    resets) and its own history; ALP is a brute-force nearest neighbour over that history
+    (``O(B * n * d)`` per step), with the distance formula and tie rule of
+    :class:`~teacher_student_env.alp.NearestNeighbourALP`, so that loop ``i`` gives the same
+    observations and rewards as a :class:`CTSLoop` fed the same pairs.
+
+    Parameters
+    ----------
+    num_loops:
+        ``B`` (>= 1).
+    task_space:
+        The shared task Box (shape ``(d,)``).
+    capacity:
+        Largest episode budget any loop will get (history storage: ``B * capacity * d``
+        floats).
+    teacher_reward, history, return_bounds:
+        As in :class:`CTSLoop` (``"competence"`` and callables are not vectorised here).
+    """
+
+    def __init__(
+        self,
+        num_loops: int,
+        task_space: spaces.Box,
+        *,
+        capacity: int,
+        teacher_reward: str = "alp",
+        history: int = 10,
+        return_bounds: tuple[float, float] | None = None,
+    ) -> None:
+        if not isinstance(num_loops, (int, np.integer)) or num_loops < 1:
+            raise ValueError(f"num_loops must be an int >= 1; got {num_loops!r}")
+        if teacher_reward not in ("alp", "return"):
+            raise ValueError(
+                f'teacher_reward must be "alp" or "return" in the vectorised loop; '
+                f"got {teacher_reward!r}"
+            )
+        self.B = int(num_loops)
+        self.task_space = as_task_space(task_space)
+        self.d = int(self.task_space.shape[0])
+        cap = _check_budget(capacity, "capacity")
+        assert cap is not None
+        self.capacity = cap
+        self.teacher_reward = teacher_reward
+        self.history = _check_history(history)
+        self.return_bounds = _check_return_bounds(return_bounds)
+        self._low = self.task_space.low
+        self._span = self.task_space.high - self.task_space.low
+        self._tasks = np.zeros((self.B, self.capacity, self.d))  # normalised
+        self._returns = np.zeros((self.B, self.capacity))  # scaled
+        self.n = np.zeros(self.B, dtype=np.int64)
+        self.max_episodes = np.full(self.B, self.capacity, dtype=np.int64)
+        self._rows = np.arange(self.B)
+        # Window gather offsets, oldest first: n - H, ..., n - 1.
+        self._offsets = np.arange(-self.history, 0, dtype=np.int64)
+
+    @property
+    def obs_size(self) -> int:
+        return obs_size(self.d, self.history)
+
+    def reset(self, mask: np.ndarray | None = None, max_episodes: Any = None) -> None:
+        """Empty the loops where ``mask`` is True (all when None) and set their budgets.
+
+        ``max_episodes``: an int or an array over the reset loops (each in [1, capacity]);
+        None keeps their current budgets.
+        """
+        idx = self._rows if mask is None else np.flatnonzero(mask)
+        if max_episodes is not None:
+            m = np.broadcast_to(np.asarray(max_episodes, dtype=np.int64), idx.shape)
+            if np.any(m < 1) or np.any(m > self.capacity):
+                raise ValueError(
+                    f"max_episodes must be in [1, capacity={self.capacity}]; got {m.tolist()}"
+                )
+            self.max_episodes[idx] = m
+        self.n[idx] = 0
+
+    def normalise(self, tasks: np.ndarray) -> np.ndarray:
+        """Raw tasks ``(B, d)`` -> normalised (as :func:`~teacher_student_env.spaces.normalise_task`)."""
+        return normalise_task(tasks, self.task_space)
+
+    def record(self, tasks: np.ndarray, returns: np.ndarray) -> np.ndarray:
+        """Record one episode per loop (raw tasks ``(B, d)``, raw returns ``(B,)``).
+
+        Returns the teacher rewards ``(B,)``. The caller guarantees no loop is exhausted.
+        """
+        norm = normalise_task(tasks, self.task_space)
+        if self.return_bounds is None:
+            scaled = np.asarray(returns, dtype=np.float64)
+        else:
+            lo, hi = self.return_bounds
+            scaled = (np.asarray(returns, dtype=np.float64) - lo) / (hi - lo)
+        n = self.n
+        if self.teacher_reward == "alp":
+            n_max = int(n.max())
+            if n_max:
+                diff = self._tasks[:, :n_max, :] - norm[:, None, :]
+                d2 = np.einsum("bnk,bnk->bn", diff, diff)
+                d2[np.arange(n_max)[None, :] >= n[:, None]] = np.inf
+                j = np.argmin(d2, axis=1)
+                nn_ret = self._returns[self._rows, j]
+                reward = np.where(n > 0, np.abs(scaled - nn_ret), 0.0)
+            else:
+                reward = np.zeros(self.B)
+        else:
+            reward = scaled.copy()
+        self._tasks[self._rows, n] = norm
+        self._returns[self._rows, n] = scaled
+        self.n = n + 1
+        return reward
+
+    @property
+    def budget_fraction(self) -> np.ndarray:
+        """``(B,)`` fraction of each loop's episode budget used."""
+        return np.minimum(self.n / self.max_episodes, 1.0)
+
+    @property
+    def exhausted(self) -> np.ndarray:
+        """``(B,)`` bool: loops whose budget is used up."""
+        return self.n >= self.max_episodes
+
+    def observation(self) -> np.ndarray:
+        """``(B, obs_size)`` float32 teacher observations (layout of :class:`CTSLoop`)."""
+        d, h, B = self.d, self.history, self.B
+        out = np.zeros((B, self.obs_size), dtype=np.float32)
+        last = np.maximum(self.n - 1, 0)
+        has = (self.n > 0)[:, None]
+        out[:, :d] = np.where(has, self._tasks[self._rows, last], 0.0)
+        out[:, d] = np.where(has[:, 0], self._returns[self._rows, last], 0.0)
+        out[:, d + 1] = self.budget_fraction
+        if h:
+            idx = self.n[:, None] + self._offsets[None, :]  # (B, H)
+            valid = idx >= 0
+            safe = np.maximum(idx, 0)
+            win = np.zeros((B, h, d + 2))
+            win[:, :, :d] = self._tasks[self._rows[:, None], safe]
+            win[:, :, d] = self._returns[self._rows[:, None], safe]
+            win[:, :, d + 1] = 1.0
+            win *= valid[:, :, None]
+            out[:, d + 2 :] = win.reshape(B, h * (d + 2))
+        return out

@@ -1,0 +1,143 @@
+"""The shared CTS bookkeeping: history, budget, teacher rewards, observation layout."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teacher_student_env.loop import CTSLoop, VectorCTSLoop, make_teacher_observation_space
+from teacher_student_env.spaces import make_task_space
+
+SPACE = make_task_space([0.0, -1.0], [4.0, 1.0])
+
+
+def test_observation_layout_and_window():
+    loop = CTSLoop(SPACE, history=3, max_episodes=4, teacher_reward="return")
+    obs = loop.observation()
+    assert obs.shape == (2 + 2 + 3 * 4,) and obs.dtype == np.float32
+    assert not obs.any()
+    assert make_teacher_observation_space(2, 3).contains(obs)
+    loop.record([0.0, -1.0], 5.0)
+    loop.record([4.0, 1.0], -2.0)
+    obs = loop.observation()
+    np.testing.assert_allclose(obs[:2], [1.0, 1.0])  # last task normalised
+    assert obs[2] == -2.0 and obs[3] == pytest.approx(0.5)  # last return, budget used
+    rows = obs[4:].reshape(3, 4)
+    np.testing.assert_allclose(rows[0], 0.0)  # no pair yet: all zeros, valid 0
+    np.testing.assert_allclose(rows[1], [-1, -1, 5.0, 1.0])
+    np.testing.assert_allclose(rows[2], [1, 1, -2.0, 1.0])
+    info = loop.info()
+    np.testing.assert_array_equal(info["last_task"], [4.0, 1.0])
+    assert info["last_return"] == -2.0 and info["n_episodes"] == 2
+
+
+def test_alp_reward_is_distance_to_nearest_earlier_task():
+    loop = CTSLoop(SPACE, teacher_reward="alp")
+    assert loop.record([1.0, 0.0], 10.0) == 0.0  # first task: no neighbour
+    assert loop.record([3.0, 0.0], 4.0) == 6.0
+    # nearest earlier task of [2.9, 0] is [3, 0] (return 4), not [1, 0]
+    assert loop.record([2.9, 0.0], 5.5) == pytest.approx(1.5)
+    loop.reset()
+    assert loop.record([2.9, 0.0], 5.5) == 0.0  # a new teacher episode forgets
+
+
+def test_return_bounds_scale_observation_and_reward():
+    loop = CTSLoop(SPACE, teacher_reward="return", return_bounds=(-100, 300))
+    assert loop.record([1.0, 0.0], 100.0) == pytest.approx(0.5)
+    assert loop.observation()[2] == pytest.approx(0.5)
+    assert loop.info()["last_return"] == 100.0
+
+
+def test_budget_in_episodes_and_steps():
+    loop = CTSLoop(SPACE, max_episodes=3, max_steps=10)
+    loop.record([1.0, 0.0], 0.0, n_steps=4)
+    assert not loop.exhausted and loop.budget_fraction == pytest.approx(0.4)
+    loop.count_steps(6)
+    assert loop.exhausted and loop.budget_fraction == 1.0
+    assert CTSLoop(SPACE).budget_fraction == 0.0 and not CTSLoop(SPACE).exhausted
+
+
+def test_competence_reward_measures_change_every_k_episodes():
+    level = {"v": 0.0}
+
+    def evaluate(tasks):
+        return np.full(len(tasks), level["v"])
+
+    loop = CTSLoop(SPACE, teacher_reward="competence", evaluate=evaluate, probe_tasks=5,
+                   probe_every=2, seed=0)
+    assert loop.probe_tasks.shape == (5, 2) and loop.competence == 0.0
+    level["v"] = 3.0
+    assert loop.record([1.0, 0.0], 0.0) == 0.0  # not a probe episode
+    assert loop.record([1.0, 0.0], 0.0) == 3.0  # probe: 0 -> 3
+    level["v"] = 2.0
+    loop.record([1.0, 0.0], 0.0)
+    assert loop.record([1.0, 0.0], 0.0) == -1.0
+    mastered = CTSLoop(SPACE, teacher_reward="competence", evaluate=lambda t: np.arange(len(t)),
+                       probe_tasks=np.ones((4, 2)), probe_every=1,
+                       competence_metric="percent_mastered", mastered_threshold=2)
+    assert mastered.competence == 50.0
+
+
+def test_custom_reward_callable_sees_recorded_pair():
+    seen = []
+
+    def fn(task, r, loop):
+        seen.append((task.tolist(), r, len(loop.returns)))
+        return 2 * r
+
+    loop = CTSLoop(SPACE, teacher_reward=fn)
+    assert loop.record([2.0, 0.5], 1.5) == 3.0
+    assert seen == [([2.0, 0.5], 1.5, 1)]
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"teacher_reward": "progress"}, "teacher_reward"),
+        ({"history": -1}, "history"),
+        ({"max_episodes": 0}, "max_episodes"),
+        ({"max_steps": 1.5}, "max_steps"),
+        ({"return_bounds": (1, 0)}, "return_bounds"),
+        ({"teacher_reward": "competence"}, "competence"),
+        ({"competence_metric": "median"}, "competence_metric"),
+        ({"teacher_reward": "competence", "evaluate": len,
+          "competence_metric": "percent_mastered"}, "mastered_threshold"),
+    ],
+)
+def test_bad_arguments(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        CTSLoop(SPACE, **kwargs)
+
+
+def test_bad_pair_is_rejected_without_changing_state():
+    loop = CTSLoop(SPACE)
+    loop.record([1.0, 0.0], 1.0)
+    for task, r in (([5.0, 0.0], 1.0), ([1.0, np.nan], 1.0), ([1.0, 0.0], np.inf)):
+        with pytest.raises(ValueError):
+            loop.record(task, r)
+    assert loop.n_episodes == 1 and len(loop.returns) == 1
+
+
+@pytest.mark.parametrize("reward", ["alp", "return"])
+def test_vector_loop_agrees_with_scalar_loops(reward):
+    rng = np.random.default_rng(0)
+    B, budgets = 4, [3, 7, 5, 7]
+    vec = VectorCTSLoop(B, SPACE, capacity=7, history=3, teacher_reward=reward,
+                        return_bounds=(0, 10))
+    vec.reset(max_episodes=budgets)
+    scalars = [CTSLoop(SPACE, history=3, teacher_reward=reward, max_episodes=b,
+                       return_bounds=(0, 10)) for b in budgets]
+    for _ in range(20):
+        tasks = rng.uniform(SPACE.low, SPACE.high, (B, 2))
+        tasks[:, 0] = np.round(tasks[:, 0])  # make exact ties happen
+        returns = rng.uniform(0, 10, B)
+        r_vec = vec.record(tasks, returns)
+        r_sca = [s.record(t, r) for s, t, r in zip(scalars, tasks, returns)]
+        np.testing.assert_allclose(r_vec, r_sca, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(vec.observation(), np.stack([s.observation() for s in scalars]),
+                                   rtol=0, atol=1e-6)
+        done = vec.exhausted
+        assert done.tolist() == [s.exhausted for s in scalars]
+        vec.reset(done)
+        for i in np.flatnonzero(done):
+            scalars[i].reset()
