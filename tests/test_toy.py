@@ -299,3 +299,52 @@ def test_vector_state_round_trip_and_bad_input():
     with pytest.raises(ValueError, match="configuration"):
         VectorToyStudent(5).load_state_dict(vec.state_dict())
     assert to_json(vec.state_dict()) == before
+
+
+# ---------------------------------------------------------------------- benchmark runner
+class _Uniform:
+    """A stand-in teacher: uniform draws, records the sizes of its batched calls."""
+
+    def __init__(self, task_space, seed, fit_rate=None):
+        self.space, self.rng, self.sizes, self.n = task_space, np.random.default_rng(seed), [], 0
+        if fit_rate is not None:
+            self.fit_rate = fit_rate
+
+    def sample_task(self):
+        return self.rng.random(self.space.shape[0])
+
+    def sample_tasks(self, n):
+        self.sizes.append(n)
+        return self.rng.random((n, self.space.shape[0]))
+
+    def update(self, task, r):
+        self.n += 1
+
+    def update_many(self, tasks, rs):
+        assert len(tasks) == len(rs)
+        self.n += len(tasks)
+
+
+def test_toy_benchmark_records_and_chunks_aligned_to_refits(tmp_path):
+    toy_space = pytest.importorskip("benchmarks.toy_space")
+    made = []
+
+    def factory(name, space, seed, **kw):
+        made.append(_Uniform(space, seed, **kw))
+        return made[-1]
+
+    cfg = toy_space.ToyConfig(n_dims=2, cubes_per_dim=6, episodes=1300)
+    recs = toy_space.run_one("x", 0, cfg, record_every=300, loop="chunked",
+                             teacher_kwargs={"fit_rate": 250}, factory=factory)
+    assert [r["episode"] for r in recs] == [0, 300, 600, 900, 1200, 1300]
+    assert made[0].n == 1300 and sum(made[0].sizes) == 1300
+    bounds = set(np.cumsum(made[0].sizes).tolist())
+    assert {250, 500, 750, 1000, 1250} <= bounds  # no chunk straddles a refit
+    assert max(made[0].sizes) == 250
+    assert set(recs[-1]) >= {"teacher", "seed", "config", "episode", "percent_unlocked",
+                             "percent_mastered", "teacher_seconds", "total_seconds"}
+    assert recs[-1]["config"]["cubes_per_dim"] == 6
+    ep = toy_space.run_one("x", 1, cfg, record_every=1000, loop="episode", factory=factory)
+    assert made[1].n == 1300 and made[1].sizes == []
+    table = toy_space.summary_table(recs + ep, ["x"], [cfg], [600])
+    assert "%unl@600" in table and "x" in table

@@ -1,0 +1,423 @@
+"""Toy-space benchmark (paper, Appendix A): teachers x seeds x toy configurations.
+
+Each run pairs one teacher from ``baselines.make(name, task_space, seed=seed)`` with a fresh
+:class:`teacher_student_env.toy.ToyStudent` and plays ``episodes`` episodes. Every
+``--record-every`` episodes (and at 0 and at the end) it writes one JSON line to
+``OUT/records.jsonl``::
+
+    {"teacher", "seed", "config": {n_dims, cubes_per_dim, irrelevant_dims, episodes},
+     "loop", "chunk", "episode", "percent_unlocked", "percent_mastered",
+     "teacher_seconds", "total_seconds"}
+
+(cumulative seconds since the start of the run: ``teacher_seconds`` inside the teacher's
+sample and update calls, ``total_seconds`` the whole loop with the student and bookkeeping).
+It prints a table per configuration (median % unlocked over seeds at chosen episode counts,
+median final % mastered, episodes per second, and the speed against the original
+implementation's reference numbers as a ratio) and, when matplotlib is installed, writes the
+Appendix-A figure (median % unlocked, each run faint, one panel per configuration) to
+``OUT/toy_space.png``.
+
+Loops (``--loop``):
+
+* ``episode`` (default; the headline numbers): the faithful CTS loop, one
+  ``sample_task()`` / ``run_episode()`` / ``update()`` per episode.
+* ``chunked``: ``sample_tasks(k)`` / ``run_episodes()`` / ``update_many()`` per chunk of ``k``
+  episodes. The student's batch is exactly its sequential self; the teacher's batched calls
+  draw ``k`` tasks from its *current* distribution, so this is the same process in
+  distribution (not the same random stream) only while that distribution does not change
+  inside a chunk. The default chunk (``--chunk auto``) is therefore ``fit_rate`` for the GMM
+  teachers (their distribution changes only at refits, every ``fit_rate`` updates; chunks
+  start at multiples of it), 1 for RIAC and Oracle (they change after every update), and
+  ``--record-every`` for Random (it never changes). An explicit ``--chunk K`` forces ``K`` for
+  every teacher (an approximation for teachers whose distribution moves inside a chunk).
+
+Example (the recorded target experiment)::
+
+    python -m benchmarks.toy_space --teachers random,oracle,riac,covar-gmm,alp-gmm \\
+        --seeds 5 --episodes 20000 --workers 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teacher_student_env.toy import ToyStudent
+
+ALL_TEACHERS = ("random", "oracle", "riac", "covar-gmm", "alp-gmm")
+
+#: The original implementation (flowersteam/teachDeepRL), 2-D toy space, 10 cubes per
+#: dimension, 20,000 episodes, one full core of this machine kind (FACTS.md): episodes/s.
+REFERENCE_EPS = {"alp-gmm": 700.0, "covar-gmm": 950.0, "riac": 390.0, "random": 3900.0}
+#: This project's targets (issue 2): at least 10x the reference; Random through batched calls.
+TARGET_EPS = {"alp-gmm": 7000.0, "covar-gmm": 7000.0, "riac": 4000.0, "random": 100000.0}
+
+#: Hyperparameters the toy space needs beyond the paper's defaults. The Oracle's defaults are
+#: for the walkers (returns around 230); on the toy space returns lie in [0, 1], so its window
+#: moves when the mean return of the last 50 tasks exceeds 0.5 (half of the cube's saturation).
+TOY_TEACHER_KWARGS: dict[str, dict[str, Any]] = {"oracle": {"threshold": 0.5}}
+
+
+@dataclass(frozen=True)
+class ToyConfig:
+    """One toy space and its episode budget."""
+
+    n_dims: int = 2
+    cubes_per_dim: int = 10
+    irrelevant_dims: int = 0
+    episodes: int = 20000
+
+    @property
+    def label(self) -> str:
+        irr = f" +{self.irrelevant_dims} irrelevant" if self.irrelevant_dims else ""
+        return f"{self.n_dims}-D, {self.cubes_per_dim} cubes/dim{irr}, {self.episodes} episodes"
+
+    @classmethod
+    def parse(cls, text: str, default: ToyConfig) -> ToyConfig:
+        """``"n_dims=3,cubes_per_dim=10,irrelevant_dims=0,episodes=50000"`` (any subset)."""
+        values = asdict(default)
+        for part in filter(None, (p.strip() for p in text.split(","))):
+            key, sep, value = part.partition("=")
+            key = key.strip().replace("-", "_")
+            if not sep or key not in values:
+                raise ValueError(f"--config: expected key=value with keys {sorted(values)}; got {part!r}")
+            values[key] = int(value)
+        return cls(**values)
+
+
+def default_chunk(teacher: Any, name: str, record_every: int) -> int:
+    """The chunk size of ``--loop chunked --chunk auto`` for a teacher (see module doc)."""
+    if name == "random":
+        return record_every
+    fit_rate = getattr(teacher, "fit_rate", None)
+    if isinstance(fit_rate, (int, np.integer)) and fit_rate > 0:
+        return int(fit_rate)
+    return 1
+
+
+def make_baseline(name: str, task_space: Any, seed: int, **kwargs: Any) -> Any:
+    """``baselines.make`` with the toy-space hyperparameters of :data:`TOY_TEACHER_KWARGS`."""
+    import baselines
+
+    return baselines.make(name, task_space, seed=seed, **{**TOY_TEACHER_KWARGS.get(name, {}), **kwargs})
+
+
+def run_one(
+    teacher_name: str,
+    seed: int,
+    config: ToyConfig,
+    *,
+    record_every: int = 1000,
+    loop: str = "episode",
+    chunk: int | None = None,
+    teacher_kwargs: dict[str, Any] | None = None,
+    factory: Callable[..., Any] | None = None,
+) -> list[dict[str, Any]]:
+    """Play one (teacher, seed, config) run; returns its records (see module docstring).
+
+    ``factory(name, task_space, seed, **kwargs)`` builds the teacher (default
+    :func:`make_baseline`); ``chunk`` only matters for ``loop="chunked"`` (None: auto).
+    """
+    if loop not in ("episode", "chunked"):
+        raise ValueError(f"loop must be 'episode' or 'chunked'; got {loop!r}")
+    if record_every < 1:
+        raise ValueError(f"record_every must be >= 1; got {record_every}")
+    student = ToyStudent(config.n_dims, config.cubes_per_dim, config.irrelevant_dims, seed=seed)
+    make = factory or make_baseline
+    teacher = make(teacher_name, student.task_space, seed, **(teacher_kwargs or {}))
+    if loop == "chunked":
+        chunk = default_chunk(teacher, teacher_name, record_every) if chunk is None else int(chunk)
+        if chunk < 1:
+            raise ValueError(f"chunk must be >= 1; got {chunk}")
+    else:
+        chunk = 1
+    base = {"teacher": teacher_name, "seed": seed, "config": asdict(config), "loop": loop,
+            "chunk": chunk}
+    records: list[dict[str, Any]] = []
+    t_teacher = 0.0
+    t_total = 0.0
+
+    def record(ep: int) -> None:
+        records.append({**base, "episode": ep, "percent_unlocked": student.percent_unlocked(),
+                        "percent_mastered": student.percent_mastered(),
+                        "teacher_seconds": t_teacher, "total_seconds": t_total})
+
+    record(0)
+    clock = time.perf_counter
+    ep = 0
+    while ep < config.episodes:
+        stop = min(ep + record_every - ep % record_every, config.episodes)
+        start = clock()
+        if loop == "episode":
+            sample, play, update = teacher.sample_task, student.run_episode, teacher.update
+            for _ in range(stop - ep):
+                t0 = clock()
+                task = sample()
+                t1 = clock()
+                r = play(task)
+                t2 = clock()
+                update(task, r)
+                t_teacher += (t1 - t0) + (clock() - t2)
+            ep = stop
+        else:
+            while ep < stop:
+                n = min(chunk - ep % chunk, stop - ep)  # chunks start at multiples of chunk
+                t0 = clock()
+                tasks = teacher.sample_tasks(n)
+                t1 = clock()
+                rewards = student.run_episodes(tasks)
+                t2 = clock()
+                teacher.update_many(tasks, rewards)
+                t_teacher += (t1 - t0) + (clock() - t2)
+                ep += n
+        t_total += clock() - start
+        record(ep)
+    return records
+
+
+# ---------------------------------------------------------------------- parallel runs
+def _pin_threads() -> None:
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+
+
+def _job(args: tuple) -> list[dict[str, Any]]:
+    name, seed, config, kwargs = args
+    return run_one(name, seed, config, **kwargs)
+
+
+def run_all(
+    teachers: Sequence[str],
+    seeds: Sequence[int],
+    configs: Sequence[ToyConfig],
+    *,
+    workers: int = 1,
+    out: Path | None = None,
+    per_teacher_kwargs: dict[str, dict[str, Any]] | None = None,
+    **kwargs: Any,
+) -> list[dict[str, Any]]:
+    """Run every (config, teacher, seed) through :func:`run_one` (``kwargs`` passed on,
+    ``per_teacher_kwargs[name]`` as that teacher's hyperparameters); with ``workers > 1`` in
+    spawned processes with BLAS/OpenMP pinned to one thread each. Writes the records to
+    ``out/records.jsonl`` as runs finish."""
+    per_teacher_kwargs = per_teacher_kwargs or {}
+    jobs = [(t, s, c, {**kwargs, "teacher_kwargs": per_teacher_kwargs.get(t, {})})
+            for c in configs for t in teachers for s in seeds]
+    sink = None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        sink = open(out / "records.jsonl", "w")  # noqa: SIM115
+    records: list[dict[str, Any]] = []
+
+    def collect(recs: list[dict[str, Any]]) -> None:
+        records.extend(recs)
+        last = recs[-1]
+        print(f"  {last['teacher']:>10} seed {last['seed']}: {last['percent_unlocked']:5.1f}% "
+              f"unlocked after {last['episode']} episodes, "
+              f"{last['episode'] / max(last['total_seconds'], 1e-9):,.0f} eps/s", flush=True)
+        if sink is not None:
+            sink.writelines(json.dumps(r) + "\n" for r in recs)
+            sink.flush()
+
+    try:
+        if workers <= 1:
+            from teacher_student_env.threads import single_threaded
+
+            with single_threaded():
+                for job in jobs:
+                    collect(_job(job))
+        else:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+                os.environ[var] = "1"  # inherited by the spawned workers before numpy loads
+            ctx = mp.get_context("spawn")
+            with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_pin_threads) as pool:
+                for recs in pool.map(_job, jobs):
+                    collect(recs)
+    finally:
+        if sink is not None:
+            sink.close()
+    return records
+
+
+# ---------------------------------------------------------------------- summaries
+def _curves(records: Sequence[dict[str, Any]], config: ToyConfig, teacher: str,
+            key: str = "percent_unlocked") -> tuple[np.ndarray, np.ndarray]:
+    """Episodes ``(m,)`` and per-seed curves ``(seeds, m)`` of one (config, teacher)."""
+    runs: dict[int, list[tuple[int, float]]] = {}
+    for r in records:
+        if r["teacher"] == teacher and r["config"] == asdict(config):
+            runs.setdefault(r["seed"], []).append((r["episode"], r[key]))
+    if not runs:
+        return np.zeros(0), np.zeros((0, 0))
+    common = sorted(set.intersection(*({e for e, _ in run} for run in runs.values())))
+    curves = [[dict(run)[e] for e in common] for _, run in sorted(runs.items())]
+    return np.asarray(common), np.asarray(curves, dtype=np.float64).reshape(len(curves), -1)
+
+
+def _speed(records: Sequence[dict[str, Any]], config: ToyConfig, teacher: str) -> tuple[float, float]:
+    """Median over seeds of episodes/s of the whole loop and of teacher microseconds/episode."""
+    finals = {}
+    for r in records:
+        same = r["teacher"] == teacher and r["config"] == asdict(config)
+        if same and r["episode"] >= finals.get(r["seed"], {"episode": -1})["episode"]:
+            finals[r["seed"]] = r
+    eps = [f["episode"] / max(f["total_seconds"], 1e-12) for f in finals.values()]
+    tus = [1e6 * f["teacher_seconds"] / max(f["episode"], 1) for f in finals.values()]
+    return float(np.median(eps)), float(np.median(tus))
+
+
+def summary_table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
+                  configs: Sequence[ToyConfig], at: Sequence[int]) -> str:
+    """The printed table: one block per configuration, one row per teacher."""
+    lines = []
+    for config in configs:
+        points = [a for a in at if a <= config.episodes] or [config.episodes]
+        if config.episodes not in points:
+            points.append(config.episodes)
+        loops = {r["loop"] for r in records if r["config"] == asdict(config)}
+        lines.append(f"\n{config.label} (loop: {', '.join(sorted(loops))}); median over seeds")
+        head = ["teacher", "seeds"] + [f"%unl@{p:,}" for p in points] + [
+            "%mast", "eps/s", "teacher us/ep", "reference eps/s", "ratio", "target"]
+        rows = []
+        for t in teachers:
+            episodes, curves = _curves(records, config, t)
+            if curves.size == 0:
+                continue
+            cols = [t, str(curves.shape[0])]
+            for p in points:
+                j = int(np.searchsorted(episodes, p))
+                cols.append(f"{np.median(curves[:, j]):.1f}" if j < len(episodes) else "-")
+            _, mast = _curves(records, config, t, "percent_mastered")
+            eps, tus = _speed(records, config, t)
+            ref = REFERENCE_EPS.get(t)
+            tgt = TARGET_EPS.get(t)
+            cols += [f"{np.median(mast[:, -1]):.1f}", f"{eps:,.0f}", f"{tus:.1f}",
+                     f"{ref:,.0f}" if ref else "-", f"{eps / ref:.1f}x" if ref else "-",
+                     f"{tgt:,.0f}" if tgt else "-"]
+            rows.append(cols)
+        widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+        lines.append("  ".join(h.rjust(w) for h, w in zip(head, widths)))
+        lines.extend("  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows)
+    lines.append(
+        "\nreference: the original implementation (flowersteam/teachDeepRL) on the 2-D toy space, "
+        "10 cubes/dim, one full core of this machine kind (FACTS.md); ratio = eps/s / reference."
+    )
+    return "\n".join(lines)
+
+
+COLOURS = {"random": "grey", "oracle": "black", "riac": "tab:orange", "covar-gmm": "tab:green",
+           "alp-gmm": "tab:blue"}
+
+
+def write_figure(records: Sequence[dict[str, Any]], teachers: Sequence[str],
+                 configs: Sequence[ToyConfig], path: Path) -> bool:
+    """Median % unlocked (bold) and each run (faint) per teacher, one panel per config.
+    Returns False (and prints why) when matplotlib is not installed."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("no figure: matplotlib is missing (pip install 'teacher-student-env[plot]')")
+        return False
+    n = len(configs)
+    fig, axes = plt.subplots(1, n, figsize=(4.6 * n, 3.8), squeeze=False)
+    for ax, config in zip(axes[0], configs):
+        for t in teachers:
+            episodes, curves = _curves(records, config, t)
+            if curves.size == 0:
+                continue
+            colour = COLOURS.get(t)
+            for c in curves:
+                ax.plot(episodes, c, color=colour, alpha=0.2, linewidth=0.8)
+            ax.plot(episodes, np.median(curves, axis=0), color=colour, linewidth=2.2, label=t)
+        ax.set_title(config.label, fontsize=9)
+        ax.set_xlabel("episodes")
+        ax.set_ylim(0, 100)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("% unlocked cubes (median, runs faint)")
+    axes[0][-1].legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True
+
+
+# ---------------------------------------------------------------------- command line
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m benchmarks.toy_space",
+        description="Teachers x seeds x toy spaces (paper, Appendix A).",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Loops: 'episode' is the faithful per-episode CTS loop (headline numbers); "
+               "'chunked' uses sample_tasks/run_episodes/update_many (see the module docstring).",
+    )
+    p.add_argument("--teachers", default=",".join(ALL_TEACHERS),
+                   help="comma-separated baselines names (default: all five)")
+    p.add_argument("--seeds", type=int, default=5, help="number of seeds (default 5)")
+    p.add_argument("--first-seed", type=int, default=0, help="seeds are first-seed.. (default 0)")
+    p.add_argument("--n-dims", type=int, default=2)
+    p.add_argument("--cubes-per-dim", type=int, default=10)
+    p.add_argument("--irrelevant-dims", type=int, default=0)
+    p.add_argument("--episodes", type=int, default=20000)
+    p.add_argument("--config", action="append", default=[], metavar="K=V,...",
+                   help="a toy configuration, e.g. 'n_dims=3,episodes=50000' (repeatable; "
+                        "unset keys take the single-config flags above); default: those flags")
+    p.add_argument("--record-every", type=int, default=1000, help="episodes between records")
+    p.add_argument("--at", default="", help="episode counts for the table (default: 25%%, 50%%, "
+                                             "100%% of the first config's episodes)")
+    p.add_argument("--loop", choices=("episode", "chunked"), default="episode")
+    p.add_argument("--chunk", default="auto", help="chunk size for --loop chunked (default auto)")
+    p.add_argument("--teacher-kwargs", default="{}",
+                   help="JSON: per-teacher hyperparameters, e.g. '{\"alp-gmm\": {\"fit_rate\": 100}}'")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes (seeds in parallel)")
+    p.add_argument("--out", default="benchmarks/out/toy_space", help="output directory")
+    p.add_argument("--no-figure", action="store_true")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    args = build_parser().parse_args(argv)
+    teachers = [t.strip() for t in args.teachers.split(",") if t.strip()]
+    single = ToyConfig(args.n_dims, args.cubes_per_dim, args.irrelevant_dims, args.episodes)
+    configs = [ToyConfig.parse(c, single) for c in args.config] or [single]
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    per_teacher = json.loads(args.teacher_kwargs)
+    chunk = None if args.chunk == "auto" else int(args.chunk)
+    if args.at:
+        at = [int(a) for a in args.at.split(",")]
+    else:
+        e = configs[0].episodes
+        at = sorted({max(args.record_every, e // 4 // args.record_every * args.record_every),
+                     e // 2 // args.record_every * args.record_every, e})
+    out = Path(args.out)
+    print(f"toy space: {len(configs)} config(s) x {teachers} x seeds {seeds}, loop {args.loop}, "
+          f"{args.workers} worker(s) -> {out}", flush=True)
+    t0 = time.perf_counter()
+    records = run_all(teachers, seeds, configs, workers=args.workers, out=out,
+                      per_teacher_kwargs=per_teacher, record_every=args.record_every,
+                      loop=args.loop, chunk=chunk)
+    print(summary_table(records, teachers, configs, at))
+    print(f"\nwall time {time.perf_counter() - t0:.1f} s; records: {out / 'records.jsonl'}")
+    if not args.no_figure and write_figure(records, teachers, configs, out / "toy_space.png"):
+        print(f"figure: {out / 'toy_space.png'}")
+    return records
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
