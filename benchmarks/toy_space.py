@@ -25,11 +25,12 @@ Loops (``--loop``):
   episodes. The student's batch is exactly its sequential self; the teacher's batched calls
   draw ``k`` tasks from its *current* distribution, so this is the same process in
   distribution (not the same random stream) only while that distribution does not change
-  inside a chunk. The default chunk (``--chunk auto``) is therefore ``fit_rate`` for the GMM
-  teachers (their distribution changes only at refits, every ``fit_rate`` updates; chunks
-  start at multiples of it), 1 for RIAC and Oracle (they change after every update), and
-  ``--record-every`` for Random (it never changes). An explicit ``--chunk K`` forces ``K`` for
-  every teacher (an approximation for teachers whose distribution moves inside a chunk).
+  inside a chunk. The default, ``--chunk auto``, asks the teacher before each chunk:
+  ``Teacher.sampling_horizon()`` is the number of next tasks that come from its current
+  distribution (ALP-GMM and Covar-GMM: tasks left until the next refit; Oracle: until the end
+  of its 50-episode block; RIAC: 1; Random: ``None``, unlimited), capped at the next record
+  point. An explicit ``--chunk K`` forces chunks of ``K`` starting at multiples of ``K`` for
+  every teacher (an approximation wherever the distribution moves inside a chunk).
 
 Example (the recorded target experiment)::
 
@@ -94,14 +95,15 @@ class ToyConfig:
         return cls(**values)
 
 
-def default_chunk(teacher: Any, name: str, record_every: int) -> int:
-    """The chunk size of ``--loop chunked --chunk auto`` for a teacher (see module doc)."""
-    if name == "random":
-        return record_every
-    fit_rate = getattr(teacher, "fit_rate", None)
-    if isinstance(fit_rate, (int, np.integer)) and fit_rate > 0:
-        return int(fit_rate)
-    return 1
+def auto_chunk(teacher: Any, remaining: int) -> int:
+    """Episodes the next chunk of ``--chunk auto`` may hold: the teacher's
+    ``sampling_horizon()`` (tasks left from its current distribution; ``None`` = it never
+    changes), capped by ``remaining``; 1 for a teacher without the method."""
+    horizon_fn = getattr(teacher, "sampling_horizon", None)
+    horizon = horizon_fn() if horizon_fn is not None else 1
+    if horizon is None:
+        return remaining
+    return max(1, min(int(horizon), remaining))
 
 
 def make_baseline(name: str, task_space: Any, seed: int, **kwargs: Any) -> Any:
@@ -134,14 +136,12 @@ def run_one(
     student = ToyStudent(config.n_dims, config.cubes_per_dim, config.irrelevant_dims, seed=seed)
     make = factory or make_baseline
     teacher = make(teacher_name, student.task_space, seed, **(teacher_kwargs or {}))
-    if loop == "chunked":
-        chunk = default_chunk(teacher, teacher_name, record_every) if chunk is None else int(chunk)
-        if chunk < 1:
-            raise ValueError(f"chunk must be >= 1; got {chunk}")
-    else:
+    if loop == "episode":
         chunk = 1
+    elif chunk is not None and int(chunk) < 1:
+        raise ValueError(f"chunk must be >= 1 or None (auto); got {chunk}")
     base = {"teacher": teacher_name, "seed": seed, "config": asdict(config), "loop": loop,
-            "chunk": chunk}
+            "chunk": "auto" if chunk is None else int(chunk)}
     records: list[dict[str, Any]] = []
     t_teacher = 0.0
     t_total = 0.0
@@ -170,8 +170,11 @@ def run_one(
             ep = stop
         else:
             while ep < stop:
-                n = min(chunk - ep % chunk, stop - ep)  # chunks start at multiples of chunk
                 t0 = clock()
+                if chunk is None:
+                    n = auto_chunk(teacher, stop - ep)
+                else:  # fixed chunks start at multiples of chunk
+                    n = min(chunk - ep % chunk, stop - ep)
                 tasks = teacher.sample_tasks(n)
                 t1 = clock()
                 rewards = student.run_episodes(tasks)

@@ -305,10 +305,12 @@ def test_vector_state_round_trip_and_bad_input():
 class _Uniform:
     """A stand-in teacher: uniform draws, records the sizes of its batched calls."""
 
-    def __init__(self, task_space, seed, fit_rate=None):
+    def __init__(self, task_space, seed, fit_rate=250):
         self.space, self.rng, self.sizes, self.n = task_space, np.random.default_rng(seed), [], 0
-        if fit_rate is not None:
-            self.fit_rate = fit_rate
+        self.fit_rate = fit_rate
+
+    def sampling_horizon(self):
+        return self.fit_rate - self.n % self.fit_rate
 
     def sample_task(self):
         return self.rng.random(self.space.shape[0])
@@ -336,6 +338,10 @@ def test_toy_benchmark_records_and_chunks_aligned_to_refits(tmp_path):
     cfg = toy_space.ToyConfig(n_dims=2, cubes_per_dim=6, episodes=1300)
     recs = toy_space.run_one("x", 0, cfg, record_every=300, loop="chunked",
                              teacher_kwargs={"fit_rate": 250}, factory=factory)
+    fixed = toy_space.run_one("x", 2, cfg, record_every=1000, loop="chunked", chunk=400,
+                              factory=factory)
+    assert made[1].sizes == [400, 400, 200, 200, 100] and fixed[-1]["chunk"] == 400
+    assert recs[-1]["chunk"] == "auto"
     assert [r["episode"] for r in recs] == [0, 300, 600, 900, 1200, 1300]
     assert made[0].n == 1300 and sum(made[0].sizes) == 1300
     bounds = set(np.cumsum(made[0].sizes).tolist())
@@ -345,6 +351,6 @@ def test_toy_benchmark_records_and_chunks_aligned_to_refits(tmp_path):
                              "percent_mastered", "teacher_seconds", "total_seconds"}
     assert recs[-1]["config"]["cubes_per_dim"] == 6
     ep = toy_space.run_one("x", 1, cfg, record_every=1000, loop="episode", factory=factory)
-    assert made[1].n == 1300 and made[1].sizes == []
+    assert made[2].n == 1300 and made[2].sizes == []
     table = toy_space.summary_table(recs + ep, ["x"], [cfg], [600])
     assert "%unl@600" in table and "x" in table
