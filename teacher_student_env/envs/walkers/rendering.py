@@ -26,7 +26,7 @@ _LIDAR = (1.0, 0.0, 0.0)
 
 
 def _rgb(c: Sequence[float]) -> tuple[int, int, int]:
-    return (int(round(255 * c[0])), int(round(255 * c[1])), int(round(255 * c[2])))
+    return (round(255 * c[0]), round(255 * c[1]), round(255 * c[2]))
 
 
 class WalkerRenderer:

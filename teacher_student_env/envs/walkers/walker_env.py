@@ -35,7 +35,8 @@ x, world units), ``episode_return`` (sum of rewards so far), ``mastered`` (``epi
 
 from __future__ import annotations
 
-from typing import Any
+import math
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
@@ -74,7 +75,7 @@ class WalkerTrackEnv(ParametricEnv):
             walker) or ``"human"`` (a pygame window).
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": FPS}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": FPS}
     mastered_threshold = MASTERED_THRESHOLD
     max_episode_steps = MAX_EPISODE_STEPS
 
@@ -240,7 +241,7 @@ class WalkerTrackEnv(ParametricEnv):
         total = 0.0
         for v in clipped:
             total += v if v >= 0.0 else -v
-        if total != total:
+        if math.isnan(total):
             raise ValueError(f"action must not contain NaN; got {vals}")
         obs, reward, terminated = self._advance(clipped, self.morphology.torque_penalty * total)
         self._steps += 1
