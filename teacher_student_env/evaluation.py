@@ -1,0 +1,206 @@
+"""The paper's evaluation protocol: a fixed test set of tasks and the % of them mastered.
+
+A :class:`TestSet` is a fixed array of tasks in a task space, drawn uniformly
+(:meth:`TestSet.uniform`, the paper's 50 tasks for Stump Tracks) or laid on a grid
+(:meth:`TestSet.grid`), saved and loaded as plain JSON. :func:`evaluate` plays each task once
+with the student's deterministic policy and no learning (the student's ``evaluate``) and
+reports each return and the share above the mastery threshold (230 for the walkers).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from .serialization import load_json, save_json
+from .spaces import as_task_space, check_tasks, task_space_from_dict, task_space_to_dict
+
+__all__ = ["TestSet", "Evaluation", "evaluate", "DEFAULT_THRESHOLD"]
+
+#: Return above which a walker task counts as mastered (the paper's 230).
+DEFAULT_THRESHOLD = 230.0
+
+_FORMAT = "teacher_student_env.TestSet"
+
+
+@dataclass(frozen=True, eq=False)
+class TestSet:
+    """A fixed set of tasks (float64, shape ``(n, d)``) inside ``task_space``.
+
+    Build with :meth:`uniform` or :meth:`grid` (or directly from an array of tasks, which are
+    validated against the space). ``kind`` and ``params`` record how it was made.
+    """
+
+    __test__ = False  # not a pytest test class despite the name
+
+    task_space: spaces.Box
+    tasks: np.ndarray
+    kind: str = "custom"
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        space = as_task_space(self.task_space)
+        tasks = check_tasks(self.tasks, space, "tasks")
+        if tasks.shape[0] == 0:
+            raise ValueError("a test set needs at least one task")
+        tasks.setflags(write=False)
+        object.__setattr__(self, "task_space", space)
+        object.__setattr__(self, "tasks", tasks)
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def uniform(cls, task_space: spaces.Box, n: int = 50, *, seed: int | None = None) -> TestSet:
+        """``n`` tasks drawn uniformly in the task space from ``np.random.default_rng(seed)``."""
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n must be an int >= 1; got {n!r}")
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
+        ):
+            raise ValueError(f"seed must be a non-negative int or None; got {seed!r}")
+        space = as_task_space(task_space)
+        rng = np.random.default_rng(seed)
+        tasks = rng.uniform(space.low, space.high, size=(int(n), space.shape[0]))
+        return cls(space, tasks, "uniform", {"n": int(n), "seed": None if seed is None else int(seed)})
+
+    @classmethod
+    def grid(cls, task_space: spaces.Box, per_dim: int = 10) -> TestSet:
+        """A regular grid of ``per_dim ** d`` tasks: per dimension ``per_dim`` evenly spaced
+        values from ``low`` to ``high`` inclusive (the centre when ``per_dim == 1``). Rows are
+        in C order (the last dimension varies fastest)."""
+        if isinstance(per_dim, bool) or not isinstance(per_dim, (int, np.integer)) or per_dim < 1:
+            raise ValueError(f"per_dim must be an int >= 1; got {per_dim!r}")
+        space = as_task_space(task_space)
+        d = space.shape[0]
+        if per_dim**d > 10_000_000:
+            raise ValueError(f"per_dim={per_dim} in {d} dimensions makes {per_dim**d} tasks (max 1e7)")
+        if per_dim == 1:
+            axes = [np.array([(lo + hi) / 2.0]) for lo, hi in zip(space.low, space.high)]
+        else:
+            axes = [np.linspace(lo, hi, int(per_dim)) for lo, hi in zip(space.low, space.high)]
+        tasks = np.array(list(itertools.product(*axes)), dtype=np.float64).reshape(-1, d)
+        return cls(space, tasks, "grid", {"per_dim": int(per_dim)})
+
+    # ------------------------------------------------------------------ plain data
+    def __len__(self) -> int:
+        return int(self.tasks.shape[0])
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data: ``{"format", "task_space", "kind", "params", "tasks"}``."""
+        return {
+            "format": _FORMAT,
+            "task_space": task_space_to_dict(self.task_space),
+            "kind": self.kind,
+            "params": dict(self.params),
+            "tasks": self.tasks.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TestSet:
+        """Inverse of :meth:`to_dict`; ValueError if ``data`` is not a test set."""
+        if not isinstance(data, dict) or data.get("format") != _FORMAT:
+            raise ValueError("not a TestSet dict (missing or wrong 'format')")
+        try:
+            space = task_space_from_dict(data["task_space"])
+            return cls(space, np.asarray(data["tasks"], dtype=np.float64), str(data["kind"]),
+                       dict(data.get("params") or {}))
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"corrupt TestSet dict: {exc!r}") from None
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the test set as JSON (atomically)."""
+        save_json(path, self.to_dict())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> TestSet:
+        """Read a test set written by :meth:`save`; ValueError naming the file if it is not one."""
+        data = load_json(path)
+        try:
+            return cls.from_dict(data)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, TestSet):
+            return NotImplemented
+        return (
+            task_space_to_dict(self.task_space) == task_space_to_dict(other.task_space)
+            and np.array_equal(self.tasks, other.tasks)
+        )
+
+    def __repr__(self) -> str:
+        return f"TestSet(kind={self.kind!r}, n={len(self)}, d={self.task_space.shape[0]}, params={self.params})"
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The result of :func:`evaluate`.
+
+    Attributes
+    ----------
+    tasks:
+        The test set's tasks, shape ``(n, d)``.
+    returns:
+        Each task's episodic return, shape ``(n,)``.
+    threshold:
+        A task is mastered when its return is strictly above this.
+    """
+
+    tasks: np.ndarray
+    returns: np.ndarray
+    threshold: float
+
+    @property
+    def mastered(self) -> np.ndarray:
+        """Boolean mask of the mastered tasks, shape ``(n,)``."""
+        return self.returns > self.threshold
+
+    @property
+    def percent_mastered(self) -> float:
+        """Share of the test set mastered, in percent (0 to 100)."""
+        return float(100.0 * np.mean(self.mastered))
+
+    @property
+    def mean_return(self) -> float:
+        """Mean episodic return over the test set."""
+        return float(np.mean(self.returns))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for logs: returns, threshold, percent_mastered, mean_return."""
+        return {
+            "returns": [float(r) for r in self.returns],
+            "threshold": float(self.threshold),
+            "percent_mastered": self.percent_mastered,
+            "mean_return": self.mean_return,
+        }
+
+
+def evaluate(student: Any, test_set: TestSet, threshold: float = DEFAULT_THRESHOLD) -> Evaluation:
+    """Play every task of ``test_set`` once with ``student.evaluate`` (deterministic policy,
+    no learning; the student's state is unchanged by the protocol) and score the returns.
+
+    Raises ValueError when the test set does not fit the student's task space or the
+    student returns the wrong number of (finite) returns.
+    """
+    if not isinstance(test_set, TestSet):
+        raise ValueError(f"test_set must be a TestSet; got {type(test_set).__name__}")
+    try:
+        thr = float(threshold)
+    except (TypeError, ValueError):
+        raise ValueError(f"threshold must be a finite number; got {threshold!r}") from None
+    if not np.isfinite(thr):
+        raise ValueError(f"threshold must be a finite number; got {threshold!r}")
+    space = getattr(student, "task_space", None)
+    tasks = test_set.tasks
+    if space is not None:
+        tasks = check_tasks(tasks, as_task_space(space), "test_set.tasks")
+    returns = np.asarray(student.evaluate(tasks.copy()), dtype=np.float64)
+    if returns.shape != (tasks.shape[0],) or not np.all(np.isfinite(returns)):
+        raise ValueError(
+            f"student.evaluate must return {tasks.shape[0]} finite returns; got shape {returns.shape}"
+        )
+    return Evaluation(tasks=test_set.tasks, returns=returns, threshold=thr)
