@@ -1,0 +1,176 @@
+"""The benchmark driver behind ``tse bench``: expand, sort out what is missing, execute, check.
+
+:func:`run_experiment` expands an experiment at a scale into runs, writes (or checks)
+``DIR/experiment.json``, classifies every run (done, partial, corrupt, missing, locked),
+hands the unfinished ones to an executor, prints overall progress as runs finish, and finally
+re-reads every result file itself (the executors' word is not taken for it).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from ..serialization import atomic_write_text
+from .executors import make_executor
+from .spec import Experiment, RunSpec, load_experiment
+from .store import RunDir
+
+__all__ = ["BenchSummary", "plan", "run_experiment"]
+
+
+class BenchSummary(dict):
+    """Counts and lists returned by :func:`run_experiment`: ``total``, ``done`` (valid results
+    after this call), ``ran`` (executed now), ``skipped`` (already done before), ``locked``
+    (held by another process), ``failed`` (run ids with messages), ``resumed`` (run ids),
+    ``wall_s``."""
+
+    @property
+    def ok(self) -> bool:
+        return not self["failed"]
+
+
+def _experiment_doc(exp: Experiment, scale: float, specs: Sequence[RunSpec]) -> dict[str, Any]:
+    return {
+        "name": exp.name,
+        "kind": exp.kind,
+        "metric": exp.metric,
+        "scale": scale,
+        "source": exp.source,
+        "description": exp.description,
+        "paper": exp.paper,
+        "extra": exp.extra,
+        "configs": [
+            {"id": c["id"], "group": c.get("group", c["id"])} for c in exp.configs
+        ],
+        "teachers": list(dict.fromkeys(s.teacher for s in specs)),
+        "n_runs": len(specs),
+    }
+
+
+def write_experiment_doc(out: Path, exp: Experiment, scale: float, specs: Sequence[RunSpec]) -> None:
+    """Write ``out/experiment.json``, or check it: a directory holds one experiment at one
+    scale (ValueError otherwise); teachers and seeds may be added later."""
+    path = out / "experiment.json"
+    doc = _experiment_doc(exp, scale, specs)
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old.get("name") != exp.name or float(old.get("scale", -1)) != float(scale):
+            raise ValueError(
+                f"{out} holds experiment {old.get('name')!r} at scale {old.get('scale')}; "
+                f"use another --out for {exp.name!r} at scale {scale}"
+            )
+        doc["teachers"] = list(dict.fromkeys([*old.get("teachers", []), *doc["teachers"]]))
+        doc["n_runs"] = max(doc["n_runs"], int(old.get("n_runs", 0)))
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps(doc, indent=1))
+
+
+def plan(specs: Sequence[RunSpec], out: str | os.PathLike) -> dict[str, list[RunSpec]]:
+    """Classify runs by :meth:`RunDir.status` (``done``, ``partial``, ``corrupt``,
+    ``missing``) plus ``locked`` for unfinished runs whose lock is held now."""
+    groups: dict[str, list[RunSpec]] = {k: [] for k in ("done", "partial", "corrupt", "missing", "locked")}
+    for s in specs:
+        rd = RunDir(out, s)
+        st = rd.status()
+        if st != "done" and rd.path.exists() and rd.is_locked():
+            st = "locked"
+        groups[st].append(s)
+    return groups
+
+
+def run_experiment(
+    experiment: str | Experiment,
+    out: str | os.PathLike,
+    *,
+    scale: float = 1.0,
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    teachers: Sequence[str] | None = None,
+    seeds: int | None = None,
+    configs: Sequence[str] | None = None,
+    imports: Sequence[str] = (),
+    log: Callable[[str], None] | None = None,
+) -> BenchSummary:
+    """Run every missing run of ``experiment`` at ``scale`` into ``out``.
+
+    Finished runs are skipped, partial ones resumed, corrupt ones redone, runs locked by
+    another process left to it. ``teachers`` replaces the experiment's list (any registered
+    name; ``imports`` names modules or ``.py`` files that register them, imported here and in
+    every worker). ``executor`` is ``"local"`` (process pool of ``workers``), ``"ray"``
+    (``address`` of a cluster, None for a local Ray) or ``"inline"``.
+    """
+    log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
+    out = Path(out)
+    specs = exp.expand(scale, teachers=teachers, seeds=seeds, configs=configs)
+    from .runner import import_user_modules
+
+    import_user_modules(imports)
+    _check_teachers({s.teacher for s in specs})
+    write_experiment_doc(out, exp, scale, specs)
+    groups = plan(specs, out)
+    todo = groups["partial"] + groups["corrupt"] + groups["missing"]
+    log(
+        f"[tse bench] {exp.name} at scale {scale:g}: {len(specs)} runs "
+        f"({len({s.condition_id for s in specs})} conditions x seeds); "
+        + ", ".join(f"{k} {len(v)}" for k, v in groups.items() if v)
+    )
+    summary = BenchSummary(
+        total=len(specs), done=0, ran=0, skipped=len(groups["done"]), locked=[s.run_id for s in groups["locked"]],
+        failed={}, resumed=[], wall_s=0.0,
+    )
+    t0 = time.time()
+    n_done = len(groups["done"])
+    if todo:
+        ex = make_executor(executor, workers=workers, address=address)
+        for k, outcome in enumerate(ex.run(todo, str(out), list(imports)), start=1):
+            if outcome.status in ("done", "already-done"):
+                n_done += 1
+                summary["ran"] += outcome.status == "done"
+            elif outcome.status == "locked":
+                summary["locked"].append(outcome.run_id)
+            else:
+                summary["failed"][outcome.run_id] = outcome.message
+            if outcome.resumed_from:
+                summary["resumed"].append(outcome.run_id)
+            extra = f" (resumed from {outcome.resumed_from})" if outcome.resumed_from else ""
+            msg = f": {outcome.message}" if outcome.status == "failed" else ""
+            log(
+                f"[tse bench] [{k}/{len(todo)}] {outcome.run_id} {outcome.status} in "
+                f"{outcome.wall_s:.1f}s{extra}{msg} | {n_done}/{len(specs)} done, "
+                f"elapsed {time.time() - t0:.0f}s"
+            )
+    # the driver checks the result files itself
+    final = Counter(RunDir(out, s).status() for s in specs)
+    summary["done"] = final["done"]
+    summary["wall_s"] = time.time() - t0
+    for s in specs:
+        st = RunDir(out, s).status()
+        if st != "done" and s.run_id not in summary["failed"] and s.run_id not in summary["locked"]:
+            summary["failed"][s.run_id] = f"no valid result after the run (status {st})"
+    log(
+        f"[tse bench] {summary['done']}/{len(specs)} runs done ({summary['ran']} ran now, "
+        f"{summary['skipped']} were done, {len(summary['locked'])} locked by another process, "
+        f"{len(summary['failed'])} failed) in {summary['wall_s']:.0f}s; results in {out}"
+    )
+    return summary
+
+
+def _check_teachers(names: set[str]) -> None:
+    """Fail early, naming the registered teachers, when a name is unknown."""
+    import baselines
+
+    unknown = sorted(n for n in names if n not in baselines.default_registry)
+    if unknown:
+        raise ValueError(
+            f"unknown teacher(s) {unknown}; registered: {baselines.names()} "
+            "(register yours with baselines.register and pass its module with --import)"
+        )

@@ -1,0 +1,164 @@
+"""Executors: where runs execute. Inline (this process), local (a process pool), Ray.
+
+Every executor calls the same :func:`~teacher_student_env.experiments.runner.execute_run` per
+run, which takes the run's lock, skips a finished run, resumes a partial one and writes the
+checked result into the shared output directory; executors only differ in where that call
+happens. Each yields one :class:`Outcome` per run as runs finish.
+
+* ``inline``: in the calling process, one run after another (tests, debugging, a teacher
+  registered only in this process).
+* ``local`` (default): a ``spawn`` process pool with ``workers`` processes (default: the
+  number of cores), one run per worker at a time; each worker is pinned to one BLAS/OpenMP
+  thread: ``OMP_NUM_THREADS`` & co. are set to 1 in the environment the workers are spawned
+  with (so before numpy or torch are imported there), the worker's initializer applies
+  ``threadpoolctl.threadpool_limits(1)``, and student runs call ``torch.set_num_threads(1)``.
+* ``ray``: see :mod:`teacher_student_env.experiments.ray_executor`.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import multiprocessing as mp
+import os
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from .spec import RunSpec
+
+__all__ = ["THREAD_ENV_VARS", "InlineExecutor", "LocalExecutor", "Outcome", "make_executor"]
+
+#: Environment variables that size BLAS / OpenMP thread pools; set to "1" in workers.
+THREAD_ENV_VARS = (
+    "OMP_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "BLIS_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+)
+
+EXECUTORS = ("inline", "local", "ray")
+
+
+@dataclass
+class Outcome:
+    """What happened to one run.
+
+    ``status``: ``"done"`` (ran now and wrote a valid result), ``"already-done"`` (a valid
+    result was there), ``"locked"`` (another process holds the run: skipped), ``"failed"``
+    (an exception; ``message`` holds its summary, the traceback is in the run's
+    ``error.txt``).
+    """
+
+    run_id: str
+    status: str
+    message: str = ""
+    wall_s: float = 0.0
+    resumed_from: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+@contextlib.contextmanager
+def pinned_thread_env(threads: int = 1) -> Iterator[None]:
+    """Set :data:`THREAD_ENV_VARS` to ``threads`` for the ``with`` block (then restore)."""
+    old = {k: os.environ.get(k) for k in THREAD_ENV_VARS}
+    os.environ.update({k: str(threads) for k in THREAD_ENV_VARS})
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _worker_init(imports: Sequence[str]) -> None:
+    """Initializer of a pool worker: one BLAS thread, the user's modules imported."""
+    for k in THREAD_ENV_VARS:
+        os.environ[k] = "1"
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+    from .runner import import_user_modules
+
+    import_user_modules(imports)
+
+
+class InlineExecutor:
+    """Runs in this process, one after another."""
+
+    name = "inline"
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = 1
+
+    def run(
+        self, specs: Sequence[RunSpec], out_dir: str, imports: Sequence[str] = ()
+    ) -> Iterator[Outcome]:
+        from .runner import execute_run, import_user_modules
+
+        import_user_modules(imports)
+        for spec in specs:
+            yield Outcome(**execute_run(spec.to_dict(), str(out_dir), list(imports)))
+
+
+class LocalExecutor:
+    """A ``spawn`` process pool of ``workers`` processes (default: ``os.cpu_count()``)."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None) -> None:
+        n = workers if workers is not None else (os.cpu_count() or 1)
+        if not isinstance(n, int) or n < 1:
+            raise ValueError(f"workers must be an int >= 1; got {workers!r}")
+        self.workers = n
+
+    def run(
+        self, specs: Sequence[RunSpec], out_dir: str, imports: Sequence[str] = ()
+    ) -> Iterator[Outcome]:
+        from .runner import execute_run
+
+        if not specs:
+            return
+        ctx = mp.get_context("spawn")
+        n = min(self.workers, len(specs))
+        with pinned_thread_env(1):
+            pool = cf.ProcessPoolExecutor(
+                max_workers=n, mp_context=ctx, initializer=_worker_init, initargs=(list(imports),)
+            )
+        with pool:
+            # the thread variables stay set while workers may still be spawned (on demand)
+            with pinned_thread_env(1):
+                futures = {
+                    pool.submit(execute_run, s.to_dict(), str(out_dir), list(imports)): s
+                    for s in specs
+                }
+            start = time.time()
+            for fut in cf.as_completed(futures):
+                spec = futures[fut]
+                try:
+                    yield Outcome(**fut.result())
+                except Exception as exc:  # noqa: BLE001 - a worker died (killed, out of memory)
+                    yield Outcome(
+                        spec.run_id, "failed", f"{type(exc).__name__}: {exc}", time.time() - start
+                    )
+
+
+def make_executor(name: str = "local", *, workers: int | None = None, address: str | None = None):
+    """An executor by name: ``"inline"``, ``"local"`` or ``"ray"`` (``address``: a Ray
+    cluster's address, e.g. ``"auto"`` or ``"ray://head:10001"``; None starts a local Ray)."""
+    if name == "inline":
+        return InlineExecutor(workers)
+    if name == "local":
+        return LocalExecutor(workers)
+    if name == "ray":
+        from .ray_executor import RayExecutor
+
+        return RayExecutor(workers=workers, address=address)
+    raise ValueError(f"executor must be one of {EXECUTORS}; got {name!r}")

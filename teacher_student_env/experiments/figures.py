@@ -1,0 +1,315 @@
+"""The paper's figures from a results directory, as PNG (matplotlib, imported lazily).
+
+* :func:`plot_learning_curves`: % mastered vs environment steps, mean and standard error over
+  seeds, one panel per config (Figures 3, 5 left, 10);
+* :func:`plot_toy_medians`: median % unlocked vs episodes with every run faint, one panel per
+  config, panels in rows by group (Appendix A, Figure 6);
+* :func:`plot_final_boxplots`: final performance per teacher, one panel per config (Figures 9, 11);
+* :func:`plot_snapshots`: tasks sampled after chosen episode counts coloured by ALP, with the
+  GMM teachers' ellipses, RIAC's regions, Oracle's window (Figures 2 a-c, 7, 8), drawn from
+  each teacher's documented ``snapshot()`` (keys ``means``/``covariances``/``weights``,
+  ``regions``, ``window``);
+* :func:`plot_test_map`: the test set's tasks, mastered (green) or not (red) at the end of a
+  run (Figures 2 d, 5 right).
+
+Task spaces of more than two dimensions are shown on their first two dimensions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..serialization import from_plain
+from .analysis import ResultSet, aligned_curves, final_values, mean_sem
+
+__all__ = [
+    "COLOURS",
+    "plot_final_boxplots",
+    "plot_learning_curves",
+    "plot_snapshots",
+    "plot_test_map",
+    "plot_toy_medians",
+    "representative_run",
+]
+
+#: Teacher colours (the paper's: Random grey, Oracle black, RIAC orange, Covar-GMM green,
+#: ALP-GMM blue); other teachers get the default cycle.
+COLOURS = {
+    "random": "grey",
+    "oracle": "black",
+    "riac": "tab:orange",
+    "covar-gmm": "tab:green",
+    "alp-gmm": "tab:blue",
+}
+
+
+def _plt():
+    try:
+        import matplotlib
+    except ImportError:  # pragma: no cover - depends on the installation
+        raise ImportError(
+            "figures need matplotlib: pip install 'teacher-student-env[plot]'"
+        ) from None
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _colour(teacher: str, i: int) -> str:
+    return COLOURS.get(teacher, f"C{(i + 4) % 10}")
+
+
+def _grid(n: int, max_cols: int = 3) -> tuple[int, int]:
+    cols = min(n, max_cols)
+    return math.ceil(n / cols), cols
+
+
+def _xlabel(rs: ResultSet) -> str:
+    return "environment steps" if rs.x_name == "env_steps" else "episodes"
+
+
+def _metric_label(rs: ResultSet) -> str:
+    return {"percent_mastered": "% mastered test tasks", "percent_unlocked": "% unlocked cubes"}.get(
+        rs.metric, rs.metric
+    )
+
+
+def plot_learning_curves(rs: ResultSet, path: str | Path) -> Path:
+    """Mean and standard error over seeds of the metric per teacher; a panel per config."""
+    plt = _plt()
+    cids = rs.config_ids
+    rows, cols = _grid(len(cids))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 3.8 * rows), squeeze=False)
+    for ax, cid in zip(axes.flat, cids):
+        for i, t in enumerate(rs.teachers):
+            runs = rs.select(cid, t)
+            if not runs:
+                continue
+            x, Y = aligned_curves(runs)
+            m, se = mean_sem(Y)
+            c = _colour(t, i)
+            ax.plot(x, m, color=c, linewidth=2, label=f"{t} (n={len(runs)})")
+            ax.fill_between(x, m - se, m + se, color=c, alpha=0.25, linewidth=0)
+        ax.set_title(cid)
+        ax.set_xlabel(_xlabel(rs))
+        ax.set_ylabel(f"{_metric_label(rs)} (mean ± s.e.)")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(cids):]:
+        ax.set_visible(False)
+    fig.suptitle(f"{rs.experiment.get('name', '')}: learning curves")
+    return _save(fig, path, plt)
+
+
+def plot_toy_medians(rs: ResultSet, path: str | Path) -> Path:
+    """Median over seeds (bold) and every run (faint) per teacher; panels in rows by group."""
+    plt = _plt()
+    cids = rs.config_ids
+    groups: dict[str, list[str]] = {}
+    for cid in cids:
+        groups.setdefault(rs.group_of(cid), []).append(cid)
+    n_rows = len(groups)
+    n_cols = max(len(v) for v in groups.values())
+    fig, axes = plt.subplots(n_rows, n_cols, figsize=(4.4 * n_cols, 3.5 * n_rows), squeeze=False)
+    for r, (group, members) in enumerate(groups.items()):
+        for c in range(n_cols):
+            ax = axes[r][c]
+            if c >= len(members):
+                ax.set_visible(False)
+                continue
+            cid = members[c]
+            for i, t in enumerate(rs.teachers):
+                runs = rs.select(cid, t)
+                if not runs:
+                    continue
+                x, Y = aligned_curves(runs)
+                col = _colour(t, i)
+                for row in Y:
+                    ax.plot(x, row, color=col, alpha=0.15, linewidth=0.7)
+                ax.plot(x, np.median(Y, axis=0), color=col, linewidth=2.2, label=f"{t} (n={len(runs)})")
+            ax.set_title(cid if group == cid else f"{group}: {cid}", fontsize=9)
+            ax.set_xlabel(_xlabel(rs))
+            ax.set_ylim(0, 100)
+            ax.grid(alpha=0.3)
+            if c == 0:
+                ax.set_ylabel(f"{_metric_label(rs)} (median)")
+    axes[0][0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("toy space (Appendix A): median, each run faint")
+    return _save(fig, path, plt)
+
+
+def plot_final_boxplots(rs: ResultSet, path: str | Path) -> Path:
+    """Box plots of the final metric per teacher (median line, quartile box, 1.5 IQR
+    whiskers, outliers); a panel per config."""
+    plt = _plt()
+    cids = rs.config_ids
+    rows, cols = _grid(len(cids))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 3.8 * rows), squeeze=False)
+    for ax, cid in zip(axes.flat, cids):
+        teachers = [t for t in rs.teachers if final_values(rs, cid, t).size]
+        data = [final_values(rs, cid, t) for t in teachers]
+        bp = ax.boxplot(data, whis=1.5, patch_artist=True, medianprops={"color": "gold", "linewidth": 2})
+        ax.set_xticks(range(1, len(teachers) + 1), teachers, rotation=30, fontsize=8)
+        for patch, t in zip(bp["boxes"], teachers):
+            patch.set_facecolor(_colour(t, rs.teachers.index(t)))
+            patch.set_alpha(0.5)
+        ax.set_title(cid)
+        ax.set_ylabel(f"final {_metric_label(rs)}")
+        ax.grid(alpha=0.3, axis="y")
+    for ax in list(axes.flat)[len(cids):]:
+        ax.set_visible(False)
+    fig.suptitle(f"{rs.experiment.get('name', '')}: final performance")
+    return _save(fig, path, plt)
+
+
+def representative_run(rs: ResultSet, config_id: str, teacher: str):
+    """The run whose final metric is the median of its condition (lowest seed on ties)."""
+    runs = rs.select(config_id, teacher)
+    if not runs:
+        return None
+    finals = np.asarray([r.final for r in runs])
+    target = np.sort(finals)[(len(finals) - 1) // 2]
+    return runs[int(np.flatnonzero(finals == target)[0])]
+
+
+def _bounds(run) -> tuple[np.ndarray, np.ndarray] | None:
+    cfg = run.spec.config
+    b = cfg.get("env", {}).get("kwargs", {}).get("task_bounds")
+    if b is not None:
+        arr = np.asarray(b, dtype=np.float64)
+        return arr[:, 0], arr[:, 1]
+    if "toy" in cfg:
+        d = int(cfg["toy"]["n_dims"]) + int(cfg["toy"].get("irrelevant_dims", 0))
+        return np.zeros(d), np.ones(d)
+    return None
+
+
+def _draw_teacher_state(ax, snap: dict[str, Any], lo: np.ndarray, hi: np.ndarray) -> None:
+    """Ellipses, regions or window of a teacher snapshot, on dimensions 0 and 1."""
+    from matplotlib.patches import Ellipse, Rectangle
+
+    space = snap.get("space", "task")  # GMMs may live on the normalised [-1, 1]^d space
+
+    def to_task(points: np.ndarray) -> np.ndarray:
+        if space == "normalised":
+            return lo[:2] + (points + 1.0) * 0.5 * (hi[:2] - lo[:2])
+        return points
+
+    if "means" in snap and "covariances" in snap:
+        means = np.asarray(snap["means"], dtype=np.float64)
+        covs = np.asarray(snap["covariances"], dtype=np.float64)
+        weights = np.asarray(snap.get("weights", np.ones(len(means))), dtype=np.float64)
+        scale = (hi[:2] - lo[:2]) / 2.0 if space == "normalised" else np.ones(2)
+        for mu, cov, w in zip(means, covs, weights):
+            c2 = cov[:2, :2] * np.outer(scale, scale)
+            vals, vecs = np.linalg.eigh(c2)
+            vals = np.clip(vals, 1e-12, None)
+            angle = math.degrees(math.atan2(vecs[1, -1], vecs[0, -1]))
+            centre = to_task(mu[None, :2])[0]
+            ax.add_patch(
+                Ellipse(centre, 2 * 2 * math.sqrt(vals[-1]), 2 * 2 * math.sqrt(vals[0]), angle=angle,
+                        fill=False, edgecolor="tab:red", linewidth=0.6 + 3 * float(w))
+            )
+    if "regions" in snap:
+        for reg in snap["regions"]:
+            low = np.asarray(reg.get("low", reg.get("bounds", [[0, 0], [0, 0]])[0]), dtype=np.float64)
+            high = np.asarray(reg.get("high", reg.get("bounds", [[0, 0], [0, 0]])[1]), dtype=np.float64)
+            ax.add_patch(
+                Rectangle(low[:2], *(high[:2] - low[:2]), fill=False, edgecolor="black", linewidth=0.8)
+            )
+    if "window" in snap:
+        w = snap["window"]
+        low = np.asarray(w.get("low") if isinstance(w, dict) else w[0], dtype=np.float64)
+        high = np.asarray(w.get("high") if isinstance(w, dict) else w[1], dtype=np.float64)
+        ax.add_patch(
+            Rectangle(low[:2], *(high[:2] - low[:2]), fill=False, edgecolor="tab:blue", linewidth=2)
+        )
+
+
+def plot_snapshots(rs: ResultSet, path: str | Path, config_id: str, teachers: Sequence[str] | None = None) -> Path | None:
+    """One row per teacher (its representative run), one column per snapshot episode count:
+    the next tasks sampled, coloured by ALP, over the teacher's state. None if no snapshots."""
+    plt = _plt()
+    rows = []
+    for t in teachers or rs.teachers:
+        run = representative_run(rs, config_id, t)
+        if run is not None and run.payload.get("snapshots"):
+            rows.append((t, run))
+    if not rows:
+        return None
+    n_cols = max(len(run.payload["snapshots"]) for _, run in rows)
+    fig, axes = plt.subplots(len(rows), n_cols, figsize=(3.4 * n_cols, 3.0 * len(rows)), squeeze=False)
+    for r, (t, run) in enumerate(rows):
+        b = _bounds(run)
+        for c in range(n_cols):
+            ax = axes[r][c]
+            snaps = run.payload["snapshots"]
+            if c >= len(snaps):
+                ax.set_visible(False)
+                continue
+            s = snaps[c]
+            tasks = np.asarray(s.get("tasks", []), dtype=np.float64).reshape(-1, b[0].size if b else 2)
+            alp = np.asarray(s.get("alp", []), dtype=np.float64)
+            if tasks.size:
+                sc = ax.scatter(tasks[:, 0], tasks[:, 1], c=alp, cmap="viridis", s=8,
+                                vmin=0, vmax=max(float(alp.max()) if alp.size else 1.0, 1e-9))
+                if c == n_cols - 1 or c == len(snaps) - 1:
+                    fig.colorbar(sc, ax=ax, fraction=0.046, label="ALP")
+            if b is not None:
+                _draw_teacher_state(ax, from_plain(s.get("snapshot", {})), b[0], b[1])
+                ax.set_xlim(b[0][0], b[1][0])
+                ax.set_ylim(b[0][1], b[1][1])
+            ax.set_title(f"{t}, seed {run.spec.seed}: after {s['episode']} episodes", fontsize=8)
+            names = run.spec.config.get("dim_names") or ["dim 0", "dim 1"]
+            ax.set_xlabel(names[0], fontsize=8)
+            ax.set_ylabel(names[1], fontsize=8)
+    fig.suptitle(f"{config_id}: teacher snapshots (next tasks coloured by ALP)")
+    return _save(fig, path, plt)
+
+
+def plot_test_map(rs: ResultSet, path: str | Path, config_id: str, teachers: Sequence[str] | None = None) -> Path | None:
+    """The test set's tasks, green where the representative run of each teacher masters them
+    at the end (return above the threshold), red otherwise. None without test maps."""
+    plt = _plt()
+    rows = []
+    for t in teachers or rs.teachers:
+        run = representative_run(rs, config_id, t)
+        if run is not None and run.payload.get("test_map"):
+            rows.append((t, run))
+    if not rows:
+        return None
+    fig, axes = plt.subplots(1, len(rows), figsize=(3.6 * len(rows), 3.3), squeeze=False)
+    for ax, (t, run) in zip(axes[0], rows):
+        tm = run.payload["test_map"]
+        tasks = np.asarray(tm["tasks"], dtype=np.float64)
+        returns = np.asarray(tm["returns"], dtype=np.float64)
+        ok = returns > float(tm.get("threshold", 230.0))
+        ax.scatter(tasks[~ok, 0], tasks[~ok, 1], c="tab:red", s=18, label="not mastered")
+        ax.scatter(tasks[ok, 0], tasks[ok, 1], c="tab:green", s=18, label="mastered")
+        ax.set_title(f"{t}, seed {run.spec.seed}: {100 * ok.mean():.0f}% mastered", fontsize=8)
+        b = tm.get("bounds")
+        if b is not None:
+            b = np.asarray(b, dtype=np.float64)
+            ax.set_xlim(b[0][0], b[0][1])
+            ax.set_ylim(b[1][0], b[1][1])
+        ax.set_xlabel("dim 0")
+        ax.set_ylabel("dim 1")
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(f"{config_id}: test set at the end of training")
+    return _save(fig, path, plt)
+
+
+def _save(fig, path: str | Path, plt) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,152 @@
+"""What a run of each kind does: ``toy`` (ToyStudent, no RL) and ``student`` (run.train).
+
+Both build the teacher by name through the baselines registry
+(``baselines.make(name, task_space, seed=seed, **teacher_kwargs)``), so a user's registered
+teacher is a condition like any other, and both return ``(payload, resumed_from)`` where the
+payload is documented in :mod:`.store`.
+
+Snapshots (paper Figures 2, 7, 8): at each episode count ``e`` of ``spec.snapshot_episodes``
+the teacher's documented :meth:`~teacher_student_env.teacher.Teacher.snapshot` is saved
+together with the next :data:`SNAPSHOT_WINDOW` tasks it samples and their ALP (the paper's
+nearest-neighbour ALP over all earlier episodes, computed here for every teacher so that the
+figures colour Random's and Oracle's tasks the same way).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..alp import NearestNeighbourALP
+from ..serialization import to_plain
+from .spec import RunSpec
+from .store import RunDir
+
+__all__ = ["SNAPSHOT_WINDOW", "ToySnapshotRecorder", "make_teacher", "run"]
+
+#: Tasks drawn after a snapshot that are saved with it (the paper shows 250).
+SNAPSHOT_WINDOW = 250
+
+
+def make_teacher(spec: RunSpec, task_space: Any):
+    """The run's teacher from the baselines registry (imported here, lazily)."""
+    import baselines
+
+    return baselines.make(spec.teacher, task_space, seed=spec.seed, **spec.teacher_kwargs)
+
+
+def run(spec: RunSpec, rd: RunDir) -> tuple[dict[str, Any], int]:
+    """Execute ``spec`` in ``rd`` (resuming where it can); returns (payload, resumed_from)."""
+    if spec.kind == "toy":
+        return run_toy(spec, rd)
+    if spec.kind == "student":
+        from .student_runs import run_student
+
+        return run_student(spec, rd)
+    raise ValueError(f"unknown run kind {spec.kind!r}")
+
+
+class ToySnapshotRecorder:
+    """Records snapshots at chosen episode counts, with the following tasks and their ALP.
+
+    The ALP database holds every episode up to the last snapshot window only (then it stops
+    growing), so long runs do not keep it.
+    """
+
+    def __init__(self, episodes: tuple[int, ...], dim: int, window: int = SNAPSHOT_WINDOW):
+        self.episodes = tuple(sorted(episodes))
+        self.window = int(window)
+        self.horizon = (self.episodes[-1] + self.window) if self.episodes else 0
+        self.alp = NearestNeighbourALP(dim)
+        self.snapshots: list[dict[str, Any]] = []
+
+    def before_episode(self, episode: int, teacher: Any) -> None:
+        """Call with the number of episodes done so far, before sampling the next task."""
+        if episode in self.episodes:
+            self.snapshots.append(
+                {"episode": int(episode), "snapshot": to_plain(teacher.snapshot()), "tasks": [], "alp": []}
+            )
+
+    def after_episode(self, episode: int, task: np.ndarray, episodic_return: float) -> None:
+        """Call with the index of the episode just played (0-based), its task and return."""
+        if episode >= self.horizon:
+            return
+        a = self.alp.add(task, episodic_return)
+        for snap in self.snapshots:
+            if snap["episode"] <= episode < snap["episode"] + self.window:
+                snap["tasks"].append([float(v) for v in task])
+                snap["alp"].append(float(a))
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"alp": self.alp.state_dict(), "snapshots": self.snapshots}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.alp.load_state_dict(state["alp"])
+        self.snapshots = list(state["snapshots"])
+
+
+def _toy_space_module():
+    """``benchmarks.toy_space`` (the toy engineer's per-run function lives there).
+
+    ``benchmarks`` is a folder of the source checkout, not an installed package: its root is
+    put on ``sys.path`` when it is there (spawned pool workers inherit the parent's path).
+    """
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    if (root / "benchmarks" / "toy_space.py").is_file() and str(root) not in sys.path:
+        sys.path.insert(0, str(root))
+    try:
+        from benchmarks import toy_space
+    except ImportError as exc:
+        raise ImportError(
+            "toy-space runs use benchmarks/toy_space.py from a source checkout of "
+            f"teacher_student_env; run from the repository ({exc})"
+        ) from None
+    return toy_space
+
+
+def run_toy(spec: RunSpec, rd: RunDir) -> tuple[dict[str, Any], int]:
+    """A teacher on the toy space of Appendix A through ``benchmarks.toy_space.run_one``.
+
+    One episode is one task for a fresh :class:`teacher_student_env.toy.ToyStudent`; the
+    curve records ``percent_unlocked`` and ``percent_mastered`` every ``eval_every`` episodes
+    (and at 0); ``y`` is the experiment's metric. Toy runs are not checkpointed: an
+    interrupted toy run is redone from the start (the longest, 1M episodes, takes minutes).
+    ``config["loop"]`` picks run_one's loop (``"episode"``, the faithful one, by default).
+    """
+    toy_space = _toy_space_module()
+    cfg = spec.config["toy"]
+    config = toy_space.ToyConfig(
+        n_dims=int(cfg["n_dims"]),
+        cubes_per_dim=int(cfg["cubes_per_dim"]),
+        irrelevant_dims=int(cfg.get("irrelevant_dims", 0)),
+        episodes=int(spec.budget["episodes"]),
+    )
+    rd.record_attempt(resumed_from=0)
+    records = toy_space.run_one(
+        spec.teacher,
+        spec.seed,
+        config,
+        record_every=int(spec.budget["eval_every"]),
+        loop=spec.config.get("loop", "episode"),
+        teacher_kwargs=dict(spec.teacher_kwargs),
+    )
+    metric = spec.metric if spec.metric in records[-1] else "percent_unlocked"
+    curves = {k: [float(r[k]) for r in records] for k in ("percent_unlocked", "percent_mastered")}
+    payload = {
+        "x_name": "episodes",
+        "x": [int(r["episode"]) for r in records],
+        "y": curves[metric],
+        "final": curves[metric][-1],
+        "metric": metric,
+        "curves": curves,
+        "episodes": int(records[-1]["episode"]),
+        "env_steps": int(records[-1]["episode"]),
+        "snapshots": [],
+        "busy_s": float(records[-1]["total_seconds"]),
+        "teacher_s": float(records[-1]["teacher_seconds"]),
+    }
+    return payload, 0

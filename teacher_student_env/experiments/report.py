@@ -1,0 +1,106 @@
+"""``tse plot DIR``: every table and figure of a results directory, written into it.
+
+Files (all in ``DIR``; figures need matplotlib, tables do not):
+
+=================================  ==========================================================
+``final_performance.md/.csv``      per condition: n, mean, std, sem, median, quartiles
+``welch_<config>.md/.csv``         Welch p-values between teachers on one config
+``unfeasibility_table.md/.csv``    Table 1 (experiments with a ``reference_config``)
+``toy_medians.md/.csv``            median % unlocked at 25/50/100% of the budget (toy)
+``learning_curves.png``            mean ± s.e. over seeds (Figures 3, 5, 10)
+``toy_space.png``                  medians with every run faint (Appendix A; toy)
+``final_boxplots.png``             final performance box plots (Figures 9, 11)
+``snapshots_<config>.png``         teacher snapshots, tasks coloured by ALP (Figures 2, 7, 8)
+``test_map_<config>.png``          mastered / not mastered test tasks (Figures 2 d, 5 right)
+``excluded_runs.md``               runs left out (unfinished or corrupt), with the reason
+=================================  ==========================================================
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from .analysis import (
+    final_table,
+    load_results,
+    pairwise_table,
+    toy_median_table,
+    unfeasibility_table,
+    write_table,
+)
+
+__all__ = ["make_report"]
+
+_FINAL_COLS = ["config", "teacher", "n", "mean", "std", "sem", "median", "q1", "q3"]
+
+
+def make_report(root: str | os.PathLike, *, figures: bool = True) -> dict[str, Any]:
+    """Write the tables (Markdown + CSV) and figures (PNG) of ``root``; returns
+    ``{"text": printable summary, "files": [paths], "n_runs": int, "excluded": [...]}``."""
+    root = Path(root)
+    rs = load_results(root)
+    files: list[Path] = []
+    parts: list[str] = []
+    name = rs.experiment.get("name", root.name)
+    parts.append(
+        f"# {name} (scale {rs.experiment.get('scale', '?')}): {len(rs.runs)} finished runs"
+        + (f", {len(rs.invalid)} left out" if rs.invalid else "")
+    )
+    if rs.invalid:
+        rows = [{"run": r, "reason": why} for r, why in rs.invalid]
+        write_table(rows, root / "excluded_runs", title="Runs left out of every table and figure")
+        files.append(root / "excluded_runs.md")
+    if not rs.runs:
+        parts.append("no finished runs yet")
+        return {"text": "\n".join(parts), "files": files, "n_runs": 0, "excluded": rs.invalid}
+
+    rows = final_table(rs)
+    md = write_table(rows, root / "final_performance", columns=_FINAL_COLS,
+                     title=f"Final {rs.metric} per condition")
+    files += [root / "final_performance.md", root / "final_performance.csv"]
+    parts.append(md)
+
+    if rs.experiment.get("kind") == "toy":
+        rows = toy_median_table(rs)
+        md = write_table(rows, root / "toy_medians", title=f"Median {rs.metric} over seeds")
+        files += [root / "toy_medians.md", root / "toy_medians.csv"]
+        parts.append(md)
+    else:
+        for cid in rs.config_ids:
+            rows = pairwise_table(rs, cid)
+            if len(rows) < 2:
+                continue
+            md = write_table(rows, root / f"welch_{cid}",
+                             title=f"{cid}: Welch's t-test p-values between teachers (final {rs.metric})")
+            files += [root / f"welch_{cid}.md", root / f"welch_{cid}.csv"]
+            parts.append(md)
+    ref = rs.experiment.get("extra", {}).get("reference_config")
+    if ref and ref in rs.config_ids and len(rs.config_ids) > 1:
+        rows = unfeasibility_table(rs, ref)
+        cols = ["teacher", *rs.config_ids]
+        md = write_table(rows, root / "unfeasibility_table", columns=cols,
+                         title=f"Table 1: final {rs.metric}, mean ± std; p: Welch's t-test against {ref}")
+        files += [root / "unfeasibility_table.md", root / "unfeasibility_table.csv"]
+        parts.append(md)
+
+    if figures:
+        from . import figures as fg
+
+        if rs.experiment.get("kind") == "toy":
+            files.append(fg.plot_toy_medians(rs, root / "toy_space.png"))
+        else:
+            files.append(fg.plot_learning_curves(rs, root / "learning_curves.png"))
+        files.append(fg.plot_final_boxplots(rs, root / "final_boxplots.png"))
+        for cid in rs.config_ids:
+            p = fg.plot_snapshots(rs, root / f"snapshots_{cid}.png", cid)
+            if p is not None:
+                files.append(p)
+            p = fg.plot_test_map(rs, root / f"test_map_{cid}.png", cid)
+            if p is not None:
+                files.append(p)
+    parts.append("files:\n" + "\n".join(f"  {f}" for f in files))
+    return {"text": "\n\n".join(parts), "files": files, "n_runs": len(rs.runs), "excluded": rs.invalid}
+
+

@@ -1,0 +1,97 @@
+"""Executing one run: lock, skip, resume or redo, write the checked result.
+
+:func:`execute_run` is what every executor calls (in a pool worker, a Ray task or inline).
+It takes plain data (a RunSpec dict and the output directory) so that it pickles cheaply:
+
+1. take the run's lock without waiting; a held lock means another process is executing it:
+   return ``"locked"`` and touch nothing;
+2. a valid ``result.json`` (checksum, completion marker, spec fingerprint): ``"already-done"``;
+3. a corrupt or partial ``result.json`` is moved aside (``result.json.corrupt-<n>``) and the
+   run is executed again: student runs resume from their last checkpoint through
+   ``run.train(resume=True)`` (so a SIGKILL loses at most one checkpoint interval), toy runs
+   are redone from the start (they are fast; see :mod:`.kinds`);
+4. the payload is written atomically with its checksum: ``"done"``.
+
+This module is above ``baselines`` (it builds teachers by name): the core never imports it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+import time
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .spec import RunSpec
+from .store import CorruptResult, RunDir, RunLocked
+
+__all__ = ["execute_run", "import_user_modules"]
+
+
+def import_user_modules(imports: Sequence[str]) -> None:
+    """Import each entry (a module name, or the path of a ``.py`` file) once.
+
+    This is how a user's teacher, registered with ``baselines.register`` at import time of
+    their module, reaches pool workers and Ray tasks.
+    """
+    for item in imports:
+        if item.endswith(".py"):
+            path = Path(item).resolve()
+            mod_name = f"_tse_user_{path.stem}_{abs(hash(str(path))) % 10**8}"
+            if mod_name in sys.modules:
+                continue
+            spec = importlib.util.spec_from_file_location(mod_name, path)
+            if spec is None or spec.loader is None:
+                raise ValueError(f"cannot import {item!r}: not a Python file")
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[mod_name] = module
+            spec.loader.exec_module(module)
+        else:
+            importlib.import_module(item)
+
+
+def execute_run(spec_dict: dict[str, Any], out_dir: str, imports: Sequence[str] = ()) -> dict:
+    """Execute one run if needed; returns an :class:`~.executors.Outcome` as a dict."""
+    from . import kinds
+
+    spec = RunSpec.from_dict(spec_dict)
+    rd = RunDir(out_dir, spec)
+    start = time.time()
+    try:
+        with rd.lock():
+            try:
+                rd.read_result()
+                return _outcome(spec, "already-done", start)
+            except FileNotFoundError:
+                pass
+            except CorruptResult as exc:
+                moved = rd.quarantine_result()
+                print(f"[tse bench] {spec.run_id}: {exc}; moved to {moved}; redoing the run",
+                      file=sys.stderr)
+            import_user_modules(imports)
+            rd.write_spec()
+            (rd.path / "error.txt").unlink(missing_ok=True)
+            try:
+                payload, resumed_from = kinds.run(spec, rd)
+            except Exception as exc:  # noqa: BLE001 - any failure of a run is reported
+                (rd.path / "error.txt").write_text(traceback.format_exc())
+                return _outcome(spec, "failed", start, f"{type(exc).__name__}: {exc}")
+            payload["wall_s"] = float(time.time() - start)
+            rd.write_result(payload)
+            return _outcome(spec, "done", start, resumed_from=resumed_from)
+    except RunLocked as exc:
+        return _outcome(spec, "locked", start, str(exc))
+
+
+def _outcome(spec: RunSpec, status: str, start: float, message: str = "", resumed_from: int = 0):
+    return {
+        "run_id": spec.run_id,
+        "status": status,
+        "message": message,
+        "wall_s": float(time.time() - start),
+        "resumed_from": int(resumed_from),
+    }

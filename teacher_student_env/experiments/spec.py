@@ -1,0 +1,369 @@
+"""Experiment definitions: plain-data files expanded into runs ``(condition, seed)``.
+
+An experiment file (JSON, in ``benchmarks/experiments/``) describes one study of the paper::
+
+    {
+      "name": "toy_space",                 # also the file's stem
+      "kind": "toy" | "student",           # which runner executes a run
+      "description": "...", "paper": "Appendix A, Figure 6",
+      "metric": "percent_unlocked" | "percent_mastered",
+      "teachers": ["random", "riac", ...], # registry names (baselines.names(), yours)
+      "seeds": 20,                         # seeds per condition at scale 1
+      "defaults": {...},                   # merged (recursively) under every config
+      "teacher_kwargs": {"*": {...}, "oracle": {...}},  # hyperparameters per teacher
+      "configs": [{"id": "reference", "group": "reference", ...}, ...]
+    }
+
+A *config* is an environment setting plus a budget; a *condition* is ``(config, teacher)``; a
+*run* is ``(condition, seed)``. Toy configs hold ``toy`` (``n_dims``, ``irrelevant_dims``,
+``cubes_per_dim``) and ``budget`` (``episodes``, ``eval_every`` in episodes); student configs
+hold ``env`` (``id``, ``kwargs``), ``student`` (``name``, ``kwargs``), ``test_set``
+(``bounds``, ``n_tasks``, ``seed``) and ``budget`` (``total_steps``, ``eval_every`` in
+environment steps). Both may give ``snapshot_episodes``: episode counts at which the teacher's
+:meth:`~teacher_student_env.teacher.Teacher.snapshot` is saved for the figures.
+
+``scale`` in (0, 1] shrinks a study for smaller machines: every budget (steps, episodes,
+evaluation interval, snapshot episode counts) is multiplied by ``scale`` and rounded (at least
+1), and the number of seeds becomes ``max(min(2, seeds), round(seeds * scale))`` (two seeds
+at least, so that a standard error exists), unless ``seeds`` is given explicitly.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "Experiment",
+    "RunSpec",
+    "experiment_dirs",
+    "list_experiments",
+    "load_experiment",
+    "scale_seeds",
+]
+
+KINDS = ("toy", "student")
+_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
+#: Budget keys that are counts scaled by ``scale`` (episodes or environment steps).
+_SCALED_BUDGET_KEYS = ("episodes", "total_steps", "eval_every", "checkpoint_every")
+
+
+def _check_id(value: Any, what: str) -> str:
+    if not isinstance(value, str) or not _ID_RE.match(value):
+        raise ValueError(
+            f"{what} must be a non-empty string of letters, digits and _ . + - "
+            f"(used as a directory name); got {value!r}"
+        )
+    return value
+
+
+def deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``base`` updated recursively by ``over`` (new dicts; inputs unchanged)."""
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def canonical_json(data: Any) -> str:
+    """Deterministic JSON text (sorted keys, no spaces): the input of every checksum here."""
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def scale_count(value: int, scale: float) -> int:
+    """``round(value * scale)``, at least 1."""
+    return max(1, round(value * scale))
+
+
+def scale_seeds(seeds: int, scale: float) -> int:
+    """Seeds per condition at ``scale``: ``max(min(2, seeds), round(seeds * scale))``."""
+    return max(min(2, seeds), round(seeds * scale))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: a condition (config + teacher) and a seed, with its budget already scaled.
+
+    ``config`` is the merged config dict (without ``id`` and ``budget``); ``budget`` holds
+    integer counts (``episodes`` / ``total_steps``, ``eval_every``, optional
+    ``checkpoint_every``); ``snapshot_episodes`` is sorted.
+    """
+
+    experiment: str
+    kind: str
+    config_id: str
+    group: str
+    teacher: str
+    teacher_kwargs: dict[str, Any]
+    config: dict[str, Any]
+    budget: dict[str, int]
+    seed: int
+    metric: str
+    snapshot_episodes: tuple[int, ...] = ()
+
+    @property
+    def condition_id(self) -> str:
+        """``"<config_id>/<teacher>"``."""
+        return f"{self.config_id}/{self.teacher}"
+
+    @property
+    def run_id(self) -> str:
+        """``"<config_id>/<teacher>/seed_<seed>"``: also the run's directory under ``runs/``."""
+        return f"{self.config_id}/{self.teacher}/seed_{self.seed}"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (JSON-ready)."""
+        return {
+            "experiment": self.experiment,
+            "kind": self.kind,
+            "config_id": self.config_id,
+            "group": self.group,
+            "teacher": self.teacher,
+            "teacher_kwargs": copy.deepcopy(self.teacher_kwargs),
+            "config": copy.deepcopy(self.config),
+            "budget": dict(self.budget),
+            "seed": int(self.seed),
+            "metric": self.metric,
+            "snapshot_episodes": list(self.snapshot_episodes),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunSpec:
+        """Inverse of :meth:`to_dict`; ValueError when keys are missing."""
+        try:
+            return cls(
+                experiment=data["experiment"],
+                kind=data["kind"],
+                config_id=data["config_id"],
+                group=data.get("group", data["config_id"]),
+                teacher=data["teacher"],
+                teacher_kwargs=dict(data.get("teacher_kwargs", {})),
+                config=dict(data["config"]),
+                budget={k: int(v) for k, v in data["budget"].items()},
+                seed=int(data["seed"]),
+                metric=data.get("metric", "percent_mastered"),
+                snapshot_episodes=tuple(int(e) for e in data.get("snapshot_episodes", ())),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"run spec is missing or has a bad field: {exc}") from None
+
+    def fingerprint(self) -> str:
+        """SHA-256 of the canonical JSON of :meth:`to_dict`: a result belongs to this run only
+        when it carries the same fingerprint."""
+        return hashlib.sha256(canonical_json(self.to_dict()).encode()).hexdigest()
+
+    def __hash__(self) -> int:  # dict fields make the default hash fail
+        return hash(self.fingerprint())
+
+
+@dataclass
+class Experiment:
+    """A study of the paper, as read from its data file (see the module docstring)."""
+
+    name: str
+    kind: str
+    teachers: list[str]
+    seeds: int
+    configs: list[dict[str, Any]]
+    metric: str = "percent_mastered"
+    description: str = ""
+    paper: str = ""
+    teacher_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    source: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str | None = None) -> Experiment:
+        """Validate and build; ValueError naming the bad field."""
+        if not isinstance(data, dict):
+            raise ValueError("an experiment definition must be a JSON object")  # noqa: TRY004
+        where = f" in {source}" if source else ""
+        for key in ("name", "kind", "teachers", "seeds", "configs"):
+            if key not in data:
+                raise ValueError(f"experiment definition{where} lacks the field {key!r}")
+        name = _check_id(data["name"], "experiment name")
+        kind = data["kind"]
+        if kind not in KINDS:
+            raise ValueError(f"kind must be one of {KINDS}; got {kind!r}{where}")
+        teachers = list(data["teachers"])
+        if not teachers:
+            raise ValueError(f"teachers must list at least one teacher{where}")
+        for t in teachers:
+            _check_id(t, "teacher name")
+        seeds = data["seeds"]
+        if not isinstance(seeds, int) or seeds < 1:
+            raise ValueError(f"seeds must be an int >= 1; got {seeds!r}{where}")
+        defaults = data.get("defaults", {})
+        configs = []
+        seen: set[str] = set()
+        for raw in data["configs"]:
+            cfg = deep_merge(defaults, raw)
+            cid = _check_id(cfg.get("id"), "config id")
+            if cid in seen:
+                raise ValueError(f"config id {cid!r} appears twice{where}")
+            seen.add(cid)
+            budget = cfg.get("budget", {})
+            need = "episodes" if kind == "toy" else "total_steps"
+            if need not in budget or "eval_every" not in budget:
+                raise ValueError(
+                    f"config {cid!r}{where}: budget must give {need!r} and 'eval_every'"
+                )
+            for key in _SCALED_BUDGET_KEYS:
+                if key in budget and (not isinstance(budget[key], int) or budget[key] < 1):
+                    raise ValueError(
+                        f"config {cid!r}{where}: budget {key} must be an int >= 1; "
+                        f"got {budget[key]!r}"
+                    )
+            if kind == "toy" and "toy" not in cfg:
+                raise ValueError(f"toy config {cid!r}{where} lacks the 'toy' settings")
+            if kind == "student" and ("env" not in cfg or "test_set" not in cfg):
+                raise ValueError(f"student config {cid!r}{where} needs 'env' and 'test_set'")
+            configs.append(cfg)
+        if not configs:
+            raise ValueError(f"configs must hold at least one config{where}")
+        tk = data.get("teacher_kwargs", {})
+        if not isinstance(tk, dict) or not all(isinstance(v, dict) for v in tk.values()):
+            raise ValueError(f"teacher_kwargs must map teacher names to dicts{where}")
+        known = {
+            "name", "kind", "teachers", "seeds", "configs", "defaults", "teacher_kwargs",
+            "metric", "description", "paper",
+        }
+        return cls(
+            name=name,
+            kind=kind,
+            teachers=teachers,
+            seeds=seeds,
+            configs=configs,
+            metric=data.get("metric", "percent_unlocked" if kind == "toy" else "percent_mastered"),
+            description=data.get("description", ""),
+            paper=data.get("paper", ""),
+            teacher_kwargs=tk,
+            source=source,
+            extra={k: v for k, v in data.items() if k not in known},
+        )
+
+    @property
+    def config_ids(self) -> list[str]:
+        return [c["id"] for c in self.configs]
+
+    def kwargs_for(self, teacher: str) -> dict[str, Any]:
+        """Hyperparameters of ``teacher`` here: ``teacher_kwargs["*"]`` updated by its own."""
+        return deep_merge(self.teacher_kwargs.get("*", {}), self.teacher_kwargs.get(teacher, {}))
+
+    def expand(
+        self,
+        scale: float = 1.0,
+        *,
+        teachers: Sequence[str] | None = None,
+        seeds: int | None = None,
+        configs: Iterable[str] | None = None,
+    ) -> list[RunSpec]:
+        """All runs at ``scale`` (see the module docstring), ordered config, teacher, seed.
+
+        ``teachers`` replaces the file's list (any registered name, yours included);
+        ``seeds`` overrides the scaled number of seeds; ``configs`` keeps only those ids.
+        """
+        if not isinstance(scale, (int, float)) or not (0 < scale <= 1) or math.isnan(scale):
+            raise ValueError(f"scale must be in (0, 1]; got {scale!r}")
+        names = list(teachers) if teachers else list(self.teachers)
+        for t in names:
+            _check_id(t, "teacher name")
+        if seeds is None:
+            n_seeds = scale_seeds(self.seeds, scale)
+        else:
+            if not isinstance(seeds, int) or seeds < 1:
+                raise ValueError(f"seeds must be an int >= 1; got {seeds!r}")
+            n_seeds = seeds
+        wanted = None if configs is None else list(configs)
+        if wanted is not None:
+            unknown = sorted(set(wanted) - set(self.config_ids))
+            if unknown:
+                raise ValueError(f"unknown config id(s) {unknown}; this experiment has {self.config_ids}")
+        out: list[RunSpec] = []
+        for cfg in self.configs:
+            if wanted is not None and cfg["id"] not in wanted:
+                continue
+            budget = dict(cfg["budget"])
+            for key in _SCALED_BUDGET_KEYS:
+                if key in budget:
+                    budget[key] = scale_count(budget[key], scale)
+            total_key = "episodes" if self.kind == "toy" else "total_steps"
+            budget["eval_every"] = min(budget["eval_every"], budget[total_key])
+            snaps = sorted({scale_count(int(e), scale) for e in cfg.get("snapshot_episodes", [])})
+            body = {
+                k: v
+                for k, v in cfg.items()
+                if k not in ("id", "budget", "group", "snapshot_episodes")
+            }
+            for teacher in names:
+                for seed in range(n_seeds):
+                    out.append(
+                        RunSpec(
+                            experiment=self.name,
+                            kind=self.kind,
+                            config_id=cfg["id"],
+                            group=cfg.get("group", cfg["id"]),
+                            teacher=teacher,
+                            teacher_kwargs=self.kwargs_for(teacher),
+                            config=copy.deepcopy(body),
+                            budget=budget,
+                            seed=seed,
+                            metric=self.metric,
+                            snapshot_episodes=tuple(snaps),
+                        )
+                    )
+        return out
+
+
+def experiment_dirs() -> list[Path]:
+    """Where experiment names are looked up, in order: ``$PWD/benchmarks/experiments`` and the
+    source checkout's ``benchmarks/experiments`` (beside this package)."""
+    dirs = [Path.cwd() / "benchmarks" / "experiments",
+            Path(__file__).resolve().parents[2] / "benchmarks" / "experiments"]
+    out: list[Path] = []
+    for d in dirs:
+        if d.is_dir() and d.resolve() not in [o.resolve() for o in out]:
+            out.append(d)
+    return out
+
+
+def list_experiments() -> list[str]:
+    """Names of the experiment files found in :func:`experiment_dirs`."""
+    names: set[str] = set()
+    for d in experiment_dirs():
+        names.update(p.stem for p in d.glob("*.json"))
+    return sorted(names)
+
+
+def load_experiment(name_or_path: str | Path) -> Experiment:
+    """Load an experiment by name (``"toy_space"``) or by the path of a JSON file."""
+    p = Path(name_or_path)
+    if p.suffix == ".json" or p.is_file():
+        if not p.is_file():
+            raise ValueError(f"experiment file {p} does not exist")
+        path = p
+    else:
+        for d in experiment_dirs():
+            if (d / f"{name_or_path}.json").is_file():
+                path = d / f"{name_or_path}.json"
+                break
+        else:
+            raise ValueError(
+                f"unknown experiment {str(name_or_path)!r}; known: {list_experiments()} "
+                "(or give the path of a JSON file)"
+            )
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from None
+    return Experiment.from_dict(data, source=str(path))
