@@ -204,11 +204,17 @@ class CTSLoop:
                 self.probe_tasks = check_tasks(probe_tasks, self.task_space, "probe_tasks")
                 if self.probe_tasks.shape[0] == 0:
                     raise ValueError("probe_tasks must hold at least one task")
-        self.reset()
+        self._clear()
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
-        """Start a new teacher episode: empty history, zero budget used; measure competence."""
+        """Start a new teacher episode: empty history, zero budget used; measure competence
+        (``"competence"`` only: the first probe measurement)."""
+        self._clear()
+        if self.teacher_reward == "competence":
+            self.competence = self._measure()
+
+    def _clear(self) -> None:
         self.tasks: list[np.ndarray] = []
         self.returns: list[float] = []
         self.rewards: list[float] = []
@@ -218,8 +224,6 @@ class CTSLoop:
         self.n_steps = 0
         self._alp = NearestNeighbourALP(self.d) if self.teacher_reward == "alp" else None
         self.competence: float | None = None
-        if self.teacher_reward == "competence":
-            self.competence = self._measure()
 
     def scale(self, episodic_return: float) -> float:
         """A raw return mapped through ``return_bounds`` (identity when unset)."""

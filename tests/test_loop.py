@@ -65,6 +65,8 @@ def test_competence_reward_measures_change_every_k_episodes():
 
     loop = CTSLoop(SPACE, teacher_reward="competence", evaluate=evaluate, probe_tasks=5,
                    probe_every=2, seed=0)
+    assert loop.competence is None  # measured at reset, not at construction
+    loop.reset()
     assert loop.probe_tasks.shape == (5, 2) and loop.competence == 0.0
     level["v"] = 3.0
     assert loop.record([1.0, 0.0], 0.0) == 0.0  # not a probe episode
@@ -75,6 +77,7 @@ def test_competence_reward_measures_change_every_k_episodes():
     mastered = CTSLoop(SPACE, teacher_reward="competence", evaluate=lambda t: np.arange(len(t)),
                        probe_tasks=np.ones((4, 2)), probe_every=1,
                        competence_metric="percent_mastered", mastered_threshold=2)
+    mastered.reset()
     assert mastered.competence == 50.0
 
 

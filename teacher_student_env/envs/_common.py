@@ -1,0 +1,97 @@
+"""Helpers shared by the three views: building parametric envs, checking teacher actions."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..spaces import denormalise_task
+from .parametric import get_task_space
+
+__all__ = ["check_teacher_action", "env_factory", "run_policy_episode"]
+
+
+def env_factory(env: str | Callable[..., gym.Env], **make_kwargs: Any) -> Callable[..., gym.Env]:
+    """A function ``make(render_mode=None) -> parametric env`` from an id or a callable.
+
+    ``env`` is a registered gymnasium id (``gymnasium.make(env, render_mode=..., **make_kwargs)``)
+    or a callable returning a parametric env (called with ``render_mode=...`` only when a
+    render mode is asked for). Raises ValueError for anything else.
+    """
+    if isinstance(env, str):
+        def make(render_mode: str | None = None) -> gym.Env:
+            kwargs = dict(make_kwargs)
+            if render_mode is not None:
+                kwargs["render_mode"] = render_mode
+            return gym.make(env, **kwargs)
+        return make
+    if isinstance(env, gym.Env) or not callable(env):
+        raise ValueError(  # noqa: TRY004
+            "env must be a registered parametric env id (str) or a callable returning a "
+            f"parametric env (a factory, so that probe episodes get their own env); got {env!r}"
+        )
+
+    def make_from_callable(render_mode: str | None = None) -> gym.Env:
+        out = env(render_mode=render_mode) if render_mode is not None else env()
+        if not isinstance(out, gym.Env):
+            raise ValueError(f"env() must return a gymnasium.Env; got {type(out).__name__}")  # noqa: TRY004
+        return out
+
+    return make_from_callable
+
+
+def check_teacher_action(
+    action: Any, task_space: spaces.Box, clip_actions: bool, name: str = "teacher action"
+) -> np.ndarray:
+    """Map a normalised teacher action (shape ``(d,)``, in [-1, 1]) onto the task space.
+
+    Raises ValueError for a wrong shape, NaN/inf, or (unless ``clip_actions``) a value outside
+    [-1, 1]; with ``clip_actions`` out-of-range values are clipped (NaN still raises).
+    Returns the raw task (float64, shape ``(d,)``).
+    """
+    d = task_space.shape[0]
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of numbers; got {action!r}") from None
+    if a.shape != (d,):
+        raise ValueError(f"{name} must have shape ({d},); got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite (no NaN or inf); got {a.tolist()}")
+    if np.any(np.abs(a) > 1.0):
+        if not clip_actions:
+            raise ValueError(
+                f"{name} {a.tolist()} is outside the normalised box [-1, 1]^{d} "
+                "(pass clip_actions=True to clip instead)"
+            )
+        a = np.clip(a, -1.0, 1.0)
+    return denormalise_task(a, task_space)
+
+
+def run_policy_episode(
+    env: gym.Env,
+    policy: Callable[[Any], Any],
+    task: np.ndarray,
+    seed: int | None = None,
+) -> tuple[float, int, bool | None]:
+    """Play one episode of ``env`` on ``task`` with ``policy(observation) -> action``.
+
+    Returns ``(episodic_return, steps, mastered)`` (``mastered`` from the last info, or None).
+    """
+    obs, _ = env.reset(seed=seed, options={"task": task})
+    total, steps, done, info = 0.0, 0, False, {}
+    while not done:
+        obs, r, term, trunc, info = env.step(policy(obs))
+        total += float(r)
+        steps += 1
+        done = bool(term or trunc)
+    return total, steps, info.get("mastered")
+
+
+def task_space_of(env: gym.Env) -> spaces.Box:
+    """The task space of a (possibly wrapped) parametric env (ValueError if none)."""
+    return get_task_space(env)

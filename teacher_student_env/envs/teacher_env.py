@@ -1,0 +1,185 @@
+"""``TeacherEnv``: the teacher-student loop as a gymnasium env whose agent is the teacher.
+
+The student is embedded: any object implementing the
+:class:`~teacher_student_env.student.Student` protocol (``ToyStudent``, the SAC student,
+:class:`~teacher_student_env.envs.policy_student.PolicyStudent`, yours). One step = one task:
+the action (normalised, in [-1, 1]^d) is mapped affinely onto the student's task space, the
+student plays ``episodes_per_task`` episodes on it (the paper's m; their returns averaged,
+learning as it plays), and the teacher gets its reward. The budget ``max_episodes`` (student
+episodes) truncates. Observation, action and reward mean the same as the teacher's in
+:class:`~teacher_student_env.envs.teacher_student.TeacherStudentEnv`
+(:mod:`teacher_student_env.loop`).
+
+Each :meth:`TeacherEnv.reset` starts from a fresh student: a student *factory*
+``make_student(seed) -> Student`` is called with a seed drawn from the env's ``np_random``;
+a student *instance* is restored to its state at construction (``reset_student=True``,
+default) or left to continue learning (``reset_student=False``).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..loop import CTSLoop, make_teacher_observation_space
+from ..spaces import as_task_space
+from ..student import Student
+from ._common import check_teacher_action
+
+__all__ = ["TeacherEnv"]
+
+
+def _is_student(obj: Any) -> bool:
+    return all(hasattr(obj, name) for name in ("task_space", "run_episode", "evaluate"))
+
+
+class TeacherEnv(gym.Env):
+    """A gymnasium env: the teacher acts, an embedded student learns.
+
+    Parameters
+    ----------
+    student:
+        A :class:`Student`, or a callable ``make_student(seed: int) -> Student``.
+    max_episodes:
+        Budget in student episodes (a multiple of ``episodes_per_task``; ``None``: unlimited).
+    teacher_reward, history, return_bounds:
+        As in :class:`~teacher_student_env.loop.CTSLoop` (default ``"alp"``, ``H = 10``).
+    episodes_per_task:
+        m >= 1 episodes per task; the teacher sees their mean return.
+    seed:
+        Default seed of the first :meth:`reset` (student factories get seeds from it).
+    clip_actions:
+        Clip actions outside [-1, 1] instead of raising ValueError (NaN still raises).
+    reset_student:
+        For a student instance: restore its construction-time state at every reset.
+    probe_tasks, probe_every, competence_metric, mastered_threshold:
+        For ``teacher_reward="competence"``: ``student.evaluate(probe_tasks)`` every K
+        episodes (see :class:`~teacher_student_env.loop.CTSLoop`).
+    """
+
+    metadata = {"render_modes": []}  # noqa: RUF012
+
+    def __init__(
+        self,
+        student: Student | Callable[[int], Student],
+        *,
+        max_episodes: int | None = None,
+        teacher_reward: str | Callable[..., float] = "alp",
+        history: int = 10,
+        episodes_per_task: int = 1,
+        seed: int | None = None,
+        clip_actions: bool = False,
+        return_bounds: tuple[float, float] | None = None,
+        reset_student: bool = True,
+        probe_tasks: Any = 20,
+        probe_every: int = 10,
+        competence_metric: str = "mean_return",
+        mastered_threshold: float | None = None,
+    ) -> None:
+        if _is_student(student):
+            self._factory: Callable[[int], Student] | None = None
+            self.student = student
+        elif callable(student):
+            self._factory = student
+            self.student = student(0 if seed is None else int(seed))
+            if not _is_student(self.student):
+                raise ValueError("student factory must return a Student (task_space, run_episode, ...)")
+        else:
+            raise ValueError(
+                f"student must be a Student or a callable make_student(seed); got {student!r}"
+            )
+        if not isinstance(episodes_per_task, (int, np.integer)) or episodes_per_task < 1:
+            raise ValueError(f"episodes_per_task must be an int >= 1; got {episodes_per_task!r}")
+        self.episodes_per_task = int(episodes_per_task)
+        if max_episodes is not None:
+            if not isinstance(max_episodes, (int, np.integer)) or max_episodes < 1:
+                raise ValueError(f"max_episodes must be an int >= 1 or None; got {max_episodes!r}")
+            if max_episodes % self.episodes_per_task:
+                raise ValueError(
+                    f"max_episodes ({max_episodes}) must be a multiple of episodes_per_task "
+                    f"({self.episodes_per_task})"
+                )
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed must be a non-negative int or None; got {seed!r}")
+        self.max_episodes = max_episodes
+        self.seed = seed
+        self.clip_actions = bool(clip_actions)
+        self.reset_student = bool(reset_student)
+        self.task_space = as_task_space(self.student.task_space)
+        self.d = int(self.task_space.shape[0])
+        self._initial_state = (
+            copy.deepcopy(self.student.state_dict())
+            if self._factory is None and self.reset_student
+            else None
+        )
+        self.loop = CTSLoop(
+            self.task_space,
+            teacher_reward=teacher_reward,
+            history=history,
+            max_episodes=None if max_episodes is None else max_episodes // self.episodes_per_task,
+            return_bounds=return_bounds,
+            evaluate=self._evaluate if teacher_reward == "competence" else None,
+            probe_tasks=probe_tasks,
+            probe_every=probe_every,
+            competence_metric=competence_metric,
+            mastered_threshold=mastered_threshold,
+            seed=seed,
+        )
+        self.teacher_reward = teacher_reward
+        self.history = self.loop.history
+        self.observation_space = make_teacher_observation_space(self.d, self.history)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.d,), dtype=np.float32)
+        self._done = True
+        self._started = False
+
+    def _evaluate(self, tasks: np.ndarray) -> np.ndarray:
+        return np.asarray(self.student.evaluate(tasks), dtype=np.float64)
+
+    def _info(self) -> dict[str, Any]:
+        info = {k: v for k, v in self.loop.info().items() if v is not None}
+        info["n_student_episodes"] = self.loop.n_episodes * self.episodes_per_task
+        for metric in ("percent_mastered", "percent_unlocked"):
+            fn = getattr(self.student, metric, None)
+            if callable(fn):
+                info[metric] = float(fn())
+        return info
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start a teacher episode with a fresh student; returns ``(observation, info)``."""
+        if seed is None and not self._started:
+            seed = self.seed
+        self._started = True
+        super().reset(seed=seed)
+        if self._factory is not None:
+            self.student = self._factory(int(self.np_random.integers(2**31 - 1)))
+        elif self._initial_state is not None:
+            self.student.load_state_dict(copy.deepcopy(self._initial_state))
+        self.loop.reset()
+        self._done = False
+        return self.loop.observation(), self._info()
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One task: ``episodes_per_task`` student episodes; returns the gymnasium 5-tuple.
+
+        Raises ValueError for a bad action and ``gymnasium.error.ResetNeeded`` after the
+        budget truncated the episode (or before any reset).
+        """
+        if self._done:
+            raise gym.error.ResetNeeded("TeacherEnv: the budget is spent (or no reset yet); call reset()")
+        task = check_teacher_action(action, self.task_space, self.clip_actions)
+        returns = [float(self.student.run_episode(task)) for _ in range(self.episodes_per_task)]
+        mean = float(np.mean(returns))
+        reward = self.loop.record(task, mean)
+        truncated = self.loop.exhausted
+        self._done = truncated
+        info = self._info()
+        info["task"] = task.copy()
+        info["returns"] = np.asarray(returns)
+        return self.loop.observation(), reward, False, truncated, info

@@ -1,0 +1,305 @@
+"""``TeacherStudentEnv``: the teacher-student loop as a PettingZoo AEC env (two agents).
+
+Agents ``"teacher"`` and ``"student"`` take turns:
+
+1. after :meth:`~TeacherStudentEnv.reset` the teacher is selected; its action is a task in
+   the normalised box [-1, 1]^d, mapped affinely onto the parametric env's task space
+   (:func:`teacher_student_env.spaces.denormalise_task`; the raw task is in both agents'
+   infos under ``"task"``);
+2. the parametric env is reset with ``options={"task": task}`` and the student acts, step by
+   step, until that student episode ends (terminated or truncated);
+3. the teacher is selected again, with the episode's outcome in its observation and infos
+   and its reward (:mod:`teacher_student_env.loop`).
+
+Both agents live until the budget (``max_student_episodes`` and/or ``max_student_steps``)
+ends; then both are truncated (and must be stepped with ``None``, as in any AEC env). A
+student episode is **not** an AEC termination of the student: its end is reported in the
+student's infos when it is next selected (``"new_episode": True``, ``"final_observation"``,
+``"episode_terminated"``, ``"episode_truncated"``, ``"episode_return"``), so that a learner
+can cut its transitions there. When ``max_student_steps`` ends a student episode midway,
+that unfinished episode is not given to the teacher.
+
+The teacher observation and rewards are those of :class:`teacher_student_env.loop.CTSLoop`.
+The student's observation, action and reward are the parametric env's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import AECEnv
+
+from ..loop import CTSLoop, make_teacher_observation_space
+from ._common import check_teacher_action, env_factory, run_policy_episode
+from .parametric import get_task_space
+
+__all__ = ["TeacherStudentEnv"]
+
+TEACHER, STUDENT = "teacher", "student"
+
+
+def _initial_observation(space: spaces.Space) -> Any:
+    if isinstance(space, spaces.Box):
+        return np.clip(np.zeros(space.shape), space.low, space.high).astype(space.dtype)
+    return space.sample()  # only reached for non-Box student spaces
+
+
+class TeacherStudentEnv(AECEnv):
+    """The CTS loop with the teacher and the student as the two agents of an AEC env.
+
+    Parameters
+    ----------
+    env:
+        A registered parametric env id (``"teacher_student_env/PointMassReach-v0"``) or a
+        callable returning a parametric env (called with ``render_mode=`` when one is set).
+    max_student_episodes, max_student_steps:
+        The budget (``None``: unlimited; both may be given, the first reached ends it).
+    teacher_reward:
+        ``"alp"`` (default), ``"return"``, ``"competence"`` or a callable
+        ``fn(task, episodic_return, loop) -> float`` (see :mod:`teacher_student_env.loop`).
+    history:
+        ``H``, the number of past (task, return) pairs in the teacher observation (default 10).
+    seed:
+        Default seed of :meth:`reset` when it is called without one.
+    render_mode:
+        Passed to the parametric env; :meth:`render` shows the student's env.
+    clip_actions:
+        Clip teacher actions outside [-1, 1] instead of raising ValueError.
+    return_bounds:
+        ``(lo, hi)`` scaling of returns in the teacher observation and built-in rewards.
+    probe_policy:
+        ``policy(observation) -> action`` of the student (without learning) used by
+        ``teacher_reward="competence"`` to play the probe tasks on a separate env instance,
+        e.g. ``lambda obs: sac_student.act(obs, deterministic=True)``.
+    probe_tasks, probe_every, competence_metric, mastered_threshold:
+        The competence probe set, period K and metric (see :class:`~teacher_student_env.loop.
+        CTSLoop`); ``mastered_threshold`` defaults to the env's ``mastered_threshold``.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "name": "teacher_student_v0",
+        "render_modes": ["rgb_array"],
+        "is_parallelizable": False,
+    }
+
+    def __init__(
+        self,
+        env: str | Callable[..., gym.Env],
+        *,
+        max_student_episodes: int | None = None,
+        max_student_steps: int | None = None,
+        teacher_reward: str | Callable[..., float] = "alp",
+        history: int = 10,
+        seed: int | None = None,
+        render_mode: str | None = None,
+        clip_actions: bool = False,
+        return_bounds: tuple[float, float] | None = None,
+        probe_policy: Callable[[Any], Any] | None = None,
+        probe_tasks: Any = 20,
+        probe_every: int = 10,
+        competence_metric: str = "mean_return",
+        mastered_threshold: float | None = None,
+    ) -> None:
+        super().__init__()
+        self._make = env_factory(env)
+        self.render_mode = render_mode
+        self.student_env = self._make(render_mode)
+        self.task_space = get_task_space(self.student_env)
+        self.d = int(self.task_space.shape[0])
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed must be a non-negative int or None; got {seed!r}")
+        self.seed = seed
+        self.clip_actions = bool(clip_actions)
+        self.probe_policy = probe_policy
+        if mastered_threshold is None:
+            mastered_threshold = getattr(self.student_env.unwrapped, "mastered_threshold", None)
+        if teacher_reward == "competence" and probe_policy is None:
+            raise ValueError(
+                'teacher_reward="competence" needs probe_policy, the student\'s '
+                "policy(observation) -> action used to play the probe tasks"
+            )
+        self._probe_env: gym.Env | None = None
+        self._probe_seed: int | None = None
+        self.loop = CTSLoop(
+            self.task_space,
+            teacher_reward=teacher_reward,
+            history=history,
+            max_episodes=max_student_episodes,
+            max_steps=max_student_steps,
+            return_bounds=return_bounds,
+            evaluate=self._evaluate_probe if teacher_reward == "competence" else None,
+            probe_tasks=probe_tasks,
+            probe_every=probe_every,
+            competence_metric=competence_metric,
+            mastered_threshold=mastered_threshold,
+            seed=seed,
+        )
+        self.max_student_episodes = self.loop.max_episodes
+        self.max_student_steps = self.loop.max_steps
+        self.teacher_reward = teacher_reward
+        self.history = self.loop.history
+
+        self.possible_agents = [TEACHER, STUDENT]
+        self.observation_spaces = {
+            TEACHER: make_teacher_observation_space(self.d, self.history),
+            STUDENT: self.student_env.observation_space,
+        }
+        self.action_spaces = {
+            TEACHER: spaces.Box(-1.0, 1.0, shape=(self.d,), dtype=np.float32),
+            STUDENT: self.student_env.action_space,
+        }
+        self.agents: list[str] = []
+        self._started = False
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self.action_spaces[agent]
+
+    # ------------------------------------------------------------------ probes
+    def _evaluate_probe(self, tasks: np.ndarray) -> np.ndarray:
+        assert self.probe_policy is not None
+        if self._probe_env is None:
+            self._probe_env = self._make(None)
+        out = np.empty(tasks.shape[0])
+        for i, task in enumerate(tasks):
+            seed, self._probe_seed = self._probe_seed, None
+            out[i] = run_policy_episode(self._probe_env, self.probe_policy, task, seed)[0]
+        return out
+
+    # ------------------------------------------------------------------ AEC API
+    def reset(self, seed: int | None = None, options: dict | None = None) -> None:
+        """Start a teacher episode: empty history, budget unused, the teacher selected.
+
+        ``seed`` (or the constructor's ``seed`` on the first reset) seeds the student env's
+        first episode of this teacher episode (``student_env.reset(seed=seed, ...)``) and the
+        probe env; later student episodes continue their generators.
+        """
+        if seed is None and not self._started:
+            seed = self.seed
+        self._started = True
+        self._env_seed = seed
+        self._probe_seed = None if seed is None else int(seed) + 1
+        self.agents = list(self.possible_agents)
+        self.rewards = {a: 0.0 for a in self.agents}
+        self._cumulative_rewards = {a: 0.0 for a in self.agents}
+        self.terminations = {a: False for a in self.agents}
+        self.truncations = {a: False for a in self.agents}
+        self.loop.reset()
+        self.task: np.ndarray | None = None
+        self._student_obs = _initial_observation(self.observation_spaces[STUDENT])
+        self._episode_return = 0.0
+        self._episode_steps = 0
+        self.infos = {TEACHER: self._teacher_info(), STUDENT: {}}
+        self.agent_selection = TEACHER
+        self._skip_agent_selection = None
+
+    def _teacher_info(self) -> dict[str, Any]:
+        # Keys without a value yet (before the first episode) are left out.
+        return {k: v for k, v in self.loop.info().items() if v is not None}
+
+    def observe(self, agent: str) -> Any:
+        if agent == TEACHER:
+            return self.loop.observation()
+        if agent == STUDENT:
+            return self._student_obs
+        raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+
+    def step(self, action: Any) -> None:
+        """Act for the selected agent (the teacher: a normalised task; the student: an action
+        of the parametric env). Raises ``gymnasium.error.ResetNeeded`` once every agent is
+        done or before :meth:`reset`."""
+        if not self.agents:
+            raise gym.error.ResetNeeded(
+                "TeacherStudentEnv: the teacher episode is over (or reset() was never "
+                "called); call reset()"
+            )
+        agent = self.agent_selection
+        if self.terminations[agent] or self.truncations[agent]:
+            self._was_dead_step(action)
+            return
+        if agent == TEACHER:
+            self._teacher_step(action)
+        else:
+            self._student_step(action)
+
+    def _teacher_step(self, action: Any) -> None:
+        task = check_teacher_action(action, self.task_space, self.clip_actions)
+        seed, self._env_seed = self._env_seed, None
+        obs, info = self.student_env.reset(seed=seed, options={"task": task})
+        self._cumulative_rewards[TEACHER] = 0.0
+        self.task = task
+        self._student_obs = obs
+        self._episode_return = 0.0
+        self._episode_steps = 0
+        previous = self.infos.get(STUDENT, {})
+        student_info = dict(info)
+        student_info["task"] = task.copy()
+        if "final_observation" in previous:
+            # Tell the student's learner where its last episode ended (see module docs).
+            student_info["new_episode"] = True
+            for key in ("final_observation", "final_info", "episode_terminated",
+                        "episode_truncated", "episode_return"):
+                student_info[key] = previous[key]
+        self.infos[STUDENT] = student_info
+        teacher_info = self._teacher_info()
+        teacher_info["task"] = task.copy()
+        self.infos[TEACHER] = teacher_info
+        self.rewards = {TEACHER: 0.0, STUDENT: 0.0}
+        self._accumulate_rewards()
+        self.agent_selection = STUDENT
+
+    def _student_step(self, action: Any) -> None:
+        obs, reward, terminated, truncated, info = self.student_env.step(action)
+        self._cumulative_rewards[STUDENT] = 0.0
+        self._student_obs = obs
+        self._episode_return += float(reward)
+        self._episode_steps += 1
+        self.loop.count_steps(1)
+        teacher_reward = 0.0
+        info = dict(info)
+        info["task"] = self.task.copy()  # type: ignore[union-attr]
+        episode_over = bool(terminated or truncated)
+        if episode_over:
+            teacher_reward = self.loop.record(self.task, self._episode_return)
+        budget_over = self.loop.exhausted
+        if episode_over or budget_over:
+            info.update(
+                final_observation=obs,
+                final_info=dict(info),
+                episode_terminated=bool(terminated),
+                episode_truncated=bool(truncated or not episode_over),
+                episode_return=self._episode_return,
+                episode_recorded=episode_over,
+            )
+            self.infos[TEACHER] = self._teacher_info()
+            self.agent_selection = TEACHER
+        self.infos[STUDENT] = info
+        self.rewards = {TEACHER: float(teacher_reward), STUDENT: float(reward)}
+        if budget_over:
+            self.truncations = {a: True for a in self.agents}
+        self._accumulate_rewards()
+
+    def render(self) -> Any:
+        """The student env's ``render()`` (an RGB array with ``render_mode="rgb_array"``)."""
+        if self.render_mode is None:
+            gym.logger.warn("TeacherStudentEnv.render() called without a render_mode")
+            return None
+        return self.student_env.render()
+
+    def close(self) -> None:
+        self.student_env.close()
+        if self._probe_env is not None:
+            self._probe_env.close()
+            self._probe_env = None
+
+    @property
+    def num_student_episodes(self) -> int:
+        """Student episodes finished in this teacher episode."""
+        return self.loop.n_episodes
