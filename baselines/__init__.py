@@ -1,0 +1,52 @@
+"""The paper's baseline teachers and the teacher registry.
+
+==============  ======================================  =========================
+name            class                                   paper
+==============  ======================================  =========================
+``random``      :class:`baselines.RandomTeacher`        Sec. 4.2 "Random"
+``oracle``      :class:`baselines.OracleTeacher`        Sec. 4.2, App. B, Alg. 2
+``riac``        :class:`baselines.RIAC`                 Sec. 4.1, App. B
+``covar-gmm``   :class:`baselines.CovarGMM`             Sec. 4.1, App. B
+``alp-gmm``     :class:`baselines.ALPGMM`               Sec. 4.1, Alg. 1
+==============  ======================================  =========================
+
+``baselines.make(name, task_space, seed=0, **hyperparameters)`` builds any of them, or a teacher
+registered with ``baselines.register(name, cls)``. The teacher classes are imported lazily on
+first attribute access, so ``import baselines`` is cheap. See ``docs/teachers.md``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .registry import TeacherRegistry, default_registry, make, names, register, teacher_class
+
+__all__ = [
+    "ALPGMM",
+    "RIAC",
+    "CovarGMM",
+    "OracleTeacher",
+    "RandomTeacher",
+    "TeacherRegistry",
+    "default_registry",
+    "make",
+    "names",
+    "register",
+    "teacher_class",
+]
+
+_LAZY = {
+    "RandomTeacher": "baselines.random_teacher",
+    "OracleTeacher": "baselines.oracle",
+    "RIAC": "baselines.riac",
+    "CovarGMM": "baselines.covar_gmm",
+    "ALPGMM": "baselines.alp_gmm",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'baselines' has no attribute {name!r}")

@@ -139,8 +139,36 @@ class NearestNeighbourALP:
         return t_idx
 
     def add(self, task: np.ndarray, episodic_return: float) -> float:
-        """ALP of ``(task, return)`` against all earlier pairs; then store the pair."""
-        return float(self.add_many(np.asarray(task, dtype=np.float64)[None, :], [episodic_return])[0])
+        """ALP of ``(task, return)`` against all earlier pairs; then store the pair.
+
+        A fast path for one pair: the same distance formulas and tie rules as
+        :meth:`add_many` (so the two give identical values), without the batch machinery.
+        """
+        q = np.asarray(task, dtype=np.float64).reshape(1, self.dim)
+        r = float(episodic_return)
+        n = self._n
+        if n + 1 > self._tasks.shape[0]:
+            self._grow(1)
+        start = self._n_tree
+        best = -1
+        if self._tree is not None and start > 0:
+            _, t_idx = self._tree.query(q, k=1)
+            diff = self._tasks[t_idx] - q
+            best_d2 = np.einsum("ij,ij->i", diff, diff)[0]
+            best = int(t_idx[0])
+        if n > start:
+            diff = q[:, None, :] - self._tasks[start:n][None, :, :]
+            d2 = np.einsum("ijk,ijk->ij", diff, diff)[0]
+            j = int(d2.argmin())
+            if best < 0 or not best_d2 <= d2[j]:  # ties go to the older (tree) point
+                best = start + j
+        alp = abs(r - float(self._returns[best])) if best >= 0 else 0.0
+        self._tasks[n] = q[0]
+        self._returns[n] = r
+        self._n = n + 1
+        if self._n - start >= self._buffer_limit():
+            self._maybe_rebuild()
+        return alp
 
     def add_many(self, tasks: np.ndarray, returns: Any) -> np.ndarray:
         """ALP of each pair in order (each against all earlier ones, batch included)."""

@@ -146,6 +146,16 @@ class Teacher:
         tasks = np.asarray(self._sample_many(int(n)), dtype=np.float64).reshape(n, d)
         return np.clip(tasks, self.task_space.low, self.task_space.high)
 
+    def sampling_horizon(self) -> int | None:
+        """How many of the next tasks come from the current sampling distribution.
+
+        A loop may draw ``sample_tasks(h)`` for up to ``h`` episodes, run them and give them
+        back with ``update_many``, and follow the same algorithm as one-by-one calls
+        (e.g. ALP-GMM: the tasks left until the next refit). ``None``: the distribution
+        never changes (Random). The default, 1, is always safe.
+        """
+        return 1
+
     def update(self, task: Any, episodic_return: float) -> None:
         """Learn from the return a student obtained on ``task`` (raw, before scaling)."""
         task_a = check_task(task, self.task_space, "task")
@@ -218,6 +228,7 @@ class Teacher:
             raise ValueError(f"inconsistent state dict for {type(self).__name__}: {exc}") from None
         self.rng = rng
         self.n_updates = int(state.get("n_updates", 0))
+        self.seed = state.get("seed", self.seed)
 
     def _plain_params(self) -> dict[str, Any]:
         from .serialization import to_plain

@@ -1,0 +1,141 @@
+"""Teacher registry: build any teacher by name.
+
+>>> import baselines
+>>> from teacher_student_env import make_task_space
+>>> teacher = baselines.make("alp-gmm", make_task_space([0, 0], [1, 1]), seed=0, fit_rate=100)
+>>> baselines.names()
+['alp-gmm', 'covar-gmm', 'oracle', 'random', 'riac']
+
+An entry is either a :class:`teacher_student_env.Teacher` subclass or a lazy
+``"package.module:ClassName"`` string, imported on first use (so that teachers with heavy
+dependencies, such as a torch-based one, cost nothing at ``import baselines``). Names are
+case-insensitive and ``_`` equals ``-`` (``"ALP_GMM"`` is ``"alp-gmm"``).
+
+The process-wide registry behind :func:`make`, :func:`names` and :func:`register` is the one
+deliberate piece of module-level state of the package (as ``gymnasium``'s env registry);
+:class:`TeacherRegistry` instances can be made for isolated use.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from teacher_student_env.teacher import Teacher
+
+__all__ = ["TeacherRegistry", "default_registry", "make", "names", "register", "teacher_class"]
+
+#: The five baselines of the paper, imported lazily.
+BUILTIN: dict[str, str] = {
+    "random": "baselines.random_teacher:RandomTeacher",
+    "oracle": "baselines.oracle:OracleTeacher",
+    "riac": "baselines.riac:RIAC",
+    "covar-gmm": "baselines.covar_gmm:CovarGMM",
+    "alp-gmm": "baselines.alp_gmm:ALPGMM",
+}
+
+
+def _key(name: Any) -> str:
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"teacher name must be a non-empty string; got {name!r}")
+    return name.strip().lower().replace("_", "-")
+
+
+class TeacherRegistry:
+    """A name -> teacher-class table with lazy ``"module:Class"`` entries."""
+
+    def __init__(self, entries: dict[str, type | str] | None = None) -> None:
+        self._entries: dict[str, type | str] = {}
+        for name, target in (entries or {}).items():
+            self.register(name, target)
+
+    def register(self, name: str, cls: type | str, *, overwrite: bool = False) -> None:
+        """Add ``cls`` (a Teacher subclass or a ``"module:Class"`` string) under ``name``.
+
+        Raises ValueError when the name is taken (unless ``overwrite``) or ``cls`` is neither.
+        """
+        key = _key(name)
+        if key in self._entries and not overwrite:
+            raise ValueError(
+                f"teacher name {key!r} is already registered; pass overwrite=True to replace it"
+            )
+        if isinstance(cls, str):
+            module, sep, attr = cls.partition(":")
+            if not sep or not module or not attr:
+                raise ValueError(f"a lazy entry must look like 'package.module:ClassName'; got {cls!r}")
+        elif not (isinstance(cls, type) and issubclass(cls, Teacher)):
+            raise ValueError(  # noqa: TRY004 (the project's convention: ValueError)
+                f"cls must be a subclass of teacher_student_env.Teacher or a 'module:Class' "
+                f"string; got {cls!r}"
+            )
+        self._entries[key] = cls
+
+    def names(self) -> list[str]:
+        """The registered names, sorted."""
+        return sorted(self._entries)
+
+    def teacher_class(self, name: str) -> type[Teacher]:
+        """The class registered under ``name`` (importing a lazy entry on first use).
+
+        Raises ValueError for an unknown name (listing the known ones) and ImportError, naming
+        the entry, when a lazy entry cannot be imported.
+        """
+        key = _key(name)
+        if key not in self._entries:
+            raise ValueError(f"unknown teacher {name!r}; known teachers: {self.names()}")
+        target = self._entries[key]
+        if isinstance(target, str):
+            module, _, attr = target.partition(":")
+            try:
+                cls = getattr(importlib.import_module(module), attr)
+            except ImportError as exc:
+                raise ImportError(f"teacher {key!r} ({target}) could not be imported: {exc}") from exc
+            except AttributeError:
+                raise ImportError(f"teacher {key!r}: module {module!r} has no {attr!r}") from None
+            if not (isinstance(cls, type) and issubclass(cls, Teacher)):
+                raise ImportError(f"teacher {key!r}: {target} is not a Teacher subclass")  # noqa: TRY004
+            self._entries[key] = cls
+            return cls
+        return target
+
+    def make(self, name: str, task_space: Any, seed: int | None = 0, **hyperparameters: Any) -> Teacher:
+        """Build the teacher registered under ``name`` on ``task_space``.
+
+        ``seed`` seeds the teacher's generator (0 by default, so runs are reproducible);
+        ``hyperparameters`` are passed to its constructor (unknown ones: ValueError).
+        """
+        return self.teacher_class(name)(task_space, seed=seed, **hyperparameters)
+
+    def __contains__(self, name: object) -> bool:
+        try:
+            return _key(name) in self._entries
+        except ValueError:
+            return False
+
+
+#: The process-wide registry used by :func:`make`, :func:`names` and :func:`register`.
+default_registry = TeacherRegistry(BUILTIN)
+
+
+def make(name: str, task_space: Any, seed: int | None = 0, **hyperparameters: Any) -> Teacher:
+    """Build a registered teacher: ``make("alp-gmm", space, seed=0, fit_rate=250)``.
+
+    Unknown names raise ValueError listing the known ones.
+    """
+    return default_registry.make(name, task_space, seed=seed, **hyperparameters)
+
+
+def names() -> list[str]:
+    """Names of the registered teachers (the five baselines plus any registered since)."""
+    return default_registry.names()
+
+
+def register(name: str, cls: type | str, *, overwrite: bool = False) -> None:
+    """Register a Teacher subclass (or a lazy ``"module:Class"`` string) under ``name``;
+    :func:`make` then builds it like a baseline."""
+    default_registry.register(name, cls, overwrite=overwrite)
+
+
+def teacher_class(name: str) -> type[Teacher]:
+    """The class registered under ``name``."""
+    return default_registry.teacher_class(name)

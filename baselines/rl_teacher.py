@@ -1,0 +1,314 @@
+"""An RL-trained teacher: a torch policy over the teacher's observation window, as a ``Teacher``.
+
+The policy was trained with torchrl (PPO, see :mod:`baselines.rl_teacher_training` and
+``docs/rl_teacher.md``) on the vectorised toy teacher env over toy spaces drawn at random.
+:class:`RLTeacher` keeps its own history of ``(task, return)`` updates, builds from it the
+observation the teacher env would give (the last ``window`` normalised tasks and returns, and
+the fraction of the budget used), runs the policy and proposes the task it outputs.
+
+The network, :class:`WindowPolicy`, is shared across task dimensions: every dimension is
+encoded by the same per-dimension encoder (its ``window`` coordinates plus the shared returns),
+the encodings are pooled (mean and max over dimensions, DeepSets-style), and the same head
+gives each dimension its action distribution. So one checkpoint works for a task space of any
+dimension ``d >= 1``; it proposes ``tanh(loc + scale * eps)`` in ``[-1, 1]^d`` (TanhNormal),
+mapped affinely onto the task space. The location of every dimension is an attention-weighted
+mix of the window's (pre-tanh) task coordinates, with weights that depend on the returns only,
+so they are the same for all dimensions: the policy can copy or blend whole earlier tasks.
+
+torch is imported by this module only; ``import baselines`` does not import torch.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from teacher_student_env.spaces import denormalise_task, normalise_task
+from teacher_student_env.teacher import Teacher
+
+try:
+    import torch
+    from torch import nn
+except ImportError as exc:  # pragma: no cover - exercised only without the extra
+    raise ImportError(
+        "the RL teacher needs torch: pip install 'teacher-student-env[torchrl]'"
+    ) from exc
+
+__all__ = [
+    "DEFAULT_CHECKPOINT",
+    "RLTeacher",
+    "WindowPolicy",
+    "WindowValue",
+    "load_checkpoint",
+    "save_checkpoint",
+    "window_features",
+]
+
+#: The checkpoint shipped with the package (its config sits beside it as ``.json``).
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "rl_teacher_default.pt"
+
+CONFIG_FORMAT = 1
+_ATANH_CLAMP = 1.0 - 1e-3  # window coordinates are clamped to +-this before atanh
+
+
+def _mlp(n_in: int, hidden: int, n_out: int, layers: int = 2) -> nn.Sequential:
+    mods: list[nn.Module] = []
+    last = n_in
+    for _ in range(layers):
+        mods += [nn.Linear(last, hidden), nn.ReLU()]
+        last = hidden
+    mods.append(nn.Linear(last, n_out))
+    return nn.Sequential(*mods)
+
+
+class _DimEncoder(nn.Module):
+    """Per-dimension encoder with pooling over dimensions (shared by policy and value)."""
+
+    def __init__(self, window: int, hidden: int) -> None:
+        super().__init__()
+        self.window = int(window)
+        self.hidden = int(hidden)
+        self.enc = _mlp(3 * self.window + 1, hidden, hidden)
+
+    def forward(
+        self, tasks: torch.Tensor, returns: torch.Tensor, valid: torch.Tensor, budget: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        # tasks (..., H, d); returns, valid (..., H); budget (..., 1)
+        d = tasks.shape[-1]
+        per_dim = tasks.transpose(-1, -2)  # (..., d, H)
+        shared = torch.cat([returns, valid, budget], dim=-1)  # (..., 2H+1)
+        shared = shared.unsqueeze(-2).expand(*shared.shape[:-1], d, shared.shape[-1])
+        e = self.enc(torch.cat([per_dim, shared], dim=-1))  # (..., d, hidden)
+        pooled = torch.cat([e.mean(dim=-2), e.amax(dim=-2)], dim=-1)  # (..., 2 hidden)
+        return e, pooled
+
+
+class WindowPolicy(nn.Module):
+    """Policy network over the teacher's window; works for any task dimension ``d``.
+
+    Inputs (float32 tensors, any leading batch shape ``...``):
+    ``tasks`` ``(..., H, d)`` normalised tasks in [-1, 1] (oldest first, zero where invalid);
+    ``returns`` ``(..., H)`` returns (scaled, about [0, 1]); ``valid`` ``(..., H)`` 1 where the
+    window entry exists; ``budget`` ``(..., 1)`` fraction of the budget used, in [0, 1].
+    Outputs ``loc`` and ``scale`` ``(..., d)`` of a TanhNormal over [-1, 1]^d (pre-tanh).
+    """
+
+    def __init__(self, window: int = 16, hidden: int = 64, min_scale: float = 1e-3) -> None:
+        super().__init__()
+        self.window = int(window)
+        self.min_scale = float(min_scale)
+        self.encoder = _DimEncoder(window, hidden)
+        # attention logits per window entry from (return, valid, age) and the pooled context
+        # (split first layer: the context part is computed once per sample, not per entry)
+        att = max(8, hidden // 2)
+        self.att_entry = nn.Linear(3, att)
+        self.att_ctx = nn.Linear(2 * hidden + 1, att, bias=False)
+        self.att_out = nn.Linear(att, 1)
+        self.head = _mlp(3 * hidden, hidden, 2)
+        self.register_buffer("age", torch.linspace(-1.0, 1.0, self.window))
+        with torch.no_grad():
+            self.head[-1].bias.copy_(torch.tensor([0.0, 0.0]))
+
+    def forward(
+        self, tasks: torch.Tensor, returns: torch.Tensor, valid: torch.Tensor, budget: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        e, pooled = self.encoder(tasks, returns, valid, budget)
+        ctx = self.att_ctx(torch.cat([pooled, budget], dim=-1)).unsqueeze(-2)  # (..., 1, hidden)
+        age = self.age.expand_as(returns)
+        entry = self.att_entry(torch.stack([returns, valid, age], dim=-1))  # (..., H, hidden)
+        logits = self.att_out(torch.relu(entry + ctx)).squeeze(-1)
+        logits = logits.masked_fill(valid <= 0, -1e9)
+        w = torch.softmax(logits, dim=-1) * (valid.amax(dim=-1, keepdim=True) > 0)  # (..., H)
+        z = torch.atanh(tasks.clamp(-_ATANH_CLAMP, _ATANH_CLAMP))  # (..., H, d)
+        mix = (w.unsqueeze(-1) * z).sum(dim=-2)  # (..., d)
+        d = tasks.shape[-1]
+        out = self.head(
+            torch.cat([e, pooled.unsqueeze(-2).expand(*pooled.shape[:-1], d, -1)], dim=-1)
+        )
+        loc = mix + out[..., 0]
+        scale = nn.functional.softplus(out[..., 1] + 1.0) + self.min_scale
+        return loc, scale
+
+
+class WindowValue(nn.Module):
+    """Value network over the same inputs as :class:`WindowPolicy`; output ``(..., 1)``."""
+
+    def __init__(self, window: int = 16, hidden: int = 64) -> None:
+        super().__init__()
+        self.window = int(window)
+        self.encoder = _DimEncoder(window, hidden)
+        self.head = _mlp(2 * hidden + 1, hidden, 1)
+
+    def forward(
+        self, tasks: torch.Tensor, returns: torch.Tensor, valid: torch.Tensor, budget: torch.Tensor
+    ) -> torch.Tensor:
+        _, pooled = self.encoder(tasks, returns, valid, budget)
+        return self.head(torch.cat([pooled, budget], dim=-1))
+
+
+def window_features(
+    tasks: np.ndarray, returns: np.ndarray, n: int, window: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The policy's window inputs from a history.
+
+    ``tasks`` ``(m, d)`` normalised tasks and ``returns`` ``(m,)`` of the last ``m <= window``
+    updates (oldest first) of ``n`` updates in all. Returns ``(tasks (H, d), returns (H,),
+    valid (H,))`` float32 arrays, right-aligned (the newest entry last), zero-padded on the left.
+    """
+    m, d = tasks.shape
+    out_t = np.zeros((window, d), np.float32)
+    out_r = np.zeros(window, np.float32)
+    out_v = np.zeros(window, np.float32)
+    if m:
+        out_t[window - m :] = tasks
+        out_r[window - m :] = returns
+        out_v[window - m :] = 1.0
+    return out_t, out_r, out_v
+
+
+def save_checkpoint(path: str | Path, policy: WindowPolicy, config: dict[str, Any]) -> None:
+    """Write ``policy``'s state dict to ``path`` (.pt) and ``config`` (plain data) beside it as .json."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cfg = dict(config)
+    cfg.update({"format": CONFIG_FORMAT, "window": policy.window,
+                "hidden": policy.encoder.hidden, "min_scale": policy.min_scale})
+    state = {k: v.detach().clone().contiguous() for k, v in policy.state_dict().items()}
+    tmp = path.with_suffix(".pt.tmp")
+    torch.save(state, tmp)
+    tmp.replace(path)
+    path.with_suffix(".json").write_text(json.dumps(cfg, indent=1, sort_keys=True) + "\n")
+
+
+def load_checkpoint(path: str | Path | None = None) -> tuple[WindowPolicy, dict[str, Any]]:
+    """Load a policy from ``path`` (.pt, ``weights_only=True``) and its config (.json beside it).
+
+    ``None`` loads :data:`DEFAULT_CHECKPOINT`. ValueError if a file is missing or inconsistent.
+    """
+    path = Path(DEFAULT_CHECKPOINT if path is None else path)
+    cfg_path = path.with_suffix(".json")
+    if not path.is_file():
+        raise ValueError(f"checkpoint {str(path)!r} does not exist")
+    if not cfg_path.is_file():
+        raise ValueError(f"checkpoint config {str(cfg_path)!r} does not exist (a .json beside the .pt)")
+    cfg = json.loads(cfg_path.read_text())
+    if cfg.get("format") != CONFIG_FORMAT:
+        raise ValueError(f"{cfg_path}: config format {cfg.get('format')!r} is not {CONFIG_FORMAT}")
+    policy = WindowPolicy(window=cfg["window"], hidden=cfg["hidden"], min_scale=cfg["min_scale"])
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    try:
+        policy.load_state_dict(state)
+    except RuntimeError as exc:
+        raise ValueError(f"{path}: weights do not match the config {cfg_path.name}: {exc}") from None
+    policy.eval()
+    return policy, cfg
+
+
+class RLTeacher(Teacher):
+    """A teacher whose proposals come from a policy trained with RL on toy spaces.
+
+    Parameters
+    ----------
+    task_space:
+        Any bounded 1-D Box (any dimension: the policy is shared across dimensions).
+    seed:
+        Seed of the teacher's generator (used for the policy's sampling noise).
+    checkpoint:
+        Path of a ``.pt`` written by :func:`save_checkpoint` (its ``.json`` config beside it);
+        ``None``: the default checkpoint shipped in ``baselines/checkpoints``.
+    deterministic:
+        Propose the policy's mode ``tanh(loc)`` instead of sampling.
+    budget:
+        Number of student episodes the curriculum will last: the policy observes the
+        fraction ``n_updates / budget`` (clipped to 1). ``None``: the checkpoint's
+        ``default_budget``.
+    reward_bounds:
+        As for every teacher: returns are mapped onto [0, 1] before the policy sees them
+        (the toy space's returns already are).
+    """
+
+    name = "rl-teacher"
+
+    def __init__(
+        self,
+        task_space: spaces.Box,
+        *,
+        seed: int | None = None,
+        checkpoint: str | None = None,
+        deterministic: bool = False,
+        budget: int | None = None,
+        reward_bounds: tuple[float, float] | None = None,
+    ) -> None:
+        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds)
+        if checkpoint is not None and not isinstance(checkpoint, (str, Path)):
+            raise ValueError(f"checkpoint must be a path or None; got {checkpoint!r}")
+        self.checkpoint = None if checkpoint is None else str(checkpoint)
+        self.deterministic = bool(deterministic)
+        self.policy, self.config = load_checkpoint(self.checkpoint)
+        if budget is None:
+            budget = int(self.config.get("default_budget", 20000))
+        if not isinstance(budget, (int, np.integer)) or isinstance(budget, bool) or budget < 1:
+            raise ValueError(f"budget must be an int >= 1 (number of student episodes); got {budget!r}")
+        self.budget = int(budget)
+        self.window = int(self.config["window"])
+        d = self.task_space.shape[0]
+        self._hist_tasks = np.zeros((0, d))  # normalised, the last `window` ones
+        self._hist_returns = np.zeros(0)
+
+    # ------------------------------------------------------------------ policy
+    def _dist_params(self) -> tuple[np.ndarray, np.ndarray]:
+        t, r, v = window_features(self._hist_tasks, self._hist_returns, self.n_updates, self.window)
+        b = np.array([min(self.n_updates / self.budget, 1.0)], np.float32)
+        with torch.no_grad():
+            loc, scale = self.policy(
+                torch.from_numpy(t)[None], torch.from_numpy(r)[None],
+                torch.from_numpy(v)[None], torch.from_numpy(b)[None],
+            )
+        return loc[0].double().numpy(), scale[0].double().numpy()
+
+    def _to_task(self, pre: np.ndarray) -> np.ndarray:
+        return denormalise_task(np.tanh(pre), self.task_space)
+
+    def _sample(self) -> np.ndarray:
+        loc, scale = self._dist_params()
+        if self.deterministic:
+            return self._to_task(loc)
+        return self._to_task(loc + scale * self.rng.standard_normal(loc.shape))
+
+    def _sample_many(self, n: int) -> np.ndarray:
+        loc, scale = self._dist_params()
+        if self.deterministic:
+            return np.repeat(self._to_task(loc)[None], n, axis=0)
+        return self._to_task(loc + scale * self.rng.standard_normal((n, loc.shape[0])))
+
+    # ------------------------------------------------------------------ learning (history only)
+    def _update(self, task: np.ndarray, episodic_return: float) -> None:
+        x = normalise_task(task, self.task_space)[None]
+        self._hist_tasks = np.concatenate([self._hist_tasks, x])[-self.window :]
+        self._hist_returns = np.append(self._hist_returns, episodic_return)[-self.window :]
+
+    def _update_many(self, tasks: np.ndarray, returns: np.ndarray) -> None:
+        x = normalise_task(tasks, self.task_space)
+        self._hist_tasks = np.concatenate([self._hist_tasks, x])[-self.window :]
+        self._hist_returns = np.concatenate([self._hist_returns, returns])[-self.window :]
+
+    def _get_state(self) -> dict[str, Any]:
+        return {"tasks": self._hist_tasks.copy(), "returns": self._hist_returns.copy()}
+
+    def _set_state(self, state: dict[str, Any]) -> None:
+        tasks = np.asarray(state["tasks"], dtype=np.float64)
+        returns = np.asarray(state["returns"], dtype=np.float64)
+        d = self.task_space.shape[0]
+        if tasks.ndim != 2 or tasks.shape[1] != d or returns.shape != (tasks.shape[0],):
+            raise ValueError(f"history shapes {tasks.shape} and {returns.shape} do not fit d={d}")
+        if tasks.shape[0] > self.window:
+            raise ValueError(f"history longer than the window ({tasks.shape[0]} > {self.window})")
+        self._hist_tasks, self._hist_returns = tasks, returns
+
+    def snapshot(self) -> dict[str, Any]:
+        loc, scale = self._dist_params()
+        return {"kind": self.name, "mode": self._to_task(loc).tolist(), "scale": scale.tolist()}

@@ -1,0 +1,301 @@
+"""Training the RL teacher with torchrl: PPO (``ClipPPOLoss`` + ``GAE``) on batched toy students.
+
+One training "group" is ``num_students`` toy students of one task dimension (``n_dims``
+relevant plus ``irrelevant_dims``) stepped together in numpy; every student draws a fresh toy
+space (cubes per dimension) and a budget (number of teacher steps) for each of its training
+episodes. Groups of several dimensions are trained in turn (one rollout each, round robin),
+all with the same dimension-agnostic :class:`~baselines.rl_teacher.WindowPolicy`.
+
+Each rollout of ``rollout_len`` steps per student becomes a TensorDict of batch shape
+``(num_students, rollout_len)`` (keys ``tasks``, ``returns``, ``valid``, ``budget``, ``action``,
+``action_log_prob`` and their ``next`` entries), GAE computes advantages with the value network,
+and ``ClipPPOLoss`` is minimised for ``epochs`` passes over shuffled minibatches.
+
+The teacher's reward (``reward="zpd"``, the default) is 1 when the proposed task fell in the
+student's zone of proximal development (return strictly between the "locked" 0 and the
+"mastered" cap), 0 otherwise; ``reward="competence"`` is the change of the student's
+% mastered (in percentage points) after each step. See ``docs/rl_teacher.md``.
+
+The recipe is deterministic given ``seed`` (numpy generators and a forked torch generator).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from baselines.rl_teacher import WindowPolicy, WindowValue, save_checkpoint
+from teacher_student_env.toy import MASTERED_COUNT, MAX_COUNT, VectorToyStudent
+
+__all__ = ["DEFAULT_GROUPS", "ToyTrainingGroup", "make_actor", "make_critic", "train_rl_teacher"]
+
+OBS_KEYS = ["tasks", "returns", "valid", "budget"]
+
+#: Highest toy return of a task that still brings its cube closer to mastered: the
+#: (MASTERED_COUNT + 1)-th counted task of a cube gets (MASTERED_COUNT + 1) / MAX_COUNT = 0.76.
+ZPD_HIGH = (MASTERED_COUNT + 1) / MAX_COUNT
+
+#: (relevant dims, irrelevant dims, cubes-per-dim choices) of the training groups.
+DEFAULT_GROUPS: tuple[tuple[int, int, tuple[int, ...]], ...] = (
+    (1, 0, (5, 8, 12, 16, 25, 30)),
+    (2, 0, (4, 5, 6, 7, 8, 9, 12, 14)),
+    (2, 2, (4, 6, 8, 12)),
+    (3, 0, (3, 4, 5, 7)),
+    (1, 3, (6, 12, 20)),
+)
+
+
+class ToyTrainingGroup:
+    """``num_students`` toy students of one dimension, each on its own random toy space.
+
+    Keeps every student's window of its last ``window`` (normalised task, return) pairs and
+    its budget; :meth:`step` takes actions in [-1, 1]^d, runs one student episode each and
+    returns ``(reward, done)``; finished students start a new episode on a new random space.
+    """
+
+    def __init__(
+        self,
+        num_students: int,
+        n_dims: int,
+        irrelevant_dims: int,
+        cubes_choices: Sequence[int],
+        *,
+        window: int,
+        budget_range: tuple[int, int],
+        reward: str,
+        rng: np.random.Generator,
+        student_cls: Any = None,
+    ) -> None:
+        self.B = int(num_students)
+        self.n, self.irr = int(n_dims), int(irrelevant_dims)
+        self.d = self.n + self.irr
+        self.cubes_choices = np.asarray(cubes_choices, dtype=np.int64)
+        self.window = int(window)
+        self.budget_range = budget_range
+        self.reward = reward
+        self.rng = rng
+        cls = student_cls or VectorToyStudent
+        self.cubes = self.rng.choice(self.cubes_choices, self.B)
+        self.students = cls(
+            self.B, self.n, self.cubes, self.irr, seed=int(self.rng.integers(2**31))
+        )
+        self.tasks = np.zeros((self.B, self.window, self.d), np.float32)
+        self.returns = np.zeros((self.B, self.window), np.float32)
+        self.valid = np.zeros((self.B, self.window), np.float32)
+        self.t = np.zeros(self.B, np.int64)
+        self.budgets = self._draw_budgets(self.B)
+        # stagger the first episodes so that resets do not all happen together
+        self.budgets = np.maximum(1, (self.budgets * self.rng.uniform(0.1, 1.0, self.B)).astype(np.int64))
+        self.mastered = np.asarray(self.students.percent_mastered(), dtype=np.float64).copy()
+        self.episode_return = np.zeros(self.B)
+        self.finished: list[tuple[float, float, int]] = []  # (return, % mastered, budget)
+
+    def _draw_budgets(self, k: int) -> np.ndarray:
+        lo, hi = self.budget_range
+        return np.exp(self.rng.uniform(math.log(lo), math.log(hi), k)).astype(np.int64)
+
+    def obs(self) -> dict[str, np.ndarray]:
+        return {
+            "tasks": self.tasks.copy(),
+            "returns": self.returns.copy(),
+            "valid": self.valid.copy(),
+            "budget": (self.t / self.budgets).astype(np.float32)[:, None],
+        }
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+        ret = np.asarray(
+            self.students.run_episodes_batch((a + 1.0) / 2.0, validate=False), dtype=np.float64
+        )
+        mastered = np.asarray(self.students.percent_mastered(), dtype=np.float64)
+        if self.reward == "zpd":
+            rew = ((ret > 0.0) & (ret <= ZPD_HIGH)).astype(np.float64)
+        elif self.reward == "competence":
+            rew = mastered - self.mastered
+        else:  # "return"
+            rew = ret
+        self.mastered = mastered.copy()
+        self.episode_return += rew
+        # window: shift left, append newest
+        self.tasks[:, :-1] = self.tasks[:, 1:]
+        self.tasks[:, -1] = a
+        self.returns[:, :-1] = self.returns[:, 1:]
+        self.returns[:, -1] = ret
+        self.valid[:, :-1] = self.valid[:, 1:]
+        self.valid[:, -1] = 1.0
+        self.t += 1
+        done = self.t >= self.budgets
+        if done.any():
+            idx = np.flatnonzero(done)
+            for i in idx:
+                self.finished.append((float(self.episode_return[i]), float(mastered[i]), int(self.budgets[i])))
+            self.cubes[idx] = self.rng.choice(self.cubes_choices, idx.size)
+            self._reset_students(idx)
+            self.tasks[idx] = 0.0
+            self.returns[idx] = 0.0
+            self.valid[idx] = 0.0
+            self.t[idx] = 0
+            self.budgets[idx] = self._draw_budgets(idx.size)
+            self.episode_return[idx] = 0.0
+            self.mastered[idx] = np.asarray(self.students.percent_mastered(), dtype=np.float64)[idx]
+        return rew, done
+
+    def _reset_students(self, idx: np.ndarray) -> None:
+        self.students.reset_students(idx, self.cubes[idx])
+
+
+def make_actor(policy: WindowPolicy) -> ProbabilisticActor:
+    """torchrl actor: ``WindowPolicy`` -> TanhNormal over [-1, 1]^d, writing ``action``."""
+    module = TensorDictModule(policy, in_keys=OBS_KEYS, out_keys=["loc", "scale"])
+    return ProbabilisticActor(
+        module,
+        in_keys=["loc", "scale"],
+        out_keys=["action"],
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": -1.0, "high": 1.0},
+        return_log_prob=True,
+    )
+
+
+def make_critic(value: WindowValue) -> ValueOperator:
+    """torchrl value operator: ``WindowValue`` -> ``state_value``."""
+    return ValueOperator(value, in_keys=OBS_KEYS)
+
+
+def _to_td(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
+    return {k: torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) for k, v in obs.items()}
+
+
+def train_rl_teacher(
+    *,
+    seed: int = 0,
+    total_steps: int = 20_000_000,
+    groups: Sequence[tuple[int, int, Sequence[int]]] = DEFAULT_GROUPS,
+    num_students: int = 256,
+    budget_range: tuple[int, int] = (1000, 20000),
+    window: int = 16,
+    hidden: int = 64,
+    reward: str = "zpd",
+    rollout_len: int = 32,
+    epochs: int = 2,
+    minibatch_size: int = 4096,
+    lr: float = 3e-4,
+    gamma: float = 0.98,
+    lmbda: float = 0.95,
+    clip_epsilon: float = 0.2,
+    entropy_coeff: float = 1e-3,
+    max_grad_norm: float = 1.0,
+    num_threads: int = 1,
+    checkpoint: str | None = None,
+    log: Callable[[str], None] | None = print,
+    log_every: int = 50,
+    student_cls: Any = None,
+) -> tuple[WindowPolicy, dict[str, Any]]:
+    """Train a :class:`WindowPolicy` teacher with PPO on random toy spaces.
+
+    ``total_steps`` counts teacher steps (= student episodes) over all groups. Returns the
+    policy and a plain-data summary (config, per-iteration mean reward of finished episodes);
+    writes the checkpoint (``.pt`` + ``.json``) when ``checkpoint`` is a path.
+    """
+    if reward not in ("zpd", "competence", "return"):
+        raise ValueError(f"reward must be 'zpd', 'competence' or 'return'; got {reward!r}")
+    if total_steps < 1 or num_students < 1 or rollout_len < 1:
+        raise ValueError("total_steps, num_students and rollout_len must be >= 1")
+    torch.set_num_threads(int(num_threads))
+    config = {
+        "seed": seed, "total_steps": total_steps, "num_students": num_students,
+        "budget_range": list(budget_range), "window": window, "hidden": hidden,
+        "reward": reward, "rollout_len": rollout_len, "epochs": epochs,
+        "minibatch_size": minibatch_size, "lr": lr, "gamma": gamma, "lmbda": lmbda,
+        "clip_epsilon": clip_epsilon, "entropy_coeff": entropy_coeff,
+        "groups": [[n, i, list(c)] for n, i, c in groups],
+    }
+    rng = np.random.default_rng(seed)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        policy = WindowPolicy(window=window, hidden=hidden)
+        value = WindowValue(window=window, hidden=hidden)
+        actor, critic = make_actor(policy), make_critic(value)
+        envs = [
+            ToyTrainingGroup(num_students, n, irr, cubes, window=window, budget_range=budget_range,
+                             reward=reward, rng=np.random.default_rng(rng.integers(2**63)),
+                             student_cls=student_cls)
+            for n, irr, cubes in groups
+        ]
+        adv = GAE(gamma=gamma, lmbda=lmbda, value_network=critic, average_gae=False)
+        loss_fn = ClipPPOLoss(
+            actor, critic, clip_epsilon=clip_epsilon, entropy_coeff=entropy_coeff,
+            normalize_advantage=True, critic_coeff=0.5, loss_critic_type="l2",
+        )
+        params = list(policy.parameters()) + list(value.parameters())
+        opt = torch.optim.Adam(params, lr=lr)
+        gen = torch.Generator().manual_seed(seed)
+        steps, it, t0 = 0, 0, time.perf_counter()
+        n_iters = max(1, total_steps // (num_students * rollout_len))
+        curve: list[list[float]] = []
+        group_reward = [float("nan")] * len(envs)
+        while steps < total_steps:
+            env = envs[it % len(envs)]
+            frac = steps / total_steps
+            for g in opt.param_groups:
+                g["lr"] = lr * (1.0 - frac)
+            tds, rewards = [], []
+            obs = env.obs()
+            with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+                for _ in range(rollout_len):
+                    td = TensorDict(_to_td(obs), batch_size=[env.B])
+                    actor(td)
+                    rew, done = env.step(td["action"].numpy())
+                    obs = env.obs()
+                    nxt = TensorDict(_to_td(obs), batch_size=[env.B])
+                    nxt["reward"] = torch.from_numpy(rew.astype(np.float32))[:, None]
+                    nxt["done"] = torch.from_numpy(done)[:, None]
+                    nxt["terminated"] = torch.from_numpy(done)[:, None]
+                    td["next"] = nxt
+                    tds.append(td.exclude("loc", "scale"))
+                    rewards.append(rew.mean())
+                batch = torch.stack(tds, dim=1)  # (B, T)
+                adv(batch)
+            group_reward[it % len(envs)] = float(np.mean(rewards))
+            flat = batch.reshape(-1)
+            n = flat.shape[0]
+            for _ in range(epochs):
+                perm = torch.randperm(n, generator=gen)
+                for s in range(0, n, minibatch_size):
+                    mb = flat[perm[s : s + minibatch_size]]
+                    losses = loss_fn(mb)
+                    loss = losses["loss_objective"] + losses["loss_critic"] + losses["loss_entropy"]
+                    opt.zero_grad()
+                    loss.backward()
+                    torch.nn.utils.clip_grad_norm_(params, max_grad_norm)
+                    opt.step()
+            steps += env.B * rollout_len
+            it += 1
+            if it % log_every == 0 or steps >= total_steps:
+                fin = [f for e in envs for f in e.finished]
+                for e in envs:
+                    e.finished.clear()
+                mean_m = float(np.mean([f[1] for f in fin])) if fin else float("nan")
+                mean_r = float(np.mean([f[0] / f[2] for f in fin])) if fin else float("nan")
+                curve.append([steps, float(np.mean(rewards)), mean_r, mean_m, len(fin)])
+                if log is not None:
+                    log(f"it {it}/{n_iters} steps {steps} reward/step {np.mean(rewards):.3f} "
+                        f"finished {len(fin)} ep reward/step {mean_r:.3f} %mastered {mean_m:.1f} "
+                        f"groups {' '.join(f'{g:.2f}' for g in group_reward)} "
+                        f"({time.perf_counter() - t0:.0f} s)")
+    summary = {"config": config, "curve": curve, "seconds": time.perf_counter() - t0}
+    if checkpoint is not None:
+        save_checkpoint(checkpoint, policy, {"training": config,
+                                             "default_budget": int(budget_range[1])})
+    return policy, summary
