@@ -361,6 +361,55 @@ def write_figure(records: Sequence[dict[str, Any]], teachers: Sequence[str],
     return True
 
 
+# ---------------------------------------------------------------------- student speed
+#: The original implementation's toy env: about 250 microseconds an episode (215-315, FACTS.md).
+REFERENCE_TOY_ENV_US = 250.0
+
+
+def student_speed(repeats: int = 5) -> str:
+    """Microseconds per student episode of ToyStudent and VectorToyStudent (best of
+    ``repeats``), against the original toy env's 250 us/episode, as a table."""
+    from teacher_student_env.toy import VectorToyStudent
+
+    rng = np.random.default_rng(0)
+    clock = time.perf_counter
+
+    def best(fn: Callable[[], Any], n_eps: int) -> float:
+        times = []
+        for _ in range(repeats):
+            t0 = clock()
+            fn()
+            times.append(clock() - t0)
+        return 1e6 * min(times) / n_eps
+
+    rows = []
+    t2 = rng.random((20000, 2))
+    s = ToyStudent(2, 10)
+    rows.append(("ToyStudent.run_episode, 2-D x10", best(lambda: [s.run_episode(t) for t in t2[:2000]], 2000)))
+    s = ToyStudent(2, 10)
+    rows.append(("ToyStudent.run_episodes (20k), 2-D x10", best(lambda: s.run_episodes(t2), 20000)))
+    t10 = np.where(rng.random((20000, 1)) < 0.5, rng.random((20000, 10)) * 0.009,
+                   rng.random((20000, 10)) * 0.03)
+    s = ToyStudent(10, 100)
+    rows.append(("ToyStudent.run_episodes (20k), 10-D x100", best(lambda: s.run_episodes(t10), 20000)))
+    v = VectorToyStudent(1024, 2, 10)
+    tb = rng.random((1024, 2)) * 0.5
+    rows.append(("VectorToyStudent B=1024 (per student), 2-D x10",
+                 best(lambda: [v.run_episodes_batch(tb) for _ in range(200)], 200 * 1024)))
+    rows.append(("  same, validate=False",
+                 best(lambda: [v.run_episodes_batch(tb, validate=False) for _ in range(200)], 200 * 1024)))
+    head = ("student call", "us/episode", "reference us", "ratio")
+    body = [(n, f"{us:.3f}", f"{REFERENCE_TOY_ENV_US:.0f}", f"{REFERENCE_TOY_ENV_US / us:,.0f}x")
+            for n, us in rows]
+    widths = [max(len(r[i]) for r in [head, *body]) for i in range(4)]
+    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
+             for r in [head, *body]]
+    b1024 = rows[3][1] * 1024 / 1000
+    lines.append(f"VectorToyStudent.run_episodes_batch, B=1024: {b1024:.3f} ms per call")
+    lines.append("reference: the original implementation's ToyEnv.episode, ~250 us (FACTS.md)")
+    return "\n".join(lines)
+
+
 # ---------------------------------------------------------------------- command line
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -391,11 +440,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="parallel processes (seeds in parallel)")
     p.add_argument("--out", default="benchmarks/out/toy_space", help="output directory")
     p.add_argument("--no-figure", action="store_true")
+    p.add_argument("--student-speed", action="store_true",
+                   help="only time the toy students (no teachers) and print that table")
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
     args = build_parser().parse_args(argv)
+    if args.student_speed:
+        print(student_speed())
+        return []
     teachers = [t.strip() for t in args.teachers.split(",") if t.strip()]
     single = ToyConfig(args.n_dims, args.cubes_per_dim, args.irrelevant_dims, args.episodes)
     configs = [ToyConfig.parse(c, single) for c in args.config] or [single]

@@ -87,6 +87,18 @@ def _toy_task_space(n_dims: int, irrelevant_dims: int) -> spaces.Box:
     return make_task_space(np.zeros(d), np.ones(d), names)
 
 
+def _unit_tasks(tasks: Any, space: spaces.Box, batched: bool) -> np.ndarray:
+    """Validate tasks for the unit box: a fast path for finite values inside [0, 1] of the right
+    shape (the common case, returned as is), else :func:`check_tasks` / :func:`check_task`
+    (which raise the library's ValueError, or clip the 1e-12 tolerance)."""
+    arr = np.asarray(tasks, dtype=np.float64) if not isinstance(tasks, np.ndarray) else tasks
+    d = space.shape[0]
+    ok_shape = (arr.ndim == 2 and arr.shape[1] == d) if batched else arr.shape == (d,)
+    if ok_shape and arr.dtype == np.float64 and arr.size and arr.min() >= 0.0 and arr.max() <= 1.0:
+        return arr  # NaN fails the comparisons above and takes the checked path
+    return check_tasks(tasks, space) if batched else check_task(tasks, space)
+
+
 def _neighbour_codes(n_dims: int) -> np.ndarray:
     """All nonzero ``e`` in ``{0, 1}^n_dims`` as a bool array ``(2**n_dims - 1, n_dims)``."""
     codes = np.arange(1, 1 << n_dims, dtype=np.int64)
@@ -206,19 +218,26 @@ class ToyStudent:
     def run_episode(self, task: Any) -> float:
         """Play one task (shape ``(d,)``, inside [0, 1]^d) and learn; returns the reward in
         [0, 1] (see the module docstring for the rules)."""
-        arr = check_task(task, self.task_space)
-        idx = self._index(arr[None])
-        key = self._keys(idx)[0]
+        d = self.task_space.shape[0]
+        if isinstance(task, np.ndarray) and task.shape == (d,) and task.dtype == np.float64:
+            p = task.tolist()
+            if not all(0.0 <= x <= 1.0 for x in p):  # NaN fails too
+                p = check_task(task, self.task_space).tolist()
+        else:
+            p = check_task(task, self.task_space).tolist()
+        k = self.cubes_per_dim
+        cube = [min(int(x * k), k - 1) for x in p[: self.n_dims]]  # int() = floor for x >= 0
+        key = sum(j * s for j, s in zip(cube, self._strides))
         self.n_episodes += 1
         if key not in self._unlocked:
             return 0.0
         c = self._counts.get(key, 0) + 1
         self._counts[key] = c
         if c == UNLOCK_COUNT:
-            self._unlock_above(idx[0], key)
+            self._unlock_above(np.asarray(cube, dtype=np.int64), key)
         if c == MASTERED_COUNT + 1:
             self._n_mastered += 1
-        return (min(MAX_COUNT, c)) / MAX_COUNT
+        return min(MAX_COUNT, c) / MAX_COUNT
 
     def run_episodes(self, tasks: Any) -> np.ndarray:
         """Play tasks ``(n, d)`` in order and learn; returns rewards ``(n,)``.
@@ -227,7 +246,7 @@ class ToyStudent:
         (tasks in the same cube and unlocks within the batch included). The whole batch is
         validated first: a rejected batch changes nothing.
         """
-        arr = check_tasks(tasks, self.task_space)
+        arr = _unit_tasks(tasks, self.task_space, batched=True)
         n = arr.shape[0]
         if n == 0:
             return np.zeros(0)
@@ -458,6 +477,7 @@ class VectorToyStudent:
         self._kmax_col = (ks - 1)[:, None]
         self._strides = ks[:, None] ** np.arange(self.n_dims, dtype=np.int64)[None, :]
         self._totals = (ks**self.n_dims).astype(np.float64)
+        self._row_offsets = np.arange(self.num_students, dtype=np.int64) * self._width
 
     @property
     def dense(self) -> bool:
@@ -487,7 +507,7 @@ class VectorToyStudent:
     # ------------------------------------------------------------------ episodes
     def _check_batch(self, tasks: Any, validate: bool) -> np.ndarray:
         if validate:
-            arr = check_tasks(tasks, self.task_space)
+            arr = _unit_tasks(tasks, self.task_space, batched=True)
         else:
             arr = np.asarray(tasks, dtype=np.float64)
         if arr.shape != (self.num_students, self.task_space.shape[0]):
@@ -508,11 +528,19 @@ class VectorToyStudent:
         if not self._dense:
             assert self._students is not None
             return np.asarray([s.run_episode(t) for s, t in zip(self._students, arr)])
-        rows = self._rows
-        idx, flat = self._index(arr)
-        u = self._unlocked[rows, flat]
-        c = self._counts[rows, flat] + u
-        self._counts[rows, flat] = c
+        n = self.n_dims
+        idx = (arr[:, :n] * self._k_col).astype(np.int64)  # truncation = floor for p >= 0
+        np.minimum(idx, self._kmax_col, out=idx)
+        strides = self._strides
+        flat = idx[:, 0] * strides[:, 0]
+        for i in range(1, n):
+            flat += idx[:, i] * strides[:, i]
+        g = flat + self._row_offsets  # index into the raveled (B * W) arrays
+        counts = self._counts.reshape(-1)
+        u = self._unlocked.reshape(-1).take(g)
+        c = counts.take(g)
+        c += u
+        counts[g] = c
         ev = c == UNLOCK_COUNT
         ev &= u
         if ev.any():
