@@ -431,7 +431,7 @@ class VectorToyStudent:
         self.seed = _check_seed(seed)
         self.rng = np.random.default_rng(self.seed)
         self.task_space = _toy_task_space(self.n_dims, self.irrelevant_dims)
-        self._codes_T = _neighbour_codes(self.n_dims).T.astype(np.int64)  # (n_dims, 2**n - 1)
+        self._codes_T_cache: np.ndarray | None = None
         self._rows = np.arange(self.num_students)
         ks = self._check_cubes(cubes_per_dim, self.num_students)
         self._configure(ks)
@@ -551,6 +551,13 @@ class VectorToyStudent:
         np.minimum(c, MAX_COUNT, out=c)
         c *= u
         return c / MAX_COUNT
+
+    @property
+    def _codes_T(self) -> np.ndarray:
+        """Neighbour codes ``(n_dims, 2**n_dims - 1)`` int64, built on the first unlock."""
+        if self._codes_T_cache is None:
+            self._codes_T_cache = _neighbour_codes(self.n_dims).T.astype(np.int64)
+        return self._codes_T_cache
 
     def _unlock_above(self, b: np.ndarray, idx: np.ndarray, flat: np.ndarray) -> None:
         at_top = (idx == self._kmax_col[b]).astype(np.int64)  # (m, n)
