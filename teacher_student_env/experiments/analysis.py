@@ -21,6 +21,7 @@ import io
 import json
 import math
 import os
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -174,8 +175,11 @@ def final_values(rs: ResultSet, config_id: str, teacher: str) -> np.ndarray:
 
 
 def welch_p(a: Sequence[float], b: Sequence[float]) -> float:
-    """Two-sided p-value of Welch's t-test (``scipy.stats.ttest_ind(equal_var=False)``);
-    NaN when a side has fewer than two values or both are constant."""
+    """Two-sided p-value of Welch's t-test (``scipy.stats.ttest_ind(equal_var=False)``).
+
+    NaN when a side has fewer than two values. When both samples are constant (scipy gives
+    NaN), 1.0 if they are equal (e.g. every run of both teachers at 0%) and 0.0 otherwise.
+    """
     from scipy import stats
 
     a = np.asarray(a, dtype=np.float64)
@@ -184,7 +188,9 @@ def welch_p(a: Sequence[float], b: Sequence[float]) -> float:
         return float("nan")
     if np.ptp(a) == 0 and np.ptp(b) == 0:
         return 1.0 if a[0] == b[0] else 0.0
-    return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+    with warnings.catch_warnings():  # scipy warns on nearly constant samples
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
 
 
 def _std(v: np.ndarray) -> float:

@@ -70,6 +70,12 @@ def _grid(n: int, max_cols: int = 3) -> tuple[int, int]:
     return math.ceil(n / cols), cols
 
 
+def _eng(ax) -> None:
+    from matplotlib.ticker import EngFormatter
+
+    ax.xaxis.set_major_formatter(EngFormatter())
+
+
 def _xlabel(rs: ResultSet) -> str:
     return "environment steps" if rs.x_name == "env_steps" else "episodes"
 
@@ -98,6 +104,7 @@ def plot_learning_curves(rs: ResultSet, path: str | Path) -> Path:
             ax.fill_between(x, m - se, m + se, color=c, alpha=0.25, linewidth=0)
         ax.set_title(cid)
         ax.set_xlabel(_xlabel(rs))
+        _eng(ax)
         ax.set_ylabel(f"{_metric_label(rs)} (mean ± s.e.)")
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
@@ -136,6 +143,7 @@ def plot_toy_medians(rs: ResultSet, path: str | Path) -> Path:
                 ax.plot(x, np.median(Y, axis=0), color=col, linewidth=2.2, label=f"{t} (n={len(runs)})")
             ax.set_title(cid if group == cid else f"{group}: {cid}", fontsize=9)
             ax.set_xlabel(_xlabel(rs))
+            _eng(ax)
             ax.set_ylim(0, 100)
             ax.grid(alpha=0.3)
             if c == 0:
@@ -180,15 +188,22 @@ def representative_run(rs: ResultSet, config_id: str, teacher: str):
 
 
 def _bounds(run) -> tuple[np.ndarray, np.ndarray] | None:
+    """The task space of a run: the env's ``task_bounds``, else the toy space, else the
+    test set's bounds."""
     cfg = run.spec.config
     b = cfg.get("env", {}).get("kwargs", {}).get("task_bounds")
-    if b is not None:
-        arr = np.asarray(b, dtype=np.float64)
-        return arr[:, 0], arr[:, 1]
-    if "toy" in cfg:
-        d = int(cfg["toy"]["n_dims"]) + int(cfg["toy"].get("irrelevant_dims", 0))
+    toy = cfg.get("toy")
+    if toy is None and cfg.get("student", {}).get("name") == "toy":
+        toy = {"n_dims": 2, **cfg["student"].get("kwargs", {})}
+    if b is None and toy is not None:
+        d = int(toy["n_dims"]) + int(toy.get("irrelevant_dims", 0))
         return np.zeros(d), np.ones(d)
-    return None
+    if b is None:
+        b = cfg.get("test_set", {}).get("bounds")
+    if b is None:
+        return None
+    arr = np.asarray(b, dtype=np.float64)
+    return arr[:, 0], arr[:, 1]
 
 
 def _draw_teacher_state(ax, snap: dict[str, Any], lo: np.ndarray, hi: np.ndarray) -> None:
@@ -224,10 +239,16 @@ def _draw_teacher_state(ax, snap: dict[str, Any], lo: np.ndarray, hi: np.ndarray
             ax.add_patch(
                 Rectangle(low[:2], *(high[:2] - low[:2]), fill=False, edgecolor="black", linewidth=0.8)
             )
-    if "window" in snap:
-        w = snap["window"]
-        low = np.asarray(w.get("low") if isinstance(w, dict) else w[0], dtype=np.float64)
-        high = np.asarray(w.get("high") if isinstance(w, dict) else w[1], dtype=np.float64)
+    if "window_low" in snap or "window" in snap:
+        w = snap.get("window")
+        if "window_low" in snap:
+            low, high = snap["window_low"], snap["window_high"]
+        elif isinstance(w, dict):
+            low, high = w["low"], w["high"]
+        else:
+            low, high = w[0], w[1]
+        low = np.asarray(low, dtype=np.float64)
+        high = np.asarray(high, dtype=np.float64)
         ax.add_patch(
             Rectangle(low[:2], *(high[:2] - low[:2]), fill=False, edgecolor="tab:blue", linewidth=2)
         )
@@ -245,6 +266,9 @@ def plot_snapshots(rs: ResultSet, path: str | Path, config_id: str, teachers: Se
     if not rows:
         return None
     n_cols = max(len(run.payload["snapshots"]) for _, run in rows)
+    vmax = max(
+        [max(s.get("alp") or [0.0]) for _, run in rows for s in run.payload["snapshots"]] + [1e-9]
+    )
     fig, axes = plt.subplots(len(rows), n_cols, figsize=(3.4 * n_cols, 3.0 * len(rows)), squeeze=False)
     for r, (t, run) in enumerate(rows):
         b = _bounds(run)
@@ -258,8 +282,8 @@ def plot_snapshots(rs: ResultSet, path: str | Path, config_id: str, teachers: Se
             tasks = np.asarray(s.get("tasks", []), dtype=np.float64).reshape(-1, b[0].size if b else 2)
             alp = np.asarray(s.get("alp", []), dtype=np.float64)
             if tasks.size:
-                sc = ax.scatter(tasks[:, 0], tasks[:, 1], c=alp, cmap="viridis", s=8,
-                                vmin=0, vmax=max(float(alp.max()) if alp.size else 1.0, 1e-9))
+                sc = ax.scatter(tasks[:, 0], tasks[:, 1], c=alp, cmap="viridis", s=8, vmin=0,
+                                vmax=vmax)
                 if c == n_cols - 1 or c == len(snaps) - 1:
                     fig.colorbar(sc, ax=ax, fraction=0.046, label="ALP")
             if b is not None:

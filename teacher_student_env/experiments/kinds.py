@@ -5,25 +5,19 @@ Both build the teacher by name through the baselines registry
 teacher is a condition like any other, and both return ``(payload, resumed_from)`` where the
 payload is documented in :mod:`.store`.
 
-Snapshots (paper Figures 2, 7, 8): at each episode count ``e`` of ``spec.snapshot_episodes``
-the teacher's documented :meth:`~teacher_student_env.teacher.Teacher.snapshot` is saved
-together with the next :data:`SNAPSHOT_WINDOW` tasks it samples and their ALP (the paper's
-nearest-neighbour ALP over all earlier episodes, computed here for every teacher so that the
-figures colour Random's and Oracle's tasks the same way).
+Snapshots (paper Figures 2, 7, 8) are recorded by student runs (see :mod:`.student_runs`):
+the teacher's documented :meth:`~teacher_student_env.teacher.Teacher.snapshot` at each episode
+count of ``spec.snapshot_episodes``, with the next :data:`SNAPSHOT_WINDOW` tasks and their ALP.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
-from ..alp import NearestNeighbourALP
-from ..serialization import to_plain
 from .spec import RunSpec
 from .store import RunDir
 
-__all__ = ["SNAPSHOT_WINDOW", "ToySnapshotRecorder", "make_teacher", "run"]
+__all__ = ["SNAPSHOT_WINDOW", "make_teacher", "run", "run_toy"]
 
 #: Tasks drawn after a snapshot that are saved with it (the paper shows 250).
 SNAPSHOT_WINDOW = 250
@@ -45,45 +39,6 @@ def run(spec: RunSpec, rd: RunDir) -> tuple[dict[str, Any], int]:
 
         return run_student(spec, rd)
     raise ValueError(f"unknown run kind {spec.kind!r}")
-
-
-class ToySnapshotRecorder:
-    """Records snapshots at chosen episode counts, with the following tasks and their ALP.
-
-    The ALP database holds every episode up to the last snapshot window only (then it stops
-    growing), so long runs do not keep it.
-    """
-
-    def __init__(self, episodes: tuple[int, ...], dim: int, window: int = SNAPSHOT_WINDOW):
-        self.episodes = tuple(sorted(episodes))
-        self.window = int(window)
-        self.horizon = (self.episodes[-1] + self.window) if self.episodes else 0
-        self.alp = NearestNeighbourALP(dim)
-        self.snapshots: list[dict[str, Any]] = []
-
-    def before_episode(self, episode: int, teacher: Any) -> None:
-        """Call with the number of episodes done so far, before sampling the next task."""
-        if episode in self.episodes:
-            self.snapshots.append(
-                {"episode": int(episode), "snapshot": to_plain(teacher.snapshot()), "tasks": [], "alp": []}
-            )
-
-    def after_episode(self, episode: int, task: np.ndarray, episodic_return: float) -> None:
-        """Call with the index of the episode just played (0-based), its task and return."""
-        if episode >= self.horizon:
-            return
-        a = self.alp.add(task, episodic_return)
-        for snap in self.snapshots:
-            if snap["episode"] <= episode < snap["episode"] + self.window:
-                snap["tasks"].append([float(v) for v in task])
-                snap["alp"].append(float(a))
-
-    def state_dict(self) -> dict[str, Any]:
-        return {"alp": self.alp.state_dict(), "snapshots": self.snapshots}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.alp.load_state_dict(state["alp"])
-        self.snapshots = list(state["snapshots"])
 
 
 def _toy_space_module():
