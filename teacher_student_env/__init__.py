@@ -1,8 +1,11 @@
 """teacher_student_env: the Continuous Teacher-Student framework (Portelas et al., CoRL 2019).
 
 Core pieces importable with numpy, scipy and scikit-learn alone; torch, Box2D, pymunk and
-ray are imported only by the modules that need them.
+ray are imported only by the modules that need them. The three views of the loop
+(``TeacherStudentEnv``, ``TeacherEnv``, ``CurriculumWrapper``) are imported lazily.
 """
+
+from typing import Any
 
 from .registration import register_envs
 from .spaces import make_task_space
@@ -13,4 +16,34 @@ register_envs()
 
 __version__ = "0.1.0"
 
-__all__ = ["Teacher", "Student", "make_task_space", "__version__"]
+_LAZY = {
+    "TeacherStudentEnv": "teacher_student_env.envs.teacher_student",
+    "TeacherEnv": "teacher_student_env.envs.teacher_env",
+    "VectorToyTeacherEnv": "teacher_student_env.envs.vector_toy",
+    "CurriculumWrapper": "teacher_student_env.envs.curriculum",
+    "CurriculumVectorEnv": "teacher_student_env.envs.curriculum",
+    "TeacherPolicy": "teacher_student_env.envs.teacher_agent",
+    "PolicyStudent": "teacher_student_env.envs.policy_student",
+}
+
+__all__ = [
+    "CurriculumVectorEnv",
+    "CurriculumWrapper",
+    "PolicyStudent",
+    "Student",
+    "Teacher",
+    "TeacherEnv",
+    "TeacherPolicy",
+    "TeacherStudentEnv",
+    "VectorToyTeacherEnv",
+    "__version__",
+    "make_task_space",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'teacher_student_env' has no attribute {name!r}")

@@ -344,7 +344,8 @@ class VectorCTSLoop:
     resets) and its own history; ALP is a brute-force nearest neighbour over that history
     (``O(B * n * d)`` per step), with the distance formula and tie rule of
     :class:`~teacher_student_env.alp.NearestNeighbourALP`, so that loop ``i`` gives the same
-    observations and rewards as a :class:`CTSLoop` fed the same pairs.
+    observations and rewards as a :class:`CTSLoop` fed the same pairs. The observation is
+    kept up to date incrementally (a rolling window), so building it costs a copy.
 
     Parameters
     ----------
@@ -353,8 +354,8 @@ class VectorCTSLoop:
     task_space:
         The shared task Box (shape ``(d,)``).
     capacity:
-        Largest episode budget any loop will get (history storage: ``B * capacity * d``
-        floats).
+        Largest episode budget any loop will get (ALP stores the whole history,
+        ``B * capacity * (d + 1)`` floats; other rewards only the window).
     teacher_reward, history, return_bounds:
         As in :class:`CTSLoop` (``"competence"`` and callables are not vectorised here).
     """
@@ -385,15 +386,15 @@ class VectorCTSLoop:
         self.teacher_reward = teacher_reward
         self.history = _check_history(history)
         self.return_bounds = _check_return_bounds(return_bounds)
-        self._low = self.task_space.low
-        self._span = self.task_space.high - self.task_space.low
-        self._tasks = np.zeros((self.B, self.capacity, self.d))  # normalised
-        self._returns = np.zeros((self.B, self.capacity))  # scaled
+        self._rows = np.arange(self.B)
+        if teacher_reward == "alp":
+            # History laid out per dimension for contiguous distance passes; unused slots hold
+            # +inf so that they are never the nearest (no mask needed).
+            self._hist = np.full((self.d, self.B, self.capacity), np.inf)
+            self._hist_ret = np.zeros((self.B, self.capacity))
         self.n = np.zeros(self.B, dtype=np.int64)
         self.max_episodes = np.full(self.B, self.capacity, dtype=np.int64)
-        self._rows = np.arange(self.B)
-        # Window gather offsets, oldest first: n - H, ..., n - 1.
-        self._offsets = np.arange(-self.history, 0, dtype=np.int64)
+        self._obs = np.zeros((self.B, self.obs_size), dtype=np.float32)
 
     @property
     def obs_size(self) -> int:
@@ -413,11 +414,12 @@ class VectorCTSLoop:
                     f"max_episodes must be in [1, capacity={self.capacity}]; got {m.tolist()}"
                 )
             self.max_episodes[idx] = m
+        if self.teacher_reward == "alp" and idx.size:
+            used = int(self.n[idx].max())
+            if used:
+                self._hist[:, idx, :used] = np.inf
         self.n[idx] = 0
-
-    def normalise(self, tasks: np.ndarray) -> np.ndarray:
-        """Raw tasks ``(B, d)`` -> normalised (as :func:`~teacher_student_env.spaces.normalise_task`)."""
-        return normalise_task(tasks, self.task_space)
+        self._obs[idx] = 0.0
 
     def record(self, tasks: np.ndarray, returns: np.ndarray) -> np.ndarray:
         """Record one episode per loop (raw tasks ``(B, d)``, raw returns ``(B,)``).
@@ -434,19 +436,34 @@ class VectorCTSLoop:
         if self.teacher_reward == "alp":
             n_max = int(n.max())
             if n_max:
-                diff = self._tasks[:, :n_max, :] - norm[:, None, :]
-                d2 = np.einsum("bnk,bnk->bn", diff, diff)
-                d2[np.arange(n_max)[None, :] >= n[:, None]] = np.inf
+                d2 = self._hist[0, :, :n_max] - norm[:, 0:1]
+                d2 *= d2
+                for k in range(1, self.d):
+                    diff = self._hist[k, :, :n_max] - norm[:, k : k + 1]
+                    diff *= diff
+                    d2 += diff
                 j = np.argmin(d2, axis=1)
-                nn_ret = self._returns[self._rows, j]
+                nn_ret = self._hist_ret[self._rows, j]
                 reward = np.where(n > 0, np.abs(scaled - nn_ret), 0.0)
             else:
                 reward = np.zeros(self.B)
+            self._hist[:, self._rows, n] = norm.T
+            self._hist_ret[self._rows, n] = scaled
         else:
             reward = scaled.copy()
-        self._tasks[self._rows, n] = norm
-        self._returns[self._rows, n] = scaled
         self.n = n + 1
+        d, h = self.d, self.history
+        obs = self._obs
+        obs[:, :d] = norm
+        obs[:, d] = scaled
+        obs[:, d + 1] = np.minimum(self.n / self.max_episodes, 1.0)
+        if h:
+            w = d + 2
+            if h > 1:
+                obs[:, d + 2 : -w] = obs[:, d + 2 + w :]
+            obs[:, -w:-2] = norm
+            obs[:, -2] = scaled
+            obs[:, -1] = 1.0
         return reward
 
     @property
@@ -460,22 +477,5 @@ class VectorCTSLoop:
         return self.n >= self.max_episodes
 
     def observation(self) -> np.ndarray:
-        """``(B, obs_size)`` float32 teacher observations (layout of :class:`CTSLoop`)."""
-        d, h, B = self.d, self.history, self.B
-        out = np.zeros((B, self.obs_size), dtype=np.float32)
-        last = np.maximum(self.n - 1, 0)
-        has = (self.n > 0)[:, None]
-        out[:, :d] = np.where(has, self._tasks[self._rows, last], 0.0)
-        out[:, d] = np.where(has[:, 0], self._returns[self._rows, last], 0.0)
-        out[:, d + 1] = self.budget_fraction
-        if h:
-            idx = self.n[:, None] + self._offsets[None, :]  # (B, H)
-            valid = idx >= 0
-            safe = np.maximum(idx, 0)
-            win = np.zeros((B, h, d + 2))
-            win[:, :, :d] = self._tasks[self._rows[:, None], safe]
-            win[:, :, d] = self._returns[self._rows[:, None], safe]
-            win[:, :, d + 1] = 1.0
-            win *= valid[:, :, None]
-            out[:, d + 2 :] = win.reshape(B, h * (d + 2))
-        return out
+        """``(B, obs_size)`` float32 teacher observations (layout of :class:`CTSLoop`), a copy."""
+        return self._obs.copy()

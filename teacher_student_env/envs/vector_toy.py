@@ -1,0 +1,289 @@
+"""``VectorToyTeacherEnv``: ``B`` toy-space teacher envs stepped together in numpy.
+
+A ``gymnasium.vector.VectorEnv`` for training RL teachers fast: sub-env ``b`` is the
+:class:`~teacher_student_env.envs.teacher_env.TeacherEnv` of a fresh
+:class:`~teacher_student_env.toy.ToyStudent` (``n_dims`` relevant and ``irrelevant_dims``
+irrelevant dimensions, ``cubes_per_dim[b]`` cubes per dimension) with an episode budget of
+``budget[b]`` student episodes. All ``B`` students live in one
+:class:`~teacher_student_env.toy.VectorToyStudent` and the teacher bookkeeping in one
+:class:`~teacher_student_env.loop.VectorCTSLoop`, the vectorised twin of the loop that
+``TeacherEnv`` uses, so sub-env ``b`` gives the same observations and rewards as that
+``TeacherEnv`` (tested).
+
+Random configurations: ``cubes_per_dim`` and ``budget`` are each an int or an inclusive
+range ``(lo, hi)``; with a range, each sub-env draws its own value from the env's
+``np_random`` at each of its resets (the task dimension ``d = n_dims + irrelevant_dims`` is
+fixed per vector env). ``reset(options={"cubes_per_dim": ..., "budget": ...})`` sets them
+explicitly (an int, or an array over all sub-envs).
+
+Infos (arrays over sub-envs, each with its ``"_key"`` mask as gymnasium's vector envs do):
+``"task"`` (raw task played, ``(B, d)``), ``"episode_return"`` (the student's return),
+``"n_episodes"``, ``"budget"``, ``"cubes_per_dim"``, ``"percent_mastered"`` and
+``"percent_unlocked"`` (in [0, 100]).
+
+Autoreset: ``autoreset_mode="disabled"`` (default; what torchrl's ``GymWrapper`` prefers:
+reset finished sub-envs with ``reset(options={"reset_mask": mask})``; stepping a finished
+sub-env raises), ``"same_step"`` (finished sub-envs restart in the same step; their last
+observation is in ``infos["final_obs"]``) or ``"next_step"`` (gymnasium's default: the step
+after the end restarts them, with reward 0).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..loop import VectorCTSLoop, make_teacher_observation_space
+from ..spaces import denormalise_task
+from ..toy import VectorToyStudent
+
+__all__ = ["VectorToyTeacherEnv"]
+
+
+def _int_or_range(value: Any, name: str, lo: int, hi: int) -> tuple[int, int]:
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        a = b = int(value)
+    else:
+        try:
+            a, b = (int(v) for v in value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be an int or a range (lo, hi); got {value!r}") from None
+    if not lo <= a <= b <= hi:
+        raise ValueError(f"{name} must lie in [{lo}, {hi}] with lo <= hi; got {value!r}")
+    return a, b
+
+
+class VectorToyTeacherEnv(VectorEnv):
+    """``num_envs`` toy-space teacher envs in one numpy vector env (see the module docstring).
+
+    Parameters
+    ----------
+    num_envs:
+        ``B`` >= 1.
+    n_dims, irrelevant_dims:
+        Relevant and irrelevant toy dimensions (``d = n_dims + irrelevant_dims``).
+    cubes_per_dim:
+        Int, or inclusive range drawn per sub-env reset (default 10).
+    budget:
+        Student episodes per teacher episode: int or inclusive range (default 1000).
+    teacher_reward:
+        ``"alp"`` (default) or ``"return"`` (as in :class:`~teacher_student_env.loop.CTSLoop`).
+    history:
+        ``H`` (default 10).
+    return_bounds:
+        Optional ``(lo, hi)`` scaling of returns (toy returns are already in [0, 1]).
+    clip_actions:
+        Clip actions outside [-1, 1] instead of raising ValueError.
+    autoreset_mode:
+        ``"disabled"`` (default), ``"same_step"`` or ``"next_step"``.
+    seed:
+        Default seed of the first :meth:`reset`.
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1024,
+        *,
+        n_dims: int = 2,
+        irrelevant_dims: int = 0,
+        cubes_per_dim: int | tuple[int, int] = 10,
+        budget: int | tuple[int, int] = 1000,
+        teacher_reward: str = "alp",
+        history: int = 10,
+        return_bounds: tuple[float, float] | None = None,
+        clip_actions: bool = False,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.DISABLED,
+        seed: int | None = None,
+    ) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an int >= 1; got {num_envs!r}")
+        self.num_envs = int(num_envs)
+        self.cubes_range = _int_or_range(cubes_per_dim, "cubes_per_dim", 1, 1000)
+        self.budget_range = _int_or_range(budget, "budget", 1, 10_000_000)
+        try:
+            mode = (
+                autoreset_mode
+                if isinstance(autoreset_mode, AutoresetMode)
+                else AutoresetMode(
+                    {"disabled": "Disabled", "same_step": "SameStep", "next_step": "NextStep"}.get(
+                        str(autoreset_mode).lower(), str(autoreset_mode)
+                    )
+                )
+            )
+        except ValueError:
+            raise ValueError(
+                f'autoreset_mode must be "disabled", "same_step" or "next_step"; '
+                f"got {autoreset_mode!r}"
+            ) from None
+        self.autoreset_mode = mode
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed must be a non-negative int or None; got {seed!r}")
+        self.seed = seed
+        self.clip_actions = bool(clip_actions)
+        self.students = VectorToyStudent(
+            self.num_envs, n_dims, self.cubes_range[1], irrelevant_dims
+        )
+        self.task_space = self.students.task_space
+        self.d = int(self.task_space.shape[0])
+        self.loop = VectorCTSLoop(
+            self.num_envs,
+            self.task_space,
+            capacity=self.budget_range[1],
+            teacher_reward=teacher_reward,
+            history=history,
+            return_bounds=return_bounds,
+        )
+        self.teacher_reward = teacher_reward
+        self.history = self.loop.history
+        self.single_observation_space = make_teacher_observation_space(self.d, self.history)
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.d,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.metadata = {"autoreset_mode": self.autoreset_mode}
+        self.render_mode = None
+        self.closed = False
+        self._done = np.ones(self.num_envs, dtype=bool)  # needs a reset
+        self._started = False
+        self._all = np.ones(self.num_envs, dtype=bool)
+        self._low = self.task_space.low
+        self._half_span = 0.5 * (self.task_space.high - self.task_space.low)
+
+    # ------------------------------------------------------------------ helpers
+    def _draw(self, value: Any, rng_range: tuple[int, int], idx: np.ndarray, name: str) -> np.ndarray:
+        if value is not None:
+            arr = np.asarray(value, dtype=np.int64)
+            arr = np.broadcast_to(arr, (self.num_envs,))[idx] if arr.ndim else np.full(idx.size, int(arr))
+            return arr
+        lo, hi = rng_range
+        if lo == hi:
+            return np.full(idx.size, lo, dtype=np.int64)
+        return self.np_random.integers(lo, hi + 1, size=idx.size)
+
+    def _reset_envs(self, mask: np.ndarray, options: dict[str, Any]) -> None:
+        idx = np.flatnonzero(mask)
+        ks = self._draw(options.get("cubes_per_dim"), self.cubes_range, idx, "cubes_per_dim")
+        budgets = self._draw(options.get("budget"), self.budget_range, idx, "budget")
+        if np.any(budgets > self.budget_range[1]) or np.any(budgets < 1):
+            raise ValueError(
+                f"options['budget'] must lie in [1, {self.budget_range[1]}] (the constructor's "
+                f"largest budget); got {budgets.tolist()}"
+            )
+        self.students.reset_students(idx, ks)
+        self.loop.reset(mask, budgets)
+        self._done[idx] = False
+
+    def _infos(self, tasks: np.ndarray | None, returns: np.ndarray | None) -> dict[str, Any]:
+        mask = self._all
+        info: dict[str, Any] = {
+            "n_episodes": self.loop.n.copy(),
+            "budget": self.loop.max_episodes.copy(),
+            "cubes_per_dim": self.students.cubes_per_dim.copy(),
+            "percent_mastered": self.students.percent_mastered(),
+            "percent_unlocked": self.students.percent_unlocked(),
+        }
+        if tasks is not None:
+            info["task"] = tasks
+            info["episode_return"] = returns
+        for key in list(info):
+            info["_" + key] = mask
+        return info
+
+    # ------------------------------------------------------------------ VectorEnv API
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset all sub-envs, or those in ``options["reset_mask"]`` (bool ``(B,)``).
+
+        ``seed`` is one int (a list is accepted; its first entry is used: one generator
+        serves the whole vector env). ``options["cubes_per_dim"]``/``["budget"]`` fix the
+        reset sub-envs' configurations.
+        """
+        if isinstance(seed, (list, tuple)):
+            seed = seed[0] if seed else None
+        if seed is None and not self._started:
+            seed = self.seed
+        self._started = True
+        if seed is not None:
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(int(seed))
+        opts = dict(options) if options else {}
+        mask = opts.pop("reset_mask", None)
+        if mask is None:
+            mask = self._all
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},); "
+                    f"got {mask!r}"
+                )
+        self._reset_envs(mask, opts)
+        return self.loop.observation(), self._infos(None, None)
+
+    def _tasks_from(self, actions: Any) -> np.ndarray:
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, self.d):
+            raise ValueError(
+                f"actions must have shape ({self.num_envs}, {self.d}); got shape {a.shape}"
+            )
+        if not np.isfinite(a).all():
+            raise ValueError("actions must be finite (no NaN or inf)")
+        if (np.abs(a) > 1.0).any():
+            if not self.clip_actions:
+                bad = int(np.argmax((np.abs(a) > 1.0).any(axis=1)))
+                raise ValueError(
+                    f"actions[{bad}] = {a[bad].tolist()} is outside [-1, 1]^{self.d} "
+                    "(pass clip_actions=True to clip instead)"
+                )
+            a = np.clip(a, -1.0, 1.0)
+        return denormalise_task(a, self.task_space)
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """One task per sub-env; returns ``(obs, rewards, terminations, truncations, infos)``."""
+        if not self._started:
+            raise gym.error.ResetNeeded("VectorToyTeacherEnv: call reset() before step()")
+        restart = None
+        if self._done.any():
+            if self.autoreset_mode != AutoresetMode.NEXT_STEP:
+                raise gym.error.ResetNeeded(
+                    f"sub-envs {np.flatnonzero(self._done)[:10].tolist()} are done; reset them "
+                    "with reset(options={'reset_mask': mask})"
+                )
+            restart = self._done.copy()
+        tasks = self._tasks_from(actions)
+        if restart is not None:
+            self._reset_envs(restart, {})
+        returns = self.students.run_episodes_batch(tasks, validate=False)
+        rewards = self.loop.record(tasks, returns)
+        truncations = self.loop.exhausted.copy()
+        terminations = np.zeros(self.num_envs, dtype=bool)
+        if restart is not None:
+            # NEXT_STEP: a restarted sub-env ignores its action and returns its first
+            # observation (the batch played it; undo that with a second fresh start).
+            self.loop.reset(restart)
+            self.students.reset_students(restart)
+            rewards = np.where(restart, 0.0, rewards)
+            truncations &= ~restart
+        infos = self._infos(tasks, returns)
+        if restart is not None:
+            for key in ("task", "episode_return"):
+                infos["_" + key] = ~restart
+        obs = self.loop.observation()
+        if truncations.any():
+            if self.autoreset_mode == AutoresetMode.SAME_STEP:
+                infos["final_obs"] = obs.copy()
+                infos["_final_obs"] = truncations.copy()
+                self._reset_envs(truncations, {})
+                obs = self.loop.observation()
+            else:
+                self._done |= truncations
+        return obs, rewards, terminations, truncations, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        pass
