@@ -71,10 +71,12 @@ class WalkerRenderer:
         lidar_offsets: Sequence[tuple[float, float]] | None = None,
         lidar_fractions: Sequence[float] | None = None,
         scroll: float | None = None,
+        more_walkers: Sequence[tuple[Morphology, np.ndarray]] = (),
     ) -> np.ndarray | None:
         """Draw one frame; return it as ``(height, width, 3)`` uint8 (``None`` in human mode).
 
         ``scroll`` (world units) is the left edge of the view; by default it follows the hull.
+        ``more_walkers``: further ``(morphology, poses)`` pairs drawn after the first (figures).
         """
         pg = self._pg
         surf = self.surface
@@ -122,8 +124,9 @@ class WalkerRenderer:
             for (dx, dy), f in zip(lidar_offsets, lidar_fractions):
                 pg.draw.line(surf, _rgb(_LIDAR), px(ox, oy), px(ox + f * dx, oy + f * dy), 1)
 
-        if morphology is not None and poses is not None:
-            for spec, (x, y, a) in zip(morphology.bodies, np.asarray(poses).tolist()):
+        walkers = [(morphology, poses)] if morphology is not None and poses is not None else []
+        for morph, body_poses in [*walkers, *more_walkers]:
+            for spec, (x, y, a) in zip(morph.bodies, np.asarray(body_poses).tolist()):
                 c, s = math.cos(a), math.sin(a)
                 pts = [px(x + c * vx - s * vy, y + s * vx + c * vy) for vx, vy in spec.vertices.tolist()]
                 pg.draw.polygon(surf, _rgb(spec.fill), pts)
