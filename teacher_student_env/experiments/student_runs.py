@@ -90,7 +90,7 @@ class SnapshotTeacher:
             raise ValueError(f"not a SnapshotTeacher state: {exc}") from None
         self.teacher.load_state_dict(inner)
         self.n_sampled = n
-        self.snapshots = snaps
+        self.snapshots = to_plain(snaps)  # run.train's loader turns tagged arrays into numpy
 
     def __getattr__(self, name: str) -> Any:
         if name == "teacher":  # not set yet (copy, unpickling)
