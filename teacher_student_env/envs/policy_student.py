@@ -34,8 +34,8 @@ class PolicyStudent:
     policy:
         ``policy(observation) -> action``.
     seed:
-        Seeds the env's first episode (``env.reset(seed=seed)``); the evaluation env gets
-        ``seed + 1``. None: unseeded.
+        Seeds the env's first episode (``env.reset(seed=seed)``); every :meth:`evaluate`
+        call replays from ``seed + 1`` on the evaluation env. None: unseeded.
     on_transition:
         Optional learning hook (see the module docstring).
     """
@@ -66,7 +66,6 @@ class PolicyStudent:
         self.on_transition = on_transition
         self._eval_env: gym.Env | None = None
         self._seed_pending = seed is not None
-        self._eval_seed_pending = seed is not None
         self.n_episodes = 0
 
     def _eval(self) -> gym.Env:
@@ -98,8 +97,8 @@ class PolicyStudent:
         env = self._eval()
         out = np.empty(arr.shape[0])
         for i, task in enumerate(arr):
-            seed = self.seed + 1 if (self._eval_seed_pending and self.seed is not None) else None
-            self._eval_seed_pending = False
+            # Each call replays from seed + 1 (when seeded): evaluations are comparable.
+            seed = self.seed + 1 if (i == 0 and self.seed is not None) else None
             out[i] = run_policy_episode(env, self.policy, task, seed)[0]
         return out
 
@@ -108,7 +107,6 @@ class PolicyStudent:
         state: dict[str, Any] = {
             "n_episodes": self.n_episodes,
             "seed_pending": self._seed_pending,
-            "eval_seed_pending": self._eval_seed_pending,
             "env_rng": rng_state(self.env.unwrapped.np_random),
         }
         if self._eval_env is not None and self._eval_env is not self.env:
@@ -120,12 +118,10 @@ class PolicyStudent:
         try:
             env_rng = rng_from_state(state["env_rng"])
             eval_rng = rng_from_state(state["eval_rng"]) if "eval_rng" in state else None
-            n, sp, esp = int(state["n_episodes"]), bool(state["seed_pending"]), bool(
-                state["eval_seed_pending"]
-            )
+            n, sp = int(state["n_episodes"]), bool(state["seed_pending"])
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"inconsistent PolicyStudent state: {exc}") from None
         self.env.unwrapped.np_random = env_rng
         if eval_rng is not None:
             self._eval().unwrapped.np_random = eval_rng
-        self.n_episodes, self._seed_pending, self._eval_seed_pending = n, sp, esp
+        self.n_episodes, self._seed_pending = n, sp

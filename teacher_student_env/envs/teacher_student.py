@@ -123,7 +123,7 @@ class TeacherStudentEnv(AECEnv):
                 "policy(observation) -> action used to play the probe tasks"
             )
         self._probe_env: gym.Env | None = None
-        self._probe_seed: int | None = None
+        self._probe_seed = 0
         self.loop = CTSLoop(
             self.task_space,
             teacher_reward=teacher_reward,
@@ -167,9 +167,11 @@ class TeacherStudentEnv(AECEnv):
         assert self.probe_policy is not None
         if self._probe_env is None:
             self._probe_env = self._make(None)
+        # Every measurement replays the probe set from the same seed, so that a change of
+        # competence is the student's, not the noise of the env.
         out = np.empty(tasks.shape[0])
         for i, task in enumerate(tasks):
-            seed, self._probe_seed = self._probe_seed, None
+            seed = self._probe_seed if i == 0 else None
             out[i] = run_policy_episode(self._probe_env, self.probe_policy, task, seed)[0]
         return out
 
@@ -178,14 +180,17 @@ class TeacherStudentEnv(AECEnv):
         """Start a teacher episode: empty history, budget unused, the teacher selected.
 
         ``seed`` (or the constructor's ``seed`` on the first reset) seeds the student env's
-        first episode of this teacher episode (``student_env.reset(seed=seed, ...)``) and the
-        probe env; later student episodes continue their generators.
+        first episode of this teacher episode (``student_env.reset(seed=seed, ...)``); later
+        student episodes continue its generator. Competence probes replay their tasks from
+        the seed ``seed + 1`` at every measurement.
         """
         if seed is None and not self._started:
             seed = self.seed
         self._started = True
         self._env_seed = seed
-        self._probe_seed = None if seed is None else int(seed) + 1
+        self._probe_seed = (
+            int(np.random.default_rng(seed).integers(2**31 - 1)) if seed is None else int(seed) + 1
+        )
         self.agents = list(self.possible_agents)
         self.rewards = {a: 0.0 for a in self.agents}
         self._cumulative_rewards = {a: 0.0 for a in self.agents}
@@ -291,6 +296,9 @@ class TeacherStudentEnv(AECEnv):
         if self.render_mode is None:
             gym.logger.warn("TeacherStudentEnv.render() called without a render_mode")
             return None
+        if self.task is None and not self.loop.n_episodes:
+            # No student episode yet: wrappers' order checks would refuse; draw the raw env.
+            return self.student_env.unwrapped.render()
         return self.student_env.render()
 
     def close(self) -> None:

@@ -19,7 +19,9 @@ explicitly (an int, or an array over all sub-envs).
 Infos (arrays over sub-envs, each with its ``"_key"`` mask as gymnasium's vector envs do):
 ``"task"`` (raw task played, ``(B, d)``), ``"episode_return"`` (the student's return),
 ``"n_episodes"``, ``"budget"``, ``"cubes_per_dim"``, ``"percent_mastered"`` and
-``"percent_unlocked"`` (in [0, 100]).
+``"percent_unlocked"`` (in [0, 100]). With ``"same_step"`` autoreset, a restarted sub-env's
+entries describe its new teacher episode and ``infos["final_info"]`` holds the finished
+one's (its ``"percent_mastered"`` at the end of the budget is the score to report).
 
 Autoreset: ``autoreset_mode="disabled"`` (default; what torchrl's ``GymWrapper`` prefers:
 reset finished sub-envs with ``reset(options={"reset_mask": mask})``; stepping a finished
@@ -277,9 +279,15 @@ class VectorToyTeacherEnv(VectorEnv):
         obs = self.loop.observation()
         if truncations.any():
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
-                infos["final_obs"] = obs.copy()
-                infos["_final_obs"] = truncations.copy()
+                # gymnasium's convention: the restarted sub-envs' infos describe their new
+                # episode (configuration, metrics); the finished one is in "final_info".
+                final_info = infos
                 self._reset_envs(truncations, {})
+                infos = self._infos(tasks, returns)
+                infos["final_obs"] = obs
+                infos["_final_obs"] = truncations.copy()
+                infos["final_info"] = final_info
+                infos["_final_info"] = truncations.copy()
                 obs = self.loop.observation()
             else:
                 self._done |= truncations
