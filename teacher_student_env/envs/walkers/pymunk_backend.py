@@ -1,0 +1,352 @@
+"""The pymunk physics backend (``pip install 'teacher-student-env[pymunk]'``): the only module
+that imports pymunk (7.x).
+
+Implements :class:`~teacher_student_env.envs.walkers.backend.PhysicsWorld` (read its module
+docstring for the contract) from the same :class:`WorldDescription` as the Box2D backend, in the
+same world units (so the same description gives the same terrain geometry). pymunk's types never
+leave this module. ``docs/physics_backends.md`` lists the differences that remain between the two
+engines; the settings chosen to make the walkers behave as on Box2D are:
+
+- **Velocities before positions.** Chipmunk (pymunk's engine) moves the bodies with their *old*
+  velocities at the start of a step and then solves the new velocities; Box2D solves the new
+  velocities and then moves the bodies with them. Reporting pymunk's raw positions would make
+  every angle and position one step (20 ms) late relative to its velocity, which is enough to
+  topple a closed-loop walker. This backend therefore reports the pose the bodies will have at
+  the start of the next step (``position + velocity x dt``, rotating about the centre of mass),
+  which is exactly Box2D's order: contacts found at the pose the step started from, velocities
+  solved, bodies moved. :meth:`PymunkWorld.set_body_state` applies the inverse, so a teleported
+  body is reported where it was put.
+- **Collision skin.** Box2D polygons and chain edges carry a skin of ``b2_polygonRadius`` (0.01
+  units) each, so walker parts touch the ground and obstacles 0.02 units before their polygons
+  do, and rest there. pymunk's shapes have no implicit skin: here each walker polygon gets a
+  radius of :data:`SKIN` = 0.02 (the Minkowski sum of both Box2D skins, so every walker-static
+  pair touches at exactly Box2D's distance) while the static geometry keeps the description's
+  exact shapes, which the lidar then hits at the same points as Box2D's rays. Masses and inertias
+  are Box2D's (density x polygon area, the skin carries no mass), set on the bodies directly.
+- **Friction and restitution mixing.** Box2D mixes two fixtures' friction as ``sqrt(f1 f2)`` and
+  restitution as ``max(r1, r2)``; pymunk multiplies both. Every shape gets ``sqrt(friction)``
+  (products then equal Box2D's geometric mean for every pair), and static shapes get elasticity
+  1 with walker parts their own restitution (the product then equals Box2D's maximum, since
+  static geometry has restitution 0 by contract).
+- **Solver.** :data:`ITERATIONS` solver iterations per step (Box2D uses 180 velocity and 60
+  position iterations), :data:`COLLISION_SLOP` = Box2D's ``b2_linearSlop`` (0.005) of allowed
+  overlap, :data:`COLLISION_BIAS` so that overlap is corrected within about one step (Box2D's
+  position iterations fix it within the step), no damping, no sleeping.
+- **Joints.** A Box2D motorised revolute joint with limits becomes a ``PivotJoint`` (the shared
+  anchor), a ``RotaryLimitJoint`` (``lower <= angle(b) - angle(a) <= upper``) and a
+  ``SimpleMotor`` whose ``rate`` is minus the target speed (pymunk's motor drives
+  ``omega(a) - omega(b)`` towards ``rate``) and whose ``max_force`` is the torque limit.
+- **Contacts.** One ``Space.on_collision`` handler for static geometry against anything counts,
+  per walker body, the static shapes it touches (``begin`` +1, ``separate`` -1) and latches hull
+  contacts during a step; the ground polyline's collinear runs are merged into single segments
+  (Box2D uses one chain shape: no seams to catch a foot on).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+try:
+    import pymunk
+except ImportError as exc:  # pragma: no cover - depends on the installation
+    raise ImportError(
+        "the pymunk walker backend needs the pymunk package (7.x): "
+        "pip install 'teacher-student-env[pymunk]'"
+    ) from exc
+
+from .backend import PhysicsWorld, WorldDescription
+from .bodies import CATEGORY_GROUND
+
+__all__ = [
+    "COLLISION_BIAS",
+    "COLLISION_SLOP",
+    "ITERATIONS",
+    "SKIN",
+    "PymunkWorld",
+]
+
+#: pymunk solver iterations per step (contacts and joints together)
+ITERATIONS: int = 30
+#: overlap the contact solver leaves alone, world units (Box2D's ``b2_linearSlop``)
+COLLISION_SLOP: float = 0.005
+#: fraction of a contact overlap left uncorrected after one second (pymunk's ``collision_bias``);
+#: ``1e-20`` corrects about 60% of it per 1/50 s step, close to Box2D's position solver
+COLLISION_BIAS: float = 1e-20
+#: pymunk steps per env step (each of ``dt / SUBSTEPS`` seconds)
+SUBSTEPS: int = 1
+#: fraction of a joint's error (pivot separation, limit violation) left after one second, or
+#: None for pymunk's default
+JOINT_ERROR_BIAS: float | None = None
+#: fraction of a limit violation left after one second, or None for JOINT_ERROR_BIAS
+LIMIT_ERROR_BIAS: float | None = None
+#: the pymunk limits are this much inside the description's, radians
+LIMIT_MARGIN: float = 0.0
+#: cap on the correction speed of a limit violation, rad/s (None: no cap)
+LIMIT_MAX_BIAS: float | None = None
+#: radius of the walker polygons: Box2D's skins of the walker polygon and of the static edge or
+#: polygon together (``2 x b2_polygonRadius``), world units
+SKIN: float = 0.02
+
+#: collision type of the static collision shapes; walker body ``i`` has type ``_BODY_TYPE0 + i``
+_STATIC_TYPE = 1
+_BODY_TYPE0 = 2
+_ALL = 0xFFFFFFFF
+
+
+def _merged_runs(ground: np.ndarray) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """The ground polyline as segments, runs of collinear consecutive edges merged into one."""
+    pts = np.asarray(ground, dtype=np.float64)
+    d = np.diff(pts, axis=0)
+    cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
+    scale = np.hypot(d[:-1, 0], d[:-1, 1]) * np.hypot(d[1:, 0], d[1:, 1])
+    bends = np.flatnonzero(np.abs(cross) > 1e-12 * scale) + 1  # interior points where it turns
+    keep = np.concatenate(([0], bends, [len(pts) - 1]))
+    p = [(float(x), float(y)) for x, y in pts[keep].tolist()]
+    return list(itertools.pairwise(p))
+
+
+def _mass_properties(vertices: np.ndarray, density: float) -> tuple[float, float, tuple[float, float]]:
+    """Mass, moment of inertia about the centre of mass, and centre of mass (local frame) of a
+    solid convex polygon of the given density (Box2D's: the skin carries no mass)."""
+    x, y = vertices[:, 0], vertices[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = 0.5 * float(cross.sum())
+    cx = float(((x + xn) * cross).sum()) / (6.0 * area)
+    cy = float(((y + yn) * cross).sum()) / (6.0 * area)
+    mass = density * abs(area)
+    centred = [(float(a - cx), float(b - cy)) for a, b in vertices.tolist()]
+    return mass, pymunk.moment_for_poly(mass, centred), (cx, cy)
+
+
+class PymunkWorld(PhysicsWorld):
+    """A pymunk space built from a :class:`WorldDescription` (see ``backend.py`` and this
+    module's docstring)."""
+
+    name = "pymunk"
+
+    def __init__(self, description: WorldDescription) -> None:
+        super().__init__(description)
+        track, morph = description.track, description.morphology
+        self._dt = float(description.dt)
+        self._substeps = int(SUBSTEPS)
+        #: pymunk's own step; the reported pose is one of these ahead of the stored one
+        self._h = self._dt / self._substeps
+        space = pymunk.Space()
+        space.gravity = (float(description.gravity[0]), float(description.gravity[1]))
+        space.iterations = ITERATIONS
+        space.collision_slop = COLLISION_SLOP
+        space.collision_bias = COLLISION_BIAS
+        space.damping = 1.0
+        self._space = space
+
+        # -- static geometry: the description's exact shapes (the lidar sees them too) ----------
+        static = space.static_body
+        friction = math.sqrt(float(track.friction))
+        # static elasticity 1: the product with a walker part's restitution is that restitution,
+        # i.e. Box2D's max(r, 0) for static geometry of restitution 0
+        static_filter = pymunk.ShapeFilter(categories=CATEGORY_GROUND, mask=_ALL)
+        shapes: list[pymunk.Shape] = [
+            pymunk.Segment(static, a, b, 0.0) for a, b in _merged_runs(track.ground)
+        ]
+        shapes.extend(
+            pymunk.Poly(static, [(float(x), float(y)) for x, y in ob.vertices.tolist()], radius=0.0)
+            for ob in track.obstacles
+        )
+        for shape in shapes:
+            shape.friction = friction
+            shape.elasticity = 1.0
+            shape.filter = static_filter
+            shape.collision_type = _STATIC_TYPE
+        space.add(*shapes)
+        #: rays see the static categories only, never walker bodies
+        self._ray_filter = pymunk.ShapeFilter(categories=_ALL, mask=CATEGORY_GROUND)
+
+        # -- walker bodies: skinned polygons, Box2D's mass properties --------------------------
+        sx, sy = float(description.spawn[0]), float(description.spawn[1])
+        bodies: list[pymunk.Body] = []
+        for i, spec in enumerate(morph.bodies):
+            verts = np.asarray(spec.vertices, dtype=np.float64)
+            mass, moment, cog = _mass_properties(verts, float(spec.density))
+            body = pymunk.Body(mass, moment)
+            body.center_of_gravity = cog
+            body.angle = float(spec.angle)
+            body.position = (sx + float(spec.offset[0]), sy + float(spec.offset[1]))
+            poly = pymunk.Poly(body, [(float(x), float(y)) for x, y in verts.tolist()], radius=SKIN)
+            poly.friction = math.sqrt(float(spec.friction))
+            poly.elasticity = float(spec.restitution)
+            poly.filter = pymunk.ShapeFilter(categories=int(spec.category), mask=int(spec.mask))
+            poly.collision_type = _BODY_TYPE0 + i
+            space.add(body, poly)
+            bodies.append(body)
+        self._bodies = bodies
+        self._hull_index = morph.hull
+        self._hull = bodies[morph.hull]
+        #: centre of mass of each body in its local frame (constant)
+        self._cogs = [tuple(b.center_of_gravity) for b in bodies]
+
+        # -- joints: pivot + rotary limit + motor ---------------------------------------------
+        motors = []
+        self._joint_bodies = []
+        for spec in morph.joints:
+            a, b = bodies[spec.body_a], bodies[spec.body_b]
+            pivot = pymunk.PivotJoint(a, b, tuple(spec.anchor_a), tuple(spec.anchor_b))
+            limit = pymunk.RotaryLimitJoint(
+                a, b, float(spec.lower) + LIMIT_MARGIN, float(spec.upper) - LIMIT_MARGIN
+            )
+            motor = pymunk.SimpleMotor(a, b, 0.0)
+            motor.max_force = 0.0
+            for c in (pivot, limit, motor):
+                c.collide_bodies = False
+            if JOINT_ERROR_BIAS is not None:
+                pivot.error_bias = limit.error_bias = JOINT_ERROR_BIAS
+            if LIMIT_ERROR_BIAS is not None:
+                limit.error_bias = LIMIT_ERROR_BIAS
+            if LIMIT_MAX_BIAS is not None:
+                limit.max_bias = LIMIT_MAX_BIAS
+            space.add(pivot, limit, motor)
+            motors.append(motor)
+            self._joint_bodies.append((spec.body_a, spec.body_b))
+        self._motors = motors
+        self._sensor_bodies = [leg.contact_body for leg in morph.legs]
+
+        # -- contacts ---------------------------------------------------------------------------
+        self._counts = [0] * len(bodies)
+        self._hull_hit = False
+        counts = self._counts
+        hull_type = _BODY_TYPE0 + morph.hull
+
+        def begin(arbiter: pymunk.Arbiter, _space: pymunk.Space, _data: object) -> None:
+            a, b = arbiter.shapes
+            t = b.collision_type if a.collision_type == _STATIC_TYPE else a.collision_type
+            if t >= _BODY_TYPE0:
+                counts[t - _BODY_TYPE0] += 1
+                if t == hull_type:
+                    self._hull_hit = True
+
+        def separate(arbiter: pymunk.Arbiter, _space: pymunk.Space, _data: object) -> None:
+            a, b = arbiter.shapes
+            t = b.collision_type if a.collision_type == _STATIC_TYPE else a.collision_type
+            if t >= _BODY_TYPE0 and counts[t - _BODY_TYPE0] > 0:
+                counts[t - _BODY_TYPE0] -= 1
+
+        space.on_collision(_STATIC_TYPE, None, begin=begin, separate=separate)
+
+        fx, fy = description.initial_force
+        if fx or fy:
+            self._hull.apply_force_at_local_point((float(fx), float(fy)), self._hull.center_of_gravity)
+        self._poses: list[tuple[float, float, float]] | None = None
+
+    # -- reported pose (see the module docstring: Box2D's order) ------------------------------
+    def _pose(self, i: int) -> tuple[float, float, float]:
+        """Body ``i``'s origin and angle at the start of the next step."""
+        body = self._bodies[i]
+        dt = self._h
+        cx, cy = self._cogs[i]
+        x, y = body.position
+        a0 = body.angle
+        w = body.angular_velocity
+        vx, vy = body.velocity
+        a1 = a0 + w * dt
+        c0, s0 = math.cos(a0), math.sin(a0)
+        c1, s1 = math.cos(a1), math.sin(a1)
+        # world centre of mass now, moved by v dt, minus the rotated local centre of mass
+        gx = x + c0 * cx - s0 * cy + vx * dt
+        gy = y + s0 * cx + c0 * cy + vy * dt
+        return (gx - (c1 * cx - s1 * cy), gy - (s1 * cx + c1 * cy), a1)
+
+    def _all_poses(self) -> list[tuple[float, float, float]]:
+        poses = self._poses
+        if poses is None:
+            poses = self._poses = [self._pose(i) for i in range(len(self._bodies))]
+        return poses
+
+    # -- hot path -------------------------------------------------------------------------------
+    def step(self, motor_speeds: Sequence[float], max_torques: Sequence[float]) -> None:
+        for motor, speed, torque in zip(self._motors, motor_speeds, max_torques):
+            motor.rate = -float(speed)
+            motor.max_force = float(torque)
+        self._hull_hit = False
+        self._poses = None
+        space, h = self._space, self._h
+        for _ in range(self._substeps):
+            space.step(h)
+
+    def hull_state(self) -> tuple[float, float, float, float, float, float]:
+        x, y, angle = self._all_poses()[self._hull_index]
+        hull = self._hull
+        vx, vy = hull.velocity
+        return (x, y, angle, vx, vy, hull.angular_velocity)
+
+    def joint_states(self) -> list[float]:
+        poses = self._all_poses()
+        bodies = self._bodies
+        out = []
+        for ia, ib in self._joint_bodies:
+            out.append(poses[ib][2] - poses[ia][2])
+            out.append(bodies[ib].angular_velocity - bodies[ia].angular_velocity)
+        return out
+
+    def leg_contacts(self) -> list[bool]:
+        counts = self._counts
+        return [counts[i] > 0 for i in self._sensor_bodies]
+
+    def hull_contact(self) -> bool:
+        return self._hull_hit or self._counts[self._hull_index] > 0
+
+    def cast_rays(
+        self, origin: tuple[float, float], offsets: Sequence[tuple[float, float]]
+    ) -> list[float]:
+        query = self._space.segment_query_first
+        flt = self._ray_filter
+        ox, oy = float(origin[0]), float(origin[1])
+        out = []
+        for dx, dy in offsets:
+            hit = query((ox, oy), (ox + dx, oy + dy), 0.0, flt)
+            out.append(1.0 if hit is None else hit.alpha)
+        return out
+
+    # -- rendering and tests ----------------------------------------------------------------
+    def body_poses(self) -> np.ndarray:
+        return np.array(self._all_poses(), dtype=np.float64)
+
+    def set_body_state(
+        self,
+        index: int,
+        position: tuple[float, float] | None = None,
+        angle: float | None = None,
+        velocity: tuple[float, float] | None = None,
+        angular_velocity: float | None = None,
+    ) -> None:
+        body = self._bodies[index]
+        x, y, a = self._all_poses()[index]
+        if position is not None:
+            x, y = float(position[0]), float(position[1])
+        if angle is not None:
+            a = float(angle)
+        vx, vy = body.velocity if velocity is None else (float(velocity[0]), float(velocity[1]))
+        w = body.angular_velocity if angular_velocity is None else float(angular_velocity)
+        # store the pose one step back along the new velocity, so that the reported pose (one
+        # step ahead, see _pose) is the requested one
+        dt = self._h
+        cx, cy = self._cogs[index]
+        c1, s1 = math.cos(a), math.sin(a)
+        gx = x + c1 * cx - s1 * cy - vx * dt
+        gy = y + s1 * cx + c1 * cy - vy * dt
+        a0 = a - w * dt
+        c0, s0 = math.cos(a0), math.sin(a0)
+        body.angle = a0  # the angle first: setting it turns the body about its centre of mass
+        body.position = (gx - (c0 * cx - s0 * cy), gy - (s0 * cx + c0 * cy))
+        body.velocity = (vx, vy)
+        body.angular_velocity = w
+        self._space.reindex_shapes_for_body(body)
+        self._poses = None
+
+    def close(self) -> None:
+        self._space = None
+        self._bodies = []
+        self._motors = []
