@@ -269,7 +269,8 @@ def plot_snapshots(rs: ResultSet, path: str | Path, config_id: str, teachers: Se
     vmax = max(
         [max(s.get("alp") or [0.0]) for _, run in rows for s in run.payload["snapshots"]] + [1e-9]
     )
-    fig, axes = plt.subplots(len(rows), n_cols, figsize=(3.4 * n_cols, 3.0 * len(rows)), squeeze=False)
+    fig, axes = plt.subplots(len(rows), n_cols, figsize=(max(3.4 * n_cols, 6.0), 3.0 * len(rows)),
+                             squeeze=False)
     for r, (t, run) in enumerate(rows):
         b = _bounds(run)
         for c in range(n_cols):
