@@ -90,7 +90,7 @@ def run_experiment(
     out: str | os.PathLike,
     *,
     scale: float = 1.0,
-    executor: str = "local",
+    executor: Any = "local",
     workers: int | None = None,
     address: str | None = None,
     teachers: Sequence[str] | None = None,
@@ -105,7 +105,8 @@ def run_experiment(
     another process left to it. ``teachers`` replaces the experiment's list (any registered
     name; ``imports`` names modules or ``.py`` files that register them, imported here and in
     every worker). ``executor`` is ``"local"`` (process pool of ``workers``), ``"ray"``
-    (``address`` of a cluster, None for a local Ray) or ``"inline"``.
+    (``address`` of a cluster, None for a local Ray) or ``"inline"``, or an executor object
+    (anything with ``run(specs, out_dir, imports)`` yielding Outcomes).
     """
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
@@ -130,7 +131,8 @@ def run_experiment(
     t0 = time.time()
     n_done = len(groups["done"])
     if todo:
-        ex = make_executor(executor, workers=workers, address=address)
+        ex = (make_executor(executor, workers=workers, address=address)
+              if isinstance(executor, str) else executor)
         for k, outcome in enumerate(ex.run(todo, str(out), list(imports)), start=1):
             if outcome.status in ("done", "already-done"):
                 n_done += 1

@@ -55,11 +55,18 @@ class RayExecutor:
 
     name = "ray"
 
-    def __init__(self, workers: int | None = None, address: str | None = None) -> None:
+    def __init__(
+        self,
+        workers: int | None = None,
+        address: str | None = None,
+        init_kwargs: dict | None = None,
+    ) -> None:
         if workers is not None and (not isinstance(workers, int) or workers < 1):
             raise ValueError(f"workers must be an int >= 1 or None; got {workers!r}")
         self.workers = workers
         self.address = address
+        #: extra keyword arguments of ``ray.init`` (e.g. ``_temp_dir``)
+        self.init_kwargs = dict(init_kwargs or {})
 
     def run(
         self, specs: Sequence[RunSpec], out_dir: str, imports: Sequence[str] = ()
@@ -77,7 +84,7 @@ class RayExecutor:
                 )
             else:
                 kwargs["address"] = self.address
-            ray.init(**kwargs)
+            ray.init(**{**kwargs, **self.init_kwargs})
             started_here = True
         try:
             root = str(Path(__file__).resolve().parents[2])
