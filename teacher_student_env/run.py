@@ -62,6 +62,7 @@ __all__ = [
 RUN_FORMAT = "teacher_student_env.run"
 CKPT_FORMAT = "teacher_student_env.checkpoint"
 RUN_VERSION = 1
+_CURRENT = object()
 
 
 @dataclass(frozen=True)
@@ -135,7 +136,7 @@ def _encode_mixed(obj: Any) -> Any:
     if type(obj).__module__.startswith("torch"):
         return obj
     if isinstance(obj, dict):
-        return {str(k): _encode_mixed(v) for k, v in obj.items()}
+        return {k: _encode_mixed(v) for k, v in obj.items()}  # keys kept (optimizer ids are ints)
     if isinstance(obj, tuple):
         return tuple(_encode_mixed(v) for v in obj)
     if isinstance(obj, list):
@@ -477,13 +478,13 @@ def train(
             recent_tasks.clear()
         return rec
 
-    def checkpoint() -> None:
+    def checkpoint(offsets: dict[str, int] | None = None, ev: Any = _CURRENT) -> None:
         _write_checkpoint(
             out, run_id, teacher, student, save_buffer, keep_checkpoints,
             {
                 "steps": steps, "episodes": episodes, "elapsed": wall(), "next_eval": next_eval,
-                "next_ckpt": next_ckpt, "last_eval": last_eval,
-                "offsets": {"episodes": ep_log.offset(), "evals": ev_log.offset()},
+                "next_ckpt": next_ckpt, "last_eval": last_eval if ev is _CURRENT else ev,
+                "offsets": offsets or {"episodes": ep_log.offset(), "evals": ev_log.offset()},
             },
         )
 
@@ -518,9 +519,13 @@ def train(
             if due_ckpt and steps < total_steps:
                 checkpoint()
             bar.update(steps, episodes, None if last_eval is None else last_eval["percent_mastered"])
+        # The end-of-budget evaluation is off the schedule: the final checkpoint points before
+        # it, so that a resume with a larger budget continues as an uninterrupted run would.
+        offsets = {"episodes": ep_log.offset(), "evals": ev_log.offset()}
+        scheduled_eval = last_eval
         if test_set is not None and (last_eval is None or last_eval["step"] != steps):
             last_eval = run_eval()
-        checkpoint()
+        checkpoint(offsets, scheduled_eval)
     finally:
         bar.close()
         ep_log.close()
@@ -541,9 +546,9 @@ def _write_checkpoint(
     tmp.mkdir()
     head = {"format": CKPT_FORMAT, "run_id": run_id, "step": loop_state["steps"]}
     save_json(tmp / "teacher.json", {**head, "kind": "teacher", "state": teacher.state_dict()})
-    try:
+    if _accepts(student.state_dict, "include_buffer"):
         sstate = student.state_dict(include_buffer=save_buffer)
-    except TypeError:
+    else:
         sstate = student.state_dict()
     student_file = save_student_state(tmp / "student", {**head, "kind": "student", "state": sstate})
     save_json(tmp / "loop.json", {**head, "kind": "loop", "student_file": student_file.name,
@@ -559,6 +564,15 @@ def _write_checkpoint(
         shutil.rmtree(old, ignore_errors=True)
     for stale in root.glob(".ckpt-*.tmp"):
         shutil.rmtree(stale, ignore_errors=True)
+
+
+def _accepts(fn: Any, name: str) -> bool:
+    import inspect
+
+    try:
+        return name in inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 def _check_head(data: Any, path: Path, kind: str, run_id: str) -> dict[str, Any]:

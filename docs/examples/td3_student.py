@@ -68,7 +68,9 @@ def make_td3_student(
                                       sigma_end=exploration_sigma, annealing_num_steps=1)
     )
     qvalue = ValueOperator(q_net, in_keys=["observation", "action"])
-    loss = TD3Loss(actor, qvalue, action_spec=spec, num_qvalue_nets=2, loss_function="l2")
+    with torch.random.fork_rng():  # TD3Loss initialises its second Q network afresh
+        torch.manual_seed(seed + 1)
+        loss = TD3Loss(actor, qvalue, action_spec=spec, num_qvalue_nets=2, loss_function="l2")
     loss.make_value_estimator(gamma=gamma)
     return TorchRLStudent(
         env,
