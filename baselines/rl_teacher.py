@@ -10,9 +10,10 @@ The network, :class:`WindowPolicy`, is shared across task dimensions: every dime
 encoded by the same per-dimension encoder (its ``window`` coordinates plus the shared returns),
 the encodings are pooled (mean and max over dimensions, DeepSets-style), and the same head
 gives each dimension its action distribution. So one checkpoint works for a task space of any
-dimension ``d >= 1``; it proposes ``tanh(loc + scale * eps)`` in ``[-1, 1]^d`` (TanhNormal),
-mapped affinely onto the task space. The location of every dimension is an attention-weighted
-mix of the window's (pre-tanh) task coordinates, with weights that depend on the returns only,
+dimension ``d >= 1``; it proposes ``clip(loc + scale * eps, -1, 1)`` in ``[-1, 1]^d`` (a
+Gaussian clipped to the box: unlike a TanhNormal, its scale keeps the same meaning next to the
+box's faces, where the toy space's learning starts), mapped affinely onto the task space. The
+location of every dimension is an attention-weighted mix of the window's task coordinates, with weights that depend on the returns only,
 so they are the same for all dimensions: the policy can copy or blend whole earlier tasks.
 
 torch is imported by this module only; ``import baselines`` does not import torch.
@@ -52,7 +53,6 @@ __all__ = [
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "rl_teacher_default.pt"
 
 CONFIG_FORMAT = 1
-_ATANH_CLAMP = 1.0 - 1e-3  # window coordinates are clamped to +-this before atanh
 
 
 def _mlp(n_in: int, hidden: int, n_out: int, layers: int = 2) -> nn.Sequential:
@@ -94,7 +94,8 @@ class WindowPolicy(nn.Module):
     ``tasks`` ``(..., H, d)`` normalised tasks in [-1, 1] (oldest first, zero where invalid);
     ``returns`` ``(..., H)`` returns (scaled, about [0, 1]); ``valid`` ``(..., H)`` 1 where the
     window entry exists; ``budget`` ``(..., 1)`` fraction of the budget used, in [0, 1].
-    Outputs ``loc`` and ``scale`` ``(..., d)`` of a TanhNormal over [-1, 1]^d (pre-tanh).
+    Outputs ``loc`` and ``scale`` ``(..., d)`` of a Gaussian in the normalised box; the
+    proposed point is the sample clipped to [-1, 1]^d.
     """
 
     def __init__(self, window: int = 16, hidden: int = 64, min_scale: float = 1e-3) -> None:
@@ -123,14 +124,13 @@ class WindowPolicy(nn.Module):
         logits = self.att_out(torch.relu(entry + ctx)).squeeze(-1)
         logits = logits.masked_fill(valid <= 0, -1e9)
         w = torch.softmax(logits, dim=-1) * (valid.amax(dim=-1, keepdim=True) > 0)  # (..., H)
-        z = torch.atanh(tasks.clamp(-_ATANH_CLAMP, _ATANH_CLAMP))  # (..., H, d)
-        mix = (w.unsqueeze(-1) * z).sum(dim=-2)  # (..., d)
+        mix = (w.unsqueeze(-1) * tasks).sum(dim=-2)  # (..., d)
         d = tasks.shape[-1]
         out = self.head(
             torch.cat([e, pooled.unsqueeze(-2).expand(*pooled.shape[:-1], d, -1)], dim=-1)
         )
         loc = mix + out[..., 0]
-        scale = nn.functional.softplus(out[..., 1] + 1.0) + self.min_scale
+        scale = nn.functional.softplus(out[..., 1] - 1.0) + self.min_scale
         return loc, scale
 
 
@@ -221,7 +221,7 @@ class RLTeacher(Teacher):
         Path of a ``.pt`` written by :func:`save_checkpoint` (its ``.json`` config beside it);
         ``None``: the default checkpoint shipped in ``baselines/checkpoints``.
     deterministic:
-        Propose the policy's mode ``tanh(loc)`` instead of sampling.
+        Propose the policy's mean (clipped to the box) instead of sampling.
     budget:
         Number of student episodes the curriculum will last: the policy observes the
         fraction ``n_updates / budget`` (clipped to 1). ``None``: the checkpoint's
@@ -270,8 +270,8 @@ class RLTeacher(Teacher):
             )
         return loc[0].double().numpy(), scale[0].double().numpy()
 
-    def _to_task(self, pre: np.ndarray) -> np.ndarray:
-        return denormalise_task(np.tanh(pre), self.task_space)
+    def _to_task(self, action: np.ndarray) -> np.ndarray:
+        return denormalise_task(np.clip(action, -1.0, 1.0), self.task_space)
 
     def _sample(self) -> np.ndarray:
         loc, scale = self._dist_params()

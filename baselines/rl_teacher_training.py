@@ -31,7 +31,7 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
@@ -156,14 +156,14 @@ class ToyTrainingGroup:
 
 
 def make_actor(policy: WindowPolicy) -> ProbabilisticActor:
-    """torchrl actor: ``WindowPolicy`` -> TanhNormal over [-1, 1]^d, writing ``action``."""
+    """torchrl actor: ``WindowPolicy`` -> independent Gaussian, writing ``action`` (the env
+    clips it to [-1, 1]^d; the log-probability is that of the unclipped sample)."""
     module = TensorDictModule(policy, in_keys=OBS_KEYS, out_keys=["loc", "scale"])
     return ProbabilisticActor(
         module,
         in_keys=["loc", "scale"],
         out_keys=["action"],
-        distribution_class=TanhNormal,
-        distribution_kwargs={"low": -1.0, "high": 1.0},
+        distribution_class=IndependentNormal,
         return_log_prob=True,
     )
 
@@ -194,7 +194,7 @@ def train_rl_teacher(
     gamma: float = 0.98,
     lmbda: float = 0.95,
     clip_epsilon: float = 0.2,
-    entropy_coeff: float = 1e-3,
+    entropy_coeff: float = 1e-2,
     max_grad_norm: float = 1.0,
     num_threads: int = 1,
     checkpoint: str | None = None,
@@ -245,12 +245,13 @@ def train_rl_teacher(
         n_iters = max(1, total_steps // (num_students * rollout_len))
         curve: list[list[float]] = []
         group_reward = [float("nan")] * len(envs)
+        group_scale = [float("nan")] * len(envs)
         while steps < total_steps:
             env = envs[it % len(envs)]
             frac = steps / total_steps
             for g in opt.param_groups:
                 g["lr"] = lr * (1.0 - frac)
-            tds, rewards = [], []
+            tds, rewards, scales = [], [], []
             obs = env.obs()
             with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
                 for _ in range(rollout_len):
@@ -265,9 +266,11 @@ def train_rl_teacher(
                     td["next"] = nxt
                     tds.append(td.exclude("loc", "scale"))
                     rewards.append(rew.mean())
+                    scales.append(float(td["scale"].mean()))
                 batch = torch.stack(tds, dim=1)  # (B, T)
                 adv(batch)
             group_reward[it % len(envs)] = float(np.mean(rewards))
+            group_scale[it % len(envs)] = float(np.mean(scales))
             flat = batch.reshape(-1)
             n = flat.shape[0]
             for _ in range(epochs):
@@ -293,6 +296,7 @@ def train_rl_teacher(
                     log(f"it {it}/{n_iters} steps {steps} reward/step {np.mean(rewards):.3f} "
                         f"finished {len(fin)} ep reward/step {mean_r:.3f} %mastered {mean_m:.1f} "
                         f"groups {' '.join(f'{g:.2f}' for g in group_reward)} "
+                        f"scale {' '.join(f'{g:.2f}' for g in group_scale)} "
                         f"({time.perf_counter() - t0:.0f} s)")
     summary = {"config": config, "curve": curve, "seconds": time.perf_counter() - t0}
     if checkpoint is not None:
