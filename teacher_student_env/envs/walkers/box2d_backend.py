@@ -9,7 +9,9 @@ docstring for the contract). Choices specific to Box2D:
 - the ground polyline is one static chain shape (no seams between its edges); all obstacles
   are convex polygon fixtures of one static body;
 - walker fixtures carry their body index as ``userData``; static fixtures carry ``None``, which
-  is how contacts and rays tell them apart without touching the collision filter;
+  is how contacts tell them apart without touching the collision filter;
+- lidar rays are cast in a second Box2D world holding only a copy of the static geometry, so
+  the ray callback never sees (and never has to skip) the walker's own fixtures;
 - contacts are counted per walker body in a contact listener (begin +1, end -1), so a body
   touching the ground and an obstacle at once stays in contact until it leaves both.
 """
@@ -67,18 +69,16 @@ class _ContactCounter(Box2D.b2ContactListener):
             self.counts[i] -= 1
 
 
-class _ClosestStaticHit(Box2D.b2RayCastCallback):
-    """Ray callback keeping the closest hit on static geometry (``userData is None``)."""
+class _ClosestHit(Box2D.b2RayCastCallback):
+    """Ray callback keeping the closest hit (used in the static-only ray world)."""
 
     def __init__(self) -> None:
         super().__init__()
         self.fraction = 1.0
 
     def ReportFixture(self, fixture, point, normal, fraction):
-        if fixture.userData is not None:
-            return -1.0  # a walker body: ignore it and go on
         self.fraction = fraction
-        return fraction  # clip the ray here: later reports are closer or ignored
+        return fraction  # clip the ray here: later reports are closer
 
 
 class Box2DWorld(PhysicsWorld):
@@ -93,29 +93,11 @@ class Box2DWorld(PhysicsWorld):
         world = Box2D.b2World(gravity=tuple(description.gravity), doSleep=True)
         self._world = world
 
-        ground = world.CreateStaticBody()
-        ground.CreateFixture(
-            Box2D.b2FixtureDef(
-                shape=Box2D.b2ChainShape(vertices_chain=[tuple(p) for p in track.ground.tolist()]),
-                friction=track.friction,
-                restitution=0.0,
-                categoryBits=0x0001,
-                maskBits=0xFFFF,
-            )
-        )
-        if track.obstacles:
-            obstacles = world.CreateStaticBody()
-            for ob in track.obstacles:
-                obstacles.CreateFixture(
-                    Box2D.b2FixtureDef(
-                        shape=Box2D.b2PolygonShape(vertices=[tuple(v) for v in ob.vertices.tolist()]),
-                        friction=track.friction,
-                        restitution=0.0,
-                        categoryBits=0x0001,
-                        maskBits=0xFFFF,
-                    )
-                )
-        self._static = world.bodies
+        self._add_static(world, track)
+        # Rays see static geometry only: cast them in a second world that holds nothing else,
+        # so that Box2D never reports the walker's own fixtures to the Python callback.
+        self._ray_world = Box2D.b2World(gravity=(0.0, 0.0), doSleep=True)
+        self._add_static(self._ray_world, track)
 
         sx, sy = float(description.spawn[0]), float(description.spawn[1])
         bodies = []
@@ -161,10 +143,36 @@ class Box2DWorld(PhysicsWorld):
 
         self._contacts = _ContactCounter(len(bodies), morph.hull)
         world.contactListener = self._contacts
-        self._ray = _ClosestStaticHit()
+        self._ray = _ClosestHit()
         fx, fy = description.initial_force
         if fx or fy:
             self._hull.ApplyForceToCenter((float(fx), float(fy)), True)
+
+    @staticmethod
+    def _add_static(world, track) -> None:
+        """The ground (one chain shape) and the obstacles (one static body of polygons)."""
+        ground = world.CreateStaticBody()
+        ground.CreateFixture(
+            Box2D.b2FixtureDef(
+                shape=Box2D.b2ChainShape(vertices_chain=[tuple(p) for p in track.ground.tolist()]),
+                friction=track.friction,
+                restitution=0.0,
+                categoryBits=0x0001,
+                maskBits=0xFFFF,
+            )
+        )
+        if track.obstacles:
+            obstacles = world.CreateStaticBody()
+            for ob in track.obstacles:
+                obstacles.CreateFixture(
+                    Box2D.b2FixtureDef(
+                        shape=Box2D.b2PolygonShape(vertices=[tuple(v) for v in ob.vertices.tolist()]),
+                        friction=track.friction,
+                        restitution=0.0,
+                        categoryBits=0x0001,
+                        maskBits=0xFFFF,
+                    )
+                )
 
     # -- hot path -------------------------------------------------------------------------
     def step(self, motor_speeds: Sequence[float], max_torques: Sequence[float]) -> None:
@@ -200,7 +208,7 @@ class Box2DWorld(PhysicsWorld):
         self, origin: tuple[float, float], offsets: Sequence[tuple[float, float]]
     ) -> list[float]:
         ray = self._ray
-        cast = self._world.RayCast
+        cast = self._ray_world.RayCast
         ox, oy = origin
         out = []
         for dx, dy in offsets:
@@ -236,3 +244,4 @@ class Box2DWorld(PhysicsWorld):
         if world is not None:
             world.contactListener = None
             self._world = None
+            self._ray_world = None
