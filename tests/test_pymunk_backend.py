@@ -1,0 +1,218 @@
+"""Stump Tracks and Hexagon Tracks on the pymunk backend (``backend="pymunk"``)."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import teacher_student_env  # noqa: F401 - registers the ids
+
+pytest.importorskip("pymunk")
+
+from gymnasium.utils.env_checker import check_env
+
+from teacher_student_env.envs.walkers import tracks
+from teacher_student_env.envs.walkers.backend import get_backend
+
+IDS = {"stump": "teacher_student_env/StumpTracks-v0", "hexagon": "teacher_student_env/HexagonTracks-v0"}
+WALKERS = ("default", "short", "quadruped")
+TASKS = {"stump": [1.5, 1.0], "hexagon": np.full(12, 1.0)}
+
+
+def make(kind="stump", **kw):
+    return gym.make(IDS[kind], backend="pymunk", **kw).unwrapped
+
+
+def contacts(env, obs):
+    n = len(env.morphology.legs)
+    return obs[8 : 8 + 5 * n : 5]
+
+
+def episode(env, seed, task, n, action_seed=7):
+    """Observations and rewards of ``n`` seeded random-action steps (or until the end)."""
+    obs, _ = env.reset(seed=seed, options={"task": task})
+    rng = np.random.default_rng(action_seed)
+    out, rewards = [obs], []
+    for _ in range(n):
+        obs, r, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))
+        out.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.array(out), np.array(rewards)
+
+
+def test_registered_under_pymunk_and_keeps_pymunk_types_inside():
+    from teacher_student_env.envs.walkers.pymunk_backend import PymunkWorld
+
+    assert get_backend("pymunk") is PymunkWorld and PymunkWorld.name == "pymunk"
+    env = make("stump", walker="quadruped")
+    env.reset(seed=0, options={"task": [1.0, 2.0]})
+    world = env.world
+    assert isinstance(world, PymunkWorld)
+    hull = world.hull_state()
+    joints = world.joint_states()
+    assert len(hull) == 6 and all(type(v) is float for v in hull)
+    assert len(joints) == 16 and all(type(v) is float for v in joints)
+    assert all(type(c) is bool for c in world.leg_contacts()) and type(world.hull_contact()) is bool
+    rays = world.cast_rays(hull[:2], env.morphology.lidar.offsets)
+    assert len(rays) == 10 and all(type(v) is float for v in rays)
+    poses = world.body_poses()
+    assert poses.dtype == np.float64 and poses.shape == (9, 3)
+    env.close()
+
+
+@pytest.mark.parametrize("kind", ["stump", "hexagon"])
+@pytest.mark.parametrize("walker", WALKERS)
+def test_check_env(kind, walker):
+    env = make(kind, walker=walker)
+    check_env(env, skip_render_check=True)
+    d = 24 if walker != "quadruped" else 34
+    assert env.observation_space.shape == (d,)
+    assert env.action_space.shape == ((d - 14) // 5 * 2,)
+    env.close()
+
+
+def test_check_env_with_rendering(monkeypatch):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    env = make("hexagon", render_mode="rgb_array")
+    check_env(env)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.shape == (400, 600, 3)
+    env.close()
+
+
+@pytest.mark.parametrize("kind", ["stump", "hexagon"])
+@pytest.mark.parametrize("walker", WALKERS)
+def test_same_seed_and_task_give_identical_episodes(kind, walker):
+    env1, env2 = make(kind, walker=walker), make(kind, walker=walker)
+    o1, r1 = episode(env1, 42, TASKS[kind], 120)
+    o2, r2 = episode(env2, 42, TASKS[kind], 120)
+    assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
+    o3, _ = episode(env1, 43, TASKS[kind], 120)  # another seed: another initial push and track
+    n = min(len(o1), len(o3))
+    assert not np.array_equal(o1[:n], o3[:n])
+
+
+def test_lidar_sees_the_exact_ground_and_stump_geometry():
+    """Rays hit the description's shapes, not the collision skin of the walker parts."""
+    env = make("stump", task_bounds=[[0, 8], [0, 6]])
+    env.reset(seed=0, options={"task": [6.0, 6.0]})
+    world = env.world
+    g = tracks.TERRAIN_HEIGHT
+    # straight down onto the flat start pad, from three heights
+    for h in (0.5, 1.7, 3.9):
+        (frac,) = world.cast_rays((2.0, g + h), [(0.0, -5.0)])
+        assert frac == pytest.approx(h / 5.0, abs=1e-12)
+    # slanted rays onto the ground: distance along the ray = h / cos(angle)
+    for angle in (0.3, 0.9):
+        (frac,) = world.cast_rays((2.0, g + 1.0), [(5.0 * math.sin(angle), -5.0 * math.cos(angle))])
+        assert frac == pytest.approx(1.0 / math.cos(angle) / 5.0, abs=1e-12)
+    # horizontally into the first stump's left face, and over it (nothing to hit)
+    left, top = env.track.obstacles[0].vertices[:, 0].min(), env.track.obstacles[0].vertices[:, 1].max()
+    (frac,) = world.cast_rays((left - 1.0, g + 0.5), [(4.0, 0.0)])
+    assert frac == pytest.approx(0.25, abs=1e-12)
+    (frac,) = world.cast_rays((left - 1.0, top + 0.01), [(0.9, 0.0)])
+    assert frac == 1.0
+    # walker bodies are invisible to the rays: cast through the hull and legs
+    x, y = world.hull_state()[:2]
+    (frac,) = world.cast_rays((x - 2.0, y - 1.0), [(4.0, 0.0)])
+    assert frac == 1.0
+
+
+def test_set_body_state_is_reported_back_exactly():
+    env = make("stump", walker="quadruped")
+    env.reset(seed=0, options={"task": [1.0, 2.0]})
+    world = env.world
+    hull = env.morphology.hull
+    world.set_body_state(hull, position=(7.0, 6.5), angle=0.3, velocity=(1.5, -0.5), angular_velocity=2.0)
+    x, y, a, vx, vy, w = world.hull_state()
+    assert (x, y, a, vx, vy, w) == pytest.approx((7.0, 6.5, 0.3, 1.5, -0.5, 2.0), abs=1e-12)
+    assert world.body_poses()[hull] == pytest.approx([7.0, 6.5, 0.3], abs=1e-12)
+    # a velocity change alone leaves the reported pose where it was
+    world.set_body_state(hull, velocity=(-3.0, 0.0))
+    assert world.hull_state()[:3] == pytest.approx((7.0, 6.5, 0.3), abs=1e-12)
+    # a step later the centre of mass and the angle have moved by the *new* velocities (Box2D's
+    # order: velocities solved, then positions moved with them)
+    v = env.morphology.bodies[hull].vertices
+    xs, ys = v[:, 0], v[:, 1]
+    cross = xs * np.roll(ys, -1) - np.roll(xs, -1) * ys
+    cog = np.array([((xs + np.roll(xs, -1)) * cross).sum(), ((ys + np.roll(ys, -1)) * cross).sum()])
+    cog /= 3.0 * cross.sum()
+
+    def com(state):
+        c, s_ = math.cos(state[2]), math.sin(state[2])
+        return np.array([state[0] + c * cog[0] - s_ * cog[1], state[1] + s_ * cog[0] + c * cog[1]])
+
+    for _ in range(3):
+        before = world.hull_state()
+        world.step([4.0, 6.0] * 4, [300.0] * 8)
+        after = world.hull_state()
+        assert after[2] == pytest.approx(before[2] + after[5] * 0.02, abs=1e-9)
+        assert com(after) == pytest.approx(com(before) + np.array(after[3:5]) * 0.02, abs=1e-9)
+    env.close()
+
+
+@pytest.mark.parametrize("walker", WALKERS)
+def test_every_leg_reports_contact_standing_on_flat_ground(walker):
+    env = make("stump", walker=walker)
+    env.reset(seed=0, options={"task": [0.0, 6.0]})
+    seen = []
+    for _ in range(60):  # zero torque: the walker lands on the flat start pad
+        obs, _, term, _, _ = env.step(np.zeros(env.action_space.shape))
+        if term:
+            break
+        seen.append(contacts(env, obs))
+    seen = np.array(seen)
+    assert len(seen) >= 40 and set(np.unique(seen)) <= {0.0, 1.0}
+    assert seen.all(axis=1).sum() >= 10  # every leg touches the ground at once
+    assert np.all(seen.mean(axis=0) > 0.5)  # and each one most of the time
+    for i in range(len(env.morphology.bodies)):  # lifted off the ground, no leg touches
+        x, y, _a = env.world.body_poses()[i]
+        env.world.set_body_state(i, position=(x, y + 2.0), velocity=(0.0, 0.0))
+    obs, *_ = env.step(np.zeros(env.action_space.shape))
+    assert not contacts(env, obs).any()
+
+
+def test_hull_pushed_into_a_stump_ends_with_minus_100():
+    env = make("stump", task_bounds=[[0, 8], [0, 6]])
+    env.reset(seed=0, options={"task": [7.5, 6.0]})  # stumps higher than the walker
+    stump = env.track.obstacles[0].vertices
+    nose = env.morphology.bodies[env.morphology.hull].vertices[:, 0].max()
+    dx = stump[:, 0].min() - 0.15 - nose - env.world.hull_state()[0]
+    for i, (x, y, _a) in enumerate(env.world.body_poses()):
+        env.world.set_body_state(i, position=(x + dx, y), velocity=(4.0, 0.0))
+    for _ in range(25):
+        _, r, term, _, _ = env.step(np.zeros(4))
+        if term:
+            break
+    assert term and r == -100 and env.world.hull_contact()
+    assert env.world.hull_state()[0] + nose == pytest.approx(stump[:, 0].min(), abs=0.1)
+
+
+def test_motor_turns_the_joint_at_its_target_speed_within_its_torque():
+    """An unloaded knee turns at the commanded 6 rad/s; a zero-torque motor does nothing."""
+    env = make("stump")
+    env.reset(seed=0, options={"task": [0.0, 6.0]})
+    world = env.world
+    for i in range(len(env.morphology.bodies)):  # lift the walker: no ground reaction
+        x, y, _a = world.body_poses()[i]
+        world.set_body_state(i, position=(x, y + 10.0), velocity=(0.0, 0.0), angular_velocity=0.0)
+    knee = env.morphology.legs[0].knee
+    speeds = [0.0] * 4
+    torques = [0.0] * 4
+    speeds[knee], torques[knee] = -6.0, 80.0
+    angle0 = world.joint_states()[2 * knee]
+    for _ in range(5):
+        world.step(speeds, torques)
+    angle, speed = world.joint_states()[2 * knee : 2 * knee + 2]
+    assert speed == pytest.approx(-6.0, abs=0.05)
+    assert angle == pytest.approx(angle0 - 5 * 6.0 * 0.02, abs=0.02)
+    # the knee stops at its lower limit (-1.6 rad)
+    for _ in range(50):
+        world.step(speeds, torques)
+    assert world.joint_states()[2 * knee] == pytest.approx(-1.6, abs=0.03)
+    env.close()
