@@ -75,7 +75,10 @@ def test_student_infos_mark_episode_boundaries():
     info = first_of_second[5]
     assert info["new_episode"] and info["episode_truncated"] and not info["episode_terminated"]
     assert info["episode_return"] == pytest.approx(sum(t[2] for t in student[1:8]) + first_of_second[2])
-    assert "final_observation" in info
+    assert info["final_observation"][5] == 1.0  # the elapsed-time entry: the episode's last obs
+    assert first_of_second[1][5] == 0.0  # while the student now observes the new episode
+    first = student[0][5]
+    assert first["new_episode"] and first["episode_return"] == 0.0 and not first["episode_truncated"]
     np.testing.assert_allclose(info["task"], env.task_space.low + 0.5 * (env.task_space.high - env.task_space.low))
 
 
@@ -149,12 +152,12 @@ def test_teacher_policy_adapter_feeds_a_baseline_teacher():
     policy = TeacherPolicy(teacher)
     trace = play_aec(env, policy, controller, seed=0)
     policy.observe(trace[-2][5] if trace[-2][0] == "teacher" else trace[-1][5])
-    played = [t[5]["task"] for t in trace if t[0] == "student" and "task" in t[5]]
-    assert teacher.n_updates == 5
+    played = [t[5]["task"] for t in trace if t[0] == "student" and t[5]["new_episode"]]
+    assert teacher.n_updates == 5 and len(played) == 5
     # what the teacher learned is what the student played, with the returns it got
-    returns = [t[5]["last_return"] for t in trace if t[0] == "teacher" and "last_return" in t[5]]
-    assert [r for _, r in teacher.seen] == pytest.approx(returns[: len(teacher.seen)])
-    np.testing.assert_allclose(teacher.seen[0][0], played[0])
+    returns = [t[5]["last_return"] for t in trace if t[0] == "teacher" and t[5]["n_episodes"]]
+    assert [r for _, r in teacher.seen] == pytest.approx(returns)
+    np.testing.assert_allclose([t for t, _ in teacher.seen], played)
 
 
 def test_same_seed_same_episodes():

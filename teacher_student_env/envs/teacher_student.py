@@ -14,10 +14,24 @@ Agents ``"teacher"`` and ``"student"`` take turns:
 Both agents live until the budget (``max_student_episodes`` and/or ``max_student_steps``)
 ends; then both are truncated (and must be stepped with ``None``, as in any AEC env). A
 student episode is **not** an AEC termination of the student: its end is reported in the
-student's infos when it is next selected (``"new_episode": True``, ``"final_observation"``,
-``"episode_terminated"``, ``"episode_truncated"``, ``"episode_return"``), so that a learner
-can cut its transitions there. When ``max_student_steps`` ends a student episode midway,
-that unfinished episode is not given to the teacher.
+student's infos at its next turn, so that a learner can cut its transitions there. When
+``max_student_steps`` ends a student episode midway, that unfinished episode is not given
+to the teacher.
+
+Infos have a fixed set of keys with fixed shapes (so that torchrl's ``PettingZooWrapper``
+can make specs of them):
+
+* teacher: ``"task"`` (d,) the task of its latest action (zeros before any),
+  ``"last_task"`` (d,) and ``"last_return"`` () of the last finished student episode
+  (zeros before any), ``"n_episodes"``, ``"n_steps"``, ``"budget_fraction"``,
+  ``"teacher_reward"`` (the last one), plus ``"competence"`` with that reward;
+* student: ``"task"`` (d,) the task being played, ``"new_episode"`` (True at the first turn
+  of each student episode), and about the previous episode (zeros/False before any):
+  ``"final_observation"``, ``"episode_terminated"``, ``"episode_truncated"``,
+  ``"episode_return"``, ``"mastered"`` (the env's ``info["mastered"]``, False if absent).
+
+The parametric env's own info dict of the latest reset or step is
+:attr:`TeacherStudentEnv.student_env_info`.
 
 The teacher observation and rewards are those of :class:`teacher_student_env.loop.CTSLoop`.
 The student's observation, action and reward are the parametric env's.
@@ -153,6 +167,7 @@ class TeacherStudentEnv(AECEnv):
             STUDENT: self.student_env.action_space,
         }
         self.agents: list[str] = []
+        self.task: np.ndarray | None = None
         self._started = False
 
     # ------------------------------------------------------------------ spaces
@@ -197,17 +212,37 @@ class TeacherStudentEnv(AECEnv):
         self.terminations = {a: False for a in self.agents}
         self.truncations = {a: False for a in self.agents}
         self.loop.reset()
-        self.task: np.ndarray | None = None
+        self.task = None
         self._student_obs = _initial_observation(self.observation_spaces[STUDENT])
         self._episode_return = 0.0
         self._episode_steps = 0
-        self.infos = {TEACHER: self._teacher_info(), STUDENT: {}}
+        self.student_env_info: dict[str, Any] = {}
+        self._last_end = {
+            "final_observation": self._student_obs,
+            "episode_terminated": False,
+            "episode_truncated": False,
+            "episode_return": 0.0,
+            "mastered": False,
+        }
+        self.infos = {TEACHER: self._teacher_info(), STUDENT: self._student_info(False)}
         self.agent_selection = TEACHER
         self._skip_agent_selection = None
 
     def _teacher_info(self) -> dict[str, Any]:
-        # Keys without a value yet (before the first episode) are left out.
-        return {k: v for k, v in self.loop.info().items() if v is not None}
+        info = self.loop.info()
+        if info["last_task"] is None:
+            info["last_task"] = np.zeros(self.d)
+            info["last_return"] = 0.0
+            info["teacher_reward"] = 0.0
+        info["task"] = np.zeros(self.d) if self.task is None else self.task.copy()
+        return info
+
+    def _student_info(self, new_episode: bool) -> dict[str, Any]:
+        return {
+            "task": np.zeros(self.d) if self.task is None else self.task.copy(),
+            "new_episode": bool(new_episode),
+            **self._last_end,
+        }
 
     def observe(self, agent: str) -> Any:
         if agent == TEACHER:
@@ -241,21 +276,11 @@ class TeacherStudentEnv(AECEnv):
         self._cumulative_rewards[TEACHER] = 0.0
         self.task = task
         self._student_obs = obs
+        self.student_env_info = info
         self._episode_return = 0.0
         self._episode_steps = 0
-        previous = self.infos.get(STUDENT, {})
-        student_info = dict(info)
-        student_info["task"] = task.copy()
-        if "final_observation" in previous:
-            # Tell the student's learner where its last episode ended (see module docs).
-            student_info["new_episode"] = True
-            for key in ("final_observation", "final_info", "episode_terminated",
-                        "episode_truncated", "episode_return"):
-                student_info[key] = previous[key]
-        self.infos[STUDENT] = student_info
-        teacher_info = self._teacher_info()
-        teacher_info["task"] = task.copy()
-        self.infos[TEACHER] = teacher_info
+        self.infos[STUDENT] = self._student_info(True)
+        self.infos[TEACHER] = self._teacher_info()
         self.rewards = {TEACHER: 0.0, STUDENT: 0.0}
         self._accumulate_rewards()
         self.agent_selection = STUDENT
@@ -264,28 +289,26 @@ class TeacherStudentEnv(AECEnv):
         obs, reward, terminated, truncated, info = self.student_env.step(action)
         self._cumulative_rewards[STUDENT] = 0.0
         self._student_obs = obs
+        self.student_env_info = info
         self._episode_return += float(reward)
         self._episode_steps += 1
         self.loop.count_steps(1)
         teacher_reward = 0.0
-        info = dict(info)
-        info["task"] = self.task.copy()  # type: ignore[union-attr]
         episode_over = bool(terminated or truncated)
         if episode_over:
             teacher_reward = self.loop.record(self.task, self._episode_return)
         budget_over = self.loop.exhausted
         if episode_over or budget_over:
-            info.update(
-                final_observation=obs,
-                final_info=dict(info),
-                episode_terminated=bool(terminated),
-                episode_truncated=bool(truncated or not episode_over),
-                episode_return=self._episode_return,
-                episode_recorded=episode_over,
-            )
+            self._last_end = {
+                "final_observation": obs,
+                "episode_terminated": bool(terminated),
+                "episode_truncated": bool(truncated or not episode_over),
+                "episode_return": self._episode_return,
+                "mastered": bool(info.get("mastered", False)),
+            }
             self.infos[TEACHER] = self._teacher_info()
             self.agent_selection = TEACHER
-        self.infos[STUDENT] = info
+        self.infos[STUDENT] = self._student_info(False)
         self.rewards = {TEACHER: float(teacher_reward), STUDENT: float(reward)}
         if budget_over:
             self.truncations = {a: True for a in self.agents}
