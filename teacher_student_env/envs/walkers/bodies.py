@@ -67,8 +67,10 @@ HIP_SPEED: float = 4.0
 KNEE_SPEED: float = 6.0
 #: initial sideways force on the hull is drawn uniformly in [-INITIAL_RANDOM, INITIAL_RANDOM]
 INITIAL_RANDOM: float = 5.0
-#: lowest walker vertex starts this far above the ground at spawn, world units
-SPAWN_CLEARANCE: float = 0.02
+#: lowest walker vertex starts this far above the ground at spawn, world units (more than Box2D's
+#: contact distance of 0.02, the two 0.01 skins, so no leg starts exactly at the contact
+#: threshold, where float rounding alone would decide its reset contact flag)
+SPAWN_CLEARANCE: float = 0.03
 
 
 @dataclass(frozen=True)
