@@ -96,6 +96,7 @@ def run_experiment(
     teachers: Sequence[str] | None = None,
     seeds: int | None = None,
     configs: Sequence[str] | None = None,
+    evals: int | None = None,
     imports: Sequence[str] = (),
     log: Callable[[str], None] | None = None,
 ) -> BenchSummary:
@@ -104,14 +105,14 @@ def run_experiment(
     Finished runs are skipped, partial ones resumed, corrupt ones redone, runs locked by
     another process left to it. ``teachers`` replaces the experiment's list (any registered
     name; ``imports`` names modules or ``.py`` files that register them, imported here and in
-    every worker). ``executor`` is ``"local"`` (process pool of ``workers``), ``"ray"``
+    every worker); ``seeds``, ``configs`` and ``evals`` as in :meth:`Experiment.expand`. ``executor`` is ``"local"`` (process pool of ``workers``), ``"ray"``
     (``address`` of a cluster, None for a local Ray) or ``"inline"``, or an executor object
     (anything with ``run(specs, out_dir, imports)`` yielding Outcomes).
     """
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
     out = Path(out)
-    specs = exp.expand(scale, teachers=teachers, seeds=seeds, configs=configs)
+    specs = exp.expand(scale, teachers=teachers, seeds=seeds, configs=configs, evals=evals)
     from .runner import import_user_modules
 
     import_user_modules(imports)

@@ -217,7 +217,7 @@ def _draw_teacher_state(ax, snap: dict[str, Any], lo: np.ndarray, hi: np.ndarray
             return lo[:2] + (points + 1.0) * 0.5 * (hi[:2] - lo[:2])
         return points
 
-    if "means" in snap and "covariances" in snap:
+    if snap.get("means") is not None and snap.get("covariances") is not None:
         means = np.asarray(snap["means"], dtype=np.float64)
         covs = np.asarray(snap["covariances"], dtype=np.float64)
         weights = np.asarray(snap.get("weights", np.ones(len(means))), dtype=np.float64)
@@ -234,6 +234,8 @@ def _draw_teacher_state(ax, snap: dict[str, Any], lo: np.ndarray, hi: np.ndarray
             )
     if "regions" in snap:
         for reg in snap["regions"]:
+            if not reg.get("leaf", True):  # RIAC keeps its split tree; draw the leaves
+                continue
             low = np.asarray(reg.get("low", reg.get("bounds", [[0, 0], [0, 0]])[0]), dtype=np.float64)
             high = np.asarray(reg.get("high", reg.get("bounds", [[0, 0], [0, 0]])[1]), dtype=np.float64)
             ax.add_patch(

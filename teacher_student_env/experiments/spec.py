@@ -267,12 +267,17 @@ class Experiment:
         teachers: Sequence[str] | None = None,
         seeds: int | None = None,
         configs: Iterable[str] | None = None,
+        evals: int | None = None,
     ) -> list[RunSpec]:
         """All runs at ``scale`` (see the module docstring), ordered config, teacher, seed.
 
         ``teachers`` replaces the file's list (any registered name, yours included);
-        ``seeds`` overrides the scaled number of seeds; ``configs`` keeps only those ids.
+        ``seeds`` overrides the scaled number of seeds; ``configs`` keeps only those ids;
+        ``evals`` sets the number of evaluations per run (``eval_every = budget // evals``;
+        evaluations of walkers cost 50 episodes each, which dominates a miniature).
         """
+        if evals is not None and (not isinstance(evals, int) or evals < 1):
+            raise ValueError(f"evals must be an int >= 1; got {evals!r}")
         if not isinstance(scale, (int, float)) or not (0 < scale <= 1) or math.isnan(scale):
             raise ValueError(f"scale must be in (0, 1]; got {scale!r}")
         names = list(teachers) if teachers else list(self.teachers)
@@ -298,6 +303,8 @@ class Experiment:
                 if key in budget:
                     budget[key] = scale_count(budget[key], scale)
             total_key = "episodes" if self.kind == "toy" else "total_steps"
+            if evals is not None:
+                budget["eval_every"] = max(1, budget[total_key] // evals)
             budget["eval_every"] = min(budget["eval_every"], budget[total_key])
             snaps = sorted({scale_count(int(e), scale) for e in cfg.get("snapshot_episodes", [])})
             body = {
