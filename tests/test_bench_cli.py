@@ -1,0 +1,44 @@
+"""``tse bench`` and ``tse plot`` through the command line's dispatcher."""
+
+from __future__ import annotations
+
+import json
+
+from bench_helpers import tiny_toy_experiment
+
+from teacher_student_env.cli import main
+from teacher_student_env.experiments.analysis import load_results
+
+
+def _experiment_file(tmp_path):
+    exp = tiny_toy_experiment(episodes=2000, teachers=("random", "riac"))
+    data = {"name": exp.name, "kind": exp.kind, "teachers": exp.teachers, "seeds": exp.seeds,
+            "configs": exp.configs}
+    path = tmp_path / "tiny_toy.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_bench_then_plot(tmp_path, capsys):
+    path = _experiment_file(tmp_path)
+    out = tmp_path / "out"
+    assert main(["bench", str(path), "--out", str(out), "--executor", "inline",
+                 "--configs", "ref"]) == 0
+    assert len(load_results(out).runs) == 4
+    capsys.readouterr()
+    assert main(["bench", str(path), "--out", str(out), "--dry-run"]) == 0
+    listing = capsys.readouterr().out
+    assert "done 4" in listing and "missing 4" in listing  # the second config is still to run
+    assert main(["plot", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "| ref | riac |" in printed
+    assert (out / "toy_space.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "final_performance.csv").exists()
+
+
+def test_bench_errors_are_one_line_with_status_2(tmp_path, capsys):
+    path = _experiment_file(tmp_path)
+    assert main(["bench", str(path), "--out", str(tmp_path / "o"), "--teachers", "nobody"]) == 2
+    assert "unknown teacher" in capsys.readouterr().err
+    assert main(["bench", str(path), "--out", str(tmp_path / "o"), "--scale", "2"]) == 2
+    assert main(["plot", str(tmp_path / "empty")]) == 2
