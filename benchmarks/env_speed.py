@@ -3,8 +3,9 @@
 Rows: Stump Tracks with each walker and Hexagon Tracks with the quadruped, on each requested
 physics backend, and the reference, gymnasium's own ``BipedalWalker-v3``, measured in the same
 run and in the same way (``gymnasium.make``, seeded uniform random actions, resets included
-whenever an episode ends). Each cell is the median over ``--repeats`` interleaved rounds of
-``--steps`` steps. The ratio column divides by the reference; with several backends a column
+whenever an episode ends). Time is this process's CPU time (``time.process_time``), which is far
+less sensitive than wall time to other jobs on a shared machine. Each cell is the median over
+``--repeats`` interleaved rounds of ``--steps`` steps. The ratio column divides by the reference; with several backends a column
 also compares each backend to Box2D.
 
 Target (issue 4): Stump Tracks with the default walker at least as fast as BipedalWalker-v3
@@ -12,7 +13,7 @@ Target (issue 4): Stump Tracks with the default walker at least as fast as Biped
 
 Example (the recorded run)::
 
-    python -m benchmarks.env_speed --steps 20000 --repeats 3
+    python -m benchmarks.env_speed --steps 4000 --repeats 15
 
 ``--backends`` takes a comma-separated list (default: every registered backend that imports).
 """
@@ -53,17 +54,18 @@ def available_backends() -> list[str]:
 
 
 def steps_per_second(env: gym.Env, steps: int, seed: int) -> float:
-    """Steps/s of ``steps`` seeded uniform random actions, resetting when an episode ends."""
+    """Steps per CPU second of ``steps`` seeded uniform random actions, resetting when an
+    episode ends."""
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1.0, 1.0, (steps,) + env.action_space.shape).astype(np.float32)
     env.reset(seed=seed)
     step = env.step
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for a in actions:
         _, _, term, trunc, _ = step(a)
         if term or trunc:
             env.reset()
-    return steps / (time.perf_counter() - t0)
+    return steps / (time.process_time() - t0)
 
 
 def run(backends: Sequence[str], steps: int, repeats: int, seed: int) -> dict[tuple[str, str], float]:
@@ -104,8 +106,8 @@ def table(results: dict[tuple[str, str], float], backends: Sequence[str]) -> str
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--steps", type=int, default=20000, help="steps per measurement")
-    parser.add_argument("--repeats", type=int, default=3, help="interleaved rounds (median)")
+    parser.add_argument("--steps", type=int, default=4000, help="steps per measurement")
+    parser.add_argument("--repeats", type=int, default=15, help="interleaved rounds (median)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
         "--backends", default=None,
