@@ -261,3 +261,17 @@ def test_cuda_student():
     b = small_student(device="cuda", seed=5)
     b.load_state_dict(st)
     np.testing.assert_allclose(b.evaluate(easy_tasks(2, 0)), s.evaluate(easy_tasks(2, 0)))
+
+
+def test_docs_students_examples(monkeypatch):
+    """Every python block of docs/students.md runs, in order, in one namespace."""
+    import re
+
+    pytest.importorskip("baselines")
+    monkeypatch.chdir(ROOT)
+    text = (ROOT / "docs" / "students.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 5
+    ns: dict = {}
+    for block in blocks:
+        exec(compile(block, "docs/students.md", "exec"), ns)

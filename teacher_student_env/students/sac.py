@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from .torchrl_student import TorchRLStudent, _check_int, derive_seeds, make_env
@@ -64,6 +65,9 @@ class SACStudent(TorchRLStudent):
         entropy, recorded as :attr:`seed`).
     device:
         ``"cpu"`` or ``"cuda"`` (networks, replay storage and batches live there).
+    eval_env:
+        The env of :meth:`evaluate` (see :class:`TorchRLStudent`); default: a new instance
+        from an id or callable ``env``, the instance itself otherwise.
     hidden_sizes:
         Hidden layer widths of the policy and of both Q networks (ReLU). Paper: (400, 300).
     alpha:
@@ -107,6 +111,7 @@ class SACStudent(TorchRLStudent):
         *,
         seed: int | None = None,
         device: Any = "cpu",
+        eval_env: Any = None,
         hidden_sizes: tuple[int, ...] = (400, 300),
         alpha: float = 0.005,
         lr: float = 1e-3,
@@ -209,6 +214,7 @@ class SACStudent(TorchRLStudent):
             replay_buffer=rb,
             target_updater=updater,
             fast_act=self._fast_act,
+            eval_env=eval_env if eval_env is not None or isinstance(env, gym.Env) else env,
             batch_size=batch_size,
             random_steps=random_steps,
             update_after=update_after,
@@ -220,8 +226,6 @@ class SACStudent(TorchRLStudent):
             device=dev,
             num_threads=num_threads,
         )
-        # Keep the caller's id/callable so evaluate() gets its own env instance.
-        self._env_spec = env
 
     # The loss module holds the actor's parameters functionally; in torchrl they are the very
     # tensors of ``actor_net`` (``TensorDictParams`` wraps them), so ``actor_net`` always acts
@@ -246,7 +250,7 @@ class SACStudent(TorchRLStudent):
         return {
             n: (list(p.default) if isinstance(p.default, tuple) else p.default)
             for n, p in sig.parameters.items()
-            if p.kind == p.KEYWORD_ONLY and n not in ("seed", "device", "num_threads")
+            if p.kind == p.KEYWORD_ONLY and n not in ("seed", "device", "num_threads", "eval_env")
         }
 
     def hyperparameters(self) -> dict[str, Any]:

@@ -129,8 +129,7 @@ class TorchRLStudent:
         A gymnasium id (``"teacher_student_env/PointMassReach-v0"``), a zero-argument callable
         returning an env, or an env. Observations must be a flat float ``Box``; actions a
         bounded ``Box``. When the env is parametric (``task_space``), tasks go through
-        ``reset(options={"task": p})``. Ids and callables also build a second env for
-        :meth:`evaluate`; a given instance is shared.
+        ``reset(options={"task": p})``.
     policy:
         A tensordict module reading ``"observation"`` and writing ``"action"`` in
         ``[-1, 1]^m``: stochastic under ``ExplorationType.RANDOM`` (exploration), deterministic
@@ -145,6 +144,11 @@ class TorchRLStudent:
         the default uniform sampler and round-robin writer.
     target_updater:
         Optional torchrl ``SoftUpdate`` / ``HardUpdate``; ``step()`` after each gradient step.
+    eval_env:
+        The env :meth:`evaluate` plays (id, callable or env). Default: a second instance made
+        from ``env`` when that is an id or a callable, the same instance when it is an env.
+        Pass one when ``env`` is a ``CurriculumWrapper`` (evaluation episodes would
+        otherwise update its teacher).
     fast_act:
         Optional ``f(observation, deterministic, generator) -> action``: a lean equivalent of
         ``policy`` on plain tensors (observation shape ``(1, n)`` on ``device``, action shape
@@ -176,6 +180,7 @@ class TorchRLStudent:
         replay_buffer: Any,
         target_updater: Any = None,
         fast_act: Callable[..., torch.Tensor] | None = None,
+        eval_env: Any = None,
         batch_size: int = 256,
         random_steps: int = 0,
         update_after: int = 0,
@@ -206,8 +211,10 @@ class TorchRLStudent:
         self.num_threads = num_threads
         self.device = _resolve_device(device)
 
-        self._env_spec = env
         self.env = make_env(env)
+        if eval_env is None and not isinstance(env, gym.Env):
+            eval_env = env
+        self._eval_env_spec = eval_env
         self._eval_env: gym.Env | None = None
         obs_space, act_space = self.env.observation_space, self.env.action_space
         if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
@@ -459,10 +466,10 @@ class TorchRLStudent:
 
     def _get_eval_env(self) -> gym.Env:
         if self._eval_env is None:
-            if isinstance(self._env_spec, gym.Env):
+            if self._eval_env_spec is None:
                 self._eval_env = self.env
             else:
-                self._eval_env = make_env(self._env_spec)
+                self._eval_env = make_env(self._eval_env_spec)
         return self._eval_env
 
     def evaluate(self, tasks: Any) -> np.ndarray:
