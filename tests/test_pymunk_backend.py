@@ -123,6 +123,30 @@ def test_lidar_sees_the_exact_ground_and_stump_geometry():
     assert frac == 1.0
 
 
+def test_rays_fast_path_equals_the_public_query_and_ignore_shapes_around_the_origin():
+    env = make("hexagon", walker="quadruped")
+    env.reset(seed=3, options={"task": np.full(12, 2.0)})
+    world = env.world
+    rng = np.random.default_rng(0)
+    g = tracks.TERRAIN_HEIGHT
+    origins = np.stack([rng.uniform(0, tracks.TRACK_LENGTH, 300), g + rng.uniform(-0.2, 3.0, 300)], 1)
+    offsets = env.morphology.lidar.offsets
+    fast = [world.cast_rays(tuple(o), offsets) for o in origins]
+    if not world._fast_rays:  # pragma: no cover - a pymunk build without the C entry point
+        pytest.skip("this pymunk build has no fast ray path")
+    world._fast_rays = False
+    slow = [world.cast_rays(tuple(o), offsets) for o in origins]
+    assert fast == slow
+    # from inside an obstacle, that obstacle is ignored (as Box2D does); the ground is still seen
+    v = env.track.obstacles[0].vertices
+    inside = (float(v[:, 0].mean()), float(g + 0.05))
+    down, right = world.cast_rays(inside, [(0.0, -1.0), (20.0, 0.0)])
+    assert down == pytest.approx(0.05, abs=1e-9)
+    right_edge = v[:, 0].max()
+    assert right > (right_edge - inside[0]) / 20.0  # not stopped by its own obstacle's side
+    env.close()
+
+
 def test_set_body_state_is_reported_back_exactly():
     env = make("stump", walker="quadruped")
     env.reset(seed=0, options={"task": [1.0, 2.0]})

@@ -61,6 +61,14 @@ except ImportError as exc:  # pragma: no cover - depends on the installation
 from .backend import PhysicsWorld, WorldDescription
 from .bodies import CATEGORY_GROUND
 
+try:  # the C entry point behind Space.segment_query_first, without its per-call Python objects
+    from pymunk._chipmunk_cffi import ffi as _ffi
+    from pymunk._chipmunk_cffi import lib as _lib
+
+    _lib.cpSpaceSegmentQueryFirst  # noqa: B018 - probe that the function exists
+except (ImportError, AttributeError):  # pragma: no cover - another pymunk build
+    _ffi = _lib = None
+
 __all__ = [
     "COLLISION_BIAS",
     "COLLISION_SLOP",
@@ -69,8 +77,9 @@ __all__ = [
     "PymunkWorld",
 ]
 
-#: pymunk solver iterations per step (contacts and joints together)
-ITERATIONS: int = 30
+#: pymunk solver iterations per step (contacts and joints together); Box2D uses 180 velocity
+#: iterations, and fewer here let a loaded walker buckle visibly faster or slower than on Box2D
+ITERATIONS: int = 150
 #: overlap the contact solver leaves alone, world units (Box2D's ``b2_linearSlop``)
 COLLISION_SLOP: float = 0.005
 #: fraction of a contact overlap left uncorrected after one second (pymunk's ``collision_bias``);
@@ -78,15 +87,6 @@ COLLISION_SLOP: float = 0.005
 COLLISION_BIAS: float = 1e-20
 #: pymunk steps per env step (each of ``dt / SUBSTEPS`` seconds)
 SUBSTEPS: int = 1
-#: fraction of a joint's error (pivot separation, limit violation) left after one second, or
-#: None for pymunk's default
-JOINT_ERROR_BIAS: float | None = None
-#: fraction of a limit violation left after one second, or None for JOINT_ERROR_BIAS
-LIMIT_ERROR_BIAS: float | None = None
-#: the pymunk limits are this much inside the description's, radians
-LIMIT_MARGIN: float = 0.0
-#: cap on the correction speed of a limit violation, rad/s (None: no cap)
-LIMIT_MAX_BIAS: float | None = None
 #: radius of the walker polygons: Box2D's skins of the walker polygon and of the static edge or
 #: polygon together (``2 x b2_polygonRadius``), world units
 SKIN: float = 0.02
@@ -165,6 +165,10 @@ class PymunkWorld(PhysicsWorld):
         space.add(*shapes)
         #: rays see the static categories only, never walker bodies
         self._ray_filter = pymunk.ShapeFilter(categories=_ALL, mask=CATEGORY_GROUND)
+        #: cast rays through pymunk's C entry point (3x faster) when this pymunk build has it;
+        #: ``Space.segment_query_first`` otherwise (same results)
+        self._fast_rays = _lib is not None and hasattr(space, "_space")
+        self._info = _ffi.new("cpSegmentQueryInfo *") if self._fast_rays else None
 
         # -- walker bodies: skinned polygons, Box2D's mass properties --------------------------
         sx, sy = float(description.spawn[0]), float(description.spawn[1])
@@ -195,19 +199,11 @@ class PymunkWorld(PhysicsWorld):
         for spec in morph.joints:
             a, b = bodies[spec.body_a], bodies[spec.body_b]
             pivot = pymunk.PivotJoint(a, b, tuple(spec.anchor_a), tuple(spec.anchor_b))
-            limit = pymunk.RotaryLimitJoint(
-                a, b, float(spec.lower) + LIMIT_MARGIN, float(spec.upper) - LIMIT_MARGIN
-            )
+            limit = pymunk.RotaryLimitJoint(a, b, float(spec.lower), float(spec.upper))
             motor = pymunk.SimpleMotor(a, b, 0.0)
             motor.max_force = 0.0
             for c in (pivot, limit, motor):
                 c.collide_bodies = False
-            if JOINT_ERROR_BIAS is not None:
-                pivot.error_bias = limit.error_bias = JOINT_ERROR_BIAS
-            if LIMIT_ERROR_BIAS is not None:
-                limit.error_bias = LIMIT_ERROR_BIAS
-            if LIMIT_MAX_BIAS is not None:
-                limit.max_bias = LIMIT_MAX_BIAS
             space.add(pivot, limit, motor)
             motors.append(motor)
             self._joint_bodies.append((spec.body_a, spec.body_b))
@@ -301,14 +297,33 @@ class PymunkWorld(PhysicsWorld):
     def cast_rays(
         self, origin: tuple[float, float], offsets: Sequence[tuple[float, float]]
     ) -> list[float]:
-        query = self._space.segment_query_first
-        flt = self._ray_filter
         ox, oy = float(origin[0]), float(origin[1])
+        flt = self._ray_filter
         out = []
+        if self._fast_rays:
+            # the same chipmunk call as Space.segment_query_first, minus the Python result objects
+            query, space, info, null = _lib.cpSpaceSegmentQueryFirst, self._space._space, self._info, _ffi.NULL
+            for dx, dy in offsets:
+                hit = query(space, (ox, oy), (ox + dx, oy + dy), 0.0, flt, info)
+                alpha = 1.0 if hit == null else info.alpha
+                out.append(alpha if alpha > 0.0 else self._ray_from_inside(ox, oy, dx, dy))
+            return out
+        query = self._space.segment_query_first
         for dx, dy in offsets:
             hit = query((ox, oy), (ox + dx, oy + dy), 0.0, flt)
-            out.append(1.0 if hit is None else hit.alpha)
+            alpha = 1.0 if hit is None else hit.alpha
+            out.append(alpha if alpha > 0.0 else self._ray_from_inside(ox, oy, dx, dy))
         return out
+
+    def _ray_from_inside(self, ox: float, oy: float, dx: float, dy: float) -> float:
+        """A ray starting inside an obstacle: like Box2D, ignore the shapes that contain the
+        origin (pymunk reports a hit at fraction 0 for them) and return the closest other hit."""
+        space = self._space
+        best = 1.0
+        for hit in space.segment_query((ox, oy), (ox + dx, oy + dy), 0.0, self._ray_filter):
+            if hit.alpha < best and hit.shape.point_query((ox, oy)).distance >= 0.0:
+                best = hit.alpha
+        return best
 
     # -- rendering and tests ----------------------------------------------------------------
     def body_poses(self) -> np.ndarray:
