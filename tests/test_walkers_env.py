@@ -60,6 +60,7 @@ def test_spaces_and_defaults():
     assert env.mastered_threshold == 230
 
 
+@pytest.mark.filterwarnings("ignore:.*render_mode")
 def test_bad_arguments_are_rejected():
     with pytest.raises(ValueError, match="quadruped"):
         make(walker="tripod")
@@ -220,6 +221,7 @@ def test_zero_actions_do_not_reach_the_end(walker):
 
 
 def test_episodes_are_truncated_at_2000_steps():
+    assert gym.spec(IDS["stump"]).max_episode_steps == MAX_EPISODE_STEPS == 2000
     env = make("hexagon", walker="quadruped")  # the quadruped stands still on zero actions
     env.reset(seed=0)
     for t in range(MAX_EPISODE_STEPS + 5):
