@@ -14,7 +14,8 @@ Units and conventions (every backend must follow them)
 - A body's *position* is the origin of its local frame (the frame of ``BodySpec.vertices``),
   not its centre of mass; its *linear velocity* is the velocity of its centre of mass (as in
   Box2D and pymunk); angular velocity in rad/s.
-- A joint's *angle* is ``angle(body_b) - angle(body_a)`` (zero at spawn-relative reference 0),
+- A joint's *angle* is ``angle(body_b) - angle(body_a)`` (reference angle 0: a difference of
+  absolute body angles, so the knees start at -0.1 and the hips at +-0.05),
   its *speed* ``omega(body_b) - omega(body_a)``. Its motor drives the speed towards the given
   target with at most the given torque; limits keep ``lower <= angle <= upper``.
 - Collisions: only categories in each other's masks collide (walker bodies collide with the
