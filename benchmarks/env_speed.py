@@ -1,6 +1,6 @@
 """Walker env speed: environment steps per second with random actions, no rendering.
 
-Rows: Stump Tracks with each walker and Hexagon Tracks with the quadruped, on each requested
+Rows: Stump Tracks and Hexagon Tracks with each walker, on each requested
 physics backend, and the reference, gymnasium's own ``BipedalWalker-v3``, measured in the same
 run and in the same way (``gymnasium.make``, seeded uniform random actions, resets included
 whenever an episode ends). Time is this process's CPU time (``time.process_time``), which is far
@@ -9,7 +9,8 @@ less sensitive than wall time to other jobs on a shared machine. Each cell is th
 also compares each backend to Box2D.
 
 Target (issue 4): Stump Tracks with the default walker at least as fast as BipedalWalker-v3
-(ratio >= 1.0).
+(ratio >= 1.0). Target (issue 5): every (track, walker) row on pymunk within a factor 2 of
+Box2D (``pymunk / box2d`` >= 0.5), e.g. ``--backends box2d,pymunk``.
 
 Example (the recorded run)::
 
@@ -38,6 +39,9 @@ CASES: tuple[tuple[str, str, str], ...] = (
     ("StumpTracks short", "teacher_student_env/StumpTracks-v0", "short"),
     ("StumpTracks quadruped", "teacher_student_env/StumpTracks-v0", "quadruped"),
     ("HexagonTracks quadruped", "teacher_student_env/HexagonTracks-v0", "quadruped"),
+    # the remaining (track, walker) pairs, for the backend comparison of issue 5
+    ("HexagonTracks default", "teacher_student_env/HexagonTracks-v0", "default"),
+    ("HexagonTracks short", "teacher_student_env/HexagonTracks-v0", "short"),
 )
 
 
