@@ -7,7 +7,6 @@ Layout of ``DIR`` (written by ``tse bench``, read by ``tse plot``)::
         spec.json                       the RunSpec (plain data, with its fingerprint)
         .lock                           fcntl lock file: held while a process executes the run
         attempts.jsonl                  one line per start of the run (pid, time, resumed from)
-        checkpoint.npz                  toy runs: teacher + student + curve so far (atomic)
         train/                          student runs: run.train's directory (logs, checkpoints)
         result.json                     the final result, written last and atomically
         result.json.corrupt-<n>         a result that failed validation, kept for inspection
@@ -145,24 +144,21 @@ class RunDir:
         return self.path / "result.json"
 
     @property
-    def checkpoint_path(self) -> Path:
-        return self.path / "checkpoint.npz"
-
-    @property
     def train_dir(self) -> Path:
         return self.path / "train"
 
     # ------------------------------------------------------------------ state
     def status(self) -> str:
         """``"done"`` (valid result), ``"corrupt"`` (a result that fails validation),
-        ``"partial"`` (no result but a checkpoint or logs) or ``"missing"``."""
+        ``"partial"`` (started: no result yet, but attempts or a training directory) or
+        ``"missing"``."""
         if self.result_path.exists():
             try:
                 read_result_file(self.result_path, self.spec)
                 return "done"
             except (CorruptResult, OSError):
                 return "corrupt"
-        if self.checkpoint_path.exists() or self.train_dir.exists():
+        if self.train_dir.exists() or (self.path / "attempts.jsonl").exists():
             return "partial"
         return "missing"
 
