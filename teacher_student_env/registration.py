@@ -17,6 +17,10 @@ ENV_IDS: dict[str, tuple[str, dict]] = {
         "teacher_student_env.envs.point_mass:PointMassReachEnv",
         {},
     ),
+    "teacher_student_env/ToyTeacher-v0": (
+        "teacher_student_env.envs.vector_toy:ToyTeacherEnv",
+        {"vector_entry_point": "teacher_student_env.envs.vector_toy:VectorToyTeacherEnv"},
+    ),
     "teacher_student_env/StumpTracks-v0": (
         "teacher_student_env.envs.walkers.stump_tracks:StumpTracksEnv",
         {"max_episode_steps": 2000},  # the env also truncates itself at 2000 steps

@@ -166,3 +166,26 @@ def test_vector_toy_random_configs_per_reset_and_options():
         vec.reset(options={"budget": 101})
     with pytest.raises(ValueError, match="autoreset_mode"):
         VectorToyTeacherEnv(2, autoreset_mode="sometimes")
+
+
+def test_toy_teacher_id_scalar_and_vector_entry_points():
+    from teacher_student_env.envs.vector_toy import ToyTeacherEnv
+
+    env = gym.make("teacher_student_env/ToyTeacher-v0", cubes_per_dim=(2, 8), budget=(3, 9))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env.unwrapped)
+    _, info = env.reset(seed=0)
+    configs = {(env.reset()[1]["cubes_per_dim"], env.reset()[1]["budget"]) for _ in range(10)}
+    assert len(configs) > 1 and all(2 <= k <= 8 and 3 <= b <= 9 for k, b in configs)
+    _, info = env.reset(options={"cubes_per_dim": 4, "budget": 3})
+    steps = 0
+    trunc = False
+    while not trunc:
+        _, _, _, trunc, info = env.step(np.zeros(2, dtype=np.float32))
+        steps += 1
+    assert steps == 3 and info["percent_unlocked"] == pytest.approx(100 / 16)
+    vec = gym.make_vec("teacher_student_env/ToyTeacher-v0", num_envs=5,
+                       vectorization_mode="vector_entry_point", budget=4)
+    assert isinstance(vec, VectorToyTeacherEnv) and vec.num_envs == 5
+    assert isinstance(env.unwrapped, ToyTeacherEnv)

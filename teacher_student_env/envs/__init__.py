@@ -19,6 +19,7 @@ __all__ = [
     "TeacherEnv",
     "TeacherPolicy",
     "TeacherStudentEnv",
+    "ToyTeacherEnv",
     "VectorToyTeacherEnv",
 ]
 
@@ -28,6 +29,7 @@ _WHERE = {
     "TeacherStudentEnv": "teacher_student",
     "TeacherEnv": "teacher_env",
     "VectorToyTeacherEnv": "vector_toy",
+    "ToyTeacherEnv": "vector_toy",
     "CurriculumWrapper": "curriculum",
     "CurriculumVectorEnv": "curriculum",
     "TeacherPolicy": "teacher_agent",

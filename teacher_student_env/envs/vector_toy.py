@@ -42,9 +42,10 @@ from gymnasium.vector.utils import batch_space
 
 from ..loop import VectorCTSLoop, make_teacher_observation_space
 from ..spaces import denormalise_task
-from ..toy import VectorToyStudent
+from ..toy import ToyStudent, VectorToyStudent
+from .teacher_env import TeacherEnv
 
-__all__ = ["VectorToyTeacherEnv"]
+__all__ = ["ToyTeacherEnv", "VectorToyTeacherEnv"]
 
 
 def _int_or_range(value: Any, name: str, lo: int, hi: int) -> tuple[int, int]:
@@ -58,6 +59,75 @@ def _int_or_range(value: Any, name: str, lo: int, hi: int) -> tuple[int, int]:
     if not lo <= a <= b <= hi:
         raise ValueError(f"{name} must lie in [{lo}, {hi}] with lo <= hi; got {value!r}")
     return a, b
+
+
+class ToyTeacherEnv(TeacherEnv):
+    """The scalar twin of :class:`VectorToyTeacherEnv`: ``TeacherEnv`` over a fresh
+    :class:`~teacher_student_env.toy.ToyStudent` at every reset, with the same keyword
+    arguments (``cubes_per_dim`` and ``budget``: an int or an inclusive range drawn from
+    ``np_random`` at each reset).
+
+    Registered as ``teacher_student_env/ToyTeacher-v0``; ``gymnasium.make_vec`` of that id with
+    ``vectorization_mode="vector_entry_point"`` gives :class:`VectorToyTeacherEnv`.
+    """
+
+    def __init__(
+        self,
+        *,
+        n_dims: int = 2,
+        irrelevant_dims: int = 0,
+        cubes_per_dim: int | tuple[int, int] = 10,
+        budget: int | tuple[int, int] = 1000,
+        teacher_reward: str = "alp",
+        history: int = 10,
+        return_bounds: tuple[float, float] | None = None,
+        clip_actions: bool = False,
+        seed: int | None = None,
+    ) -> None:
+        self.cubes_range = _int_or_range(cubes_per_dim, "cubes_per_dim", 1, 1000)
+        self.budget_range = _int_or_range(budget, "budget", 1, 10_000_000)
+        self.n_dims, self.irrelevant_dims = n_dims, irrelevant_dims
+        self.cubes_per_dim = self.cubes_range[1]
+        super().__init__(
+            self._make_student,
+            max_episodes=self.budget_range[1],
+            teacher_reward=teacher_reward,
+            history=history,
+            return_bounds=return_bounds,
+            clip_actions=clip_actions,
+            seed=seed,
+        )
+
+    def _make_student(self, seed: int) -> ToyStudent:
+        return ToyStudent(self.n_dims, self.cubes_per_dim, self.irrelevant_dims, seed=seed)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Draw this teacher episode's cubes per dimension and budget, then a fresh student.
+
+        ``options["cubes_per_dim"]`` / ``options["budget"]`` (ints) fix them.
+        """
+        if seed is None and not self._started:
+            seed = self.seed
+        super(TeacherEnv, self).reset(seed=seed)  # seeds np_random
+        self._started = True
+        opts = options or {}
+        draws = []
+        for key, (lo, hi) in (("cubes_per_dim", self.cubes_range), ("budget", self.budget_range)):
+            value = opts.get(key)
+            if value is None:
+                value = lo if lo == hi else int(self.np_random.integers(lo, hi + 1))
+            elif not lo <= int(value) <= hi and key == "budget":
+                raise ValueError(f"options['budget'] must lie in [1, {hi}]; got {value!r}")
+            draws.append(int(value))
+        self.cubes_per_dim, budget = draws
+        self.max_episodes = budget
+        self.loop.max_episodes = budget
+        obs, info = super().reset(seed=None)
+        info["cubes_per_dim"] = self.cubes_per_dim
+        info["budget"] = budget
+        return obs, info
 
 
 class VectorToyTeacherEnv(VectorEnv):
