@@ -4,6 +4,7 @@ user's registered teacher is a condition like any other."""
 from __future__ import annotations
 
 import json
+import os
 import textwrap
 
 import pytest
@@ -122,9 +123,16 @@ def test_unknown_experiment_and_teacher_are_clear_errors(tmp_path):
 
 USER_TEACHER = textwrap.dedent(
     '''
+    import json, os
     import numpy as np
     import baselines
+    from threadpoolctl import threadpool_info
     from teacher_student_env import Teacher
+
+    # where this module is imported (driver and pool workers), record the thread settings
+    with open(os.path.join(os.path.dirname(__file__), f"threads-{os.getpid()}.json"), "w") as fh:
+        json.dump({"omp": os.environ.get("OMP_NUM_THREADS"),
+                   "pools": [p["num_threads"] for p in threadpool_info()]}, fh)
 
     class CornerTeacher(Teacher):
         """Samples only the lowest tenth of every dimension (a user's own teacher)."""
@@ -139,7 +147,8 @@ USER_TEACHER = textwrap.dedent(
 )
 
 
-def test_a_user_registered_teacher_is_a_condition_in_pool_workers(tmp_path):
+def test_a_user_registered_teacher_is_a_condition_in_pool_workers(tmp_path, monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")  # the workers must get 1 all the same
     module = tmp_path / "my_teachers.py"
     module.write_text(USER_TEACHER)
     exp = tiny_toy_experiment(episodes=2000)
@@ -153,3 +162,7 @@ def test_a_user_registered_teacher_is_a_condition_in_pool_workers(tmp_path):
     # spreads 2000 tasks over 100 cubes and cannot reach 75 in any of them
     assert runs["corner-test"]["final"] > runs["random"]["final"]
     assert runs["random"]["final"] == pytest.approx(1.0)
+    # the workers (not this process) ran with one BLAS/OpenMP thread each
+    workers = [json.loads(p.read_text()) for p in tmp_path.glob("threads-*.json")
+               if p.name != f"threads-{os.getpid()}.json"]
+    assert workers and all(w["omp"] == "1" and set(w["pools"]) <= {1} for w in workers)
