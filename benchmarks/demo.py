@@ -1,7 +1,7 @@
 """``make demo``: the toy-space benchmark at a small size (well under a minute on 2 cores).
 
 All five baseline teachers on the paper's reference toy space (2-D, 10 cubes per dimension),
-3 seeds, 8,000 episodes each, through the faithful per-episode loop. Prints the benchmark's
+3 seeds, 10,000 episodes each, through the faithful per-episode loop. Prints the benchmark's
 table (median % unlocked, episodes per second against the original implementation) and
 writes the Appendix-A style figure and the JSON-lines records to ``demo_out/``.
 
@@ -21,9 +21,9 @@ DEMO_ARGS = [
     "--seeds", "3",
     "--n-dims", "2",
     "--cubes-per-dim", "10",
-    "--episodes", "8000",
+    "--episodes", "10000",
     "--record-every", "500",
-    "--at", "2000,4000,8000",
+    "--at", "2500,5000,10000",
     "--workers", "2",
     "--out", "demo_out",
 ]

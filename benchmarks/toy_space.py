@@ -316,7 +316,9 @@ def summary_table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
         lines.extend("  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows)
     lines.append(
         "\nreference: the original implementation (flowersteam/teachDeepRL) on the 2-D toy space, "
-        "10 cubes/dim, one full core of this machine kind (FACTS.md); ratio = eps/s / reference."
+        "10 cubes/dim, one full core of this machine kind (FACTS.md); ratio = eps/s / reference.\n"
+        "target: this project's goal on the 2-D 10-cube space (>= 10x the reference; Random's "
+        "100,000 is through the batched calls, --loop chunked)."
     )
     return "\n".join(lines)
 
@@ -353,7 +355,7 @@ def write_figure(records: Sequence[dict[str, Any]], teachers: Sequence[str],
         ax.set_ylim(0, 100)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("% unlocked cubes (median, runs faint)")
-    axes[0][-1].legend(fontsize=8, loc="lower right")
+    axes[0][-1].legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
