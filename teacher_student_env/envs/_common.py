@@ -10,7 +10,6 @@ import numpy as np
 from gymnasium import spaces
 
 from ..spaces import denormalise_task
-from .parametric import get_task_space
 
 __all__ = ["check_teacher_action", "env_factory", "run_policy_episode"]
 
@@ -91,7 +90,3 @@ def run_policy_episode(
         done = bool(term or trunc)
     return total, steps, info.get("mastered")
 
-
-def task_space_of(env: gym.Env) -> spaces.Box:
-    """The task space of a (possibly wrapped) parametric env (ValueError if none)."""
-    return get_task_space(env)

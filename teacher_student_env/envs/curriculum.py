@@ -164,7 +164,6 @@ class CurriculumVectorEnv(VectorWrapper):
         self.teacher = teacher
         d = teacher.task_space.shape[0]
         self.tasks = np.zeros((self.num_envs, d))
-        self._pending_autoreset = np.zeros(self.num_envs, dtype=bool)
 
     def _hand_over(self, which: np.ndarray) -> None:
         values: list[Any] = [None] * self.num_envs
@@ -180,7 +179,6 @@ class CurriculumVectorEnv(VectorWrapper):
         mask = None if options is None else options.get("reset_mask")
         which = np.ones(self.num_envs, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         self._hand_over(which)
-        self._pending_autoreset[which] = False
         return self.env.reset(seed=seed, options=options)
 
     def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
