@@ -74,39 +74,56 @@ class ALPGMM(GMMTeacher):
         )
         self._db = NearestNeighbourALP(self._dim)
         self._alps = np.empty(1024)
+        self._pending_t = np.empty((min(self.fit_rate, 1024), self._dim))
+        self._pending_r = np.empty(self._pending_t.shape[0])
+        self._n_pending = 0
 
     # ------------------------------------------------------------------ hooks
     def _scores(self, mixture: MixtureFit) -> np.ndarray:
         return np.maximum(mixture.means[:, -1], 0.0)
 
+    def _store_alps(self, start: int, alps: np.ndarray) -> None:
+        need = start + alps.shape[0]
+        if need > self._alps.shape[0]:
+            grown = np.empty(max(need, 2 * self._alps.shape[0]))
+            grown[:start] = self._alps[:start]
+            self._alps = grown
+        self._alps[start:need] = alps
+
+    def _flush(self) -> None:
+        """Compute the ALP of the pending pairs (one batched nearest-neighbour pass)."""
+        m = self._n_pending
+        if m:
+            start = len(self._db)
+            self._store_alps(start, self._db.add_many(self._pending_t[:m], self._pending_r[:m]))
+            self._n_pending = 0
+
     def _fit_data(self, end: int) -> np.ndarray:
+        self._flush()
         w = min(self.window, end)
         return np.concatenate(
             [self._db.tasks[end - w : end], self._alps[end - w : end, None]], axis=1
         )
 
-    def _store_alps(self, alps: np.ndarray) -> None:
-        need = self._count + alps.shape[0]
-        if need > self._alps.shape[0]:
-            grown = np.empty(max(need, 2 * self._alps.shape[0]))
-            grown[: self._count] = self._alps[: self._count]
-            self._alps = grown
-        self._alps[self._count : need] = alps
-
+    # Sampling between refits does not depend on ALP, so single updates only queue their pair;
+    # the queue goes through NearestNeighbourALP.add_many (exactly equal to one-by-one adds) at
+    # the next refit or whenever ALP values are read.
     def _update(self, task: np.ndarray, episodic_return: float) -> None:
-        alp = self._db.add(self._normalise(task), episodic_return)
-        c = self._count
-        if c >= self._alps.shape[0]:
-            self._store_alps(np.array([alp]))
-        else:
-            self._alps[c] = alp
-        self._count = c + 1
+        m = self._n_pending
+        if m == self._pending_r.shape[0]:
+            self._flush()
+            m = 0
+        self._pending_t[m] = (task - self._low) / self._safe_span
+        self._pending_r[m] = episodic_return
+        self._n_pending = m + 1
+        self._count += 1
         if self._count % self.fit_rate == 0:
-            self._refit_between(c, c + 1, self._fit_data)
+            self._refit_between(self._count - 1, self._count, self._fit_data)
 
     def _update_many(self, tasks: np.ndarray, returns: np.ndarray) -> None:
-        alps = self._db.add_many(self._normalise(tasks), returns)
-        self._store_alps(alps)
+        self._flush()
+        start = len(self._db)
+        self._store_alps(start, self._db.add_many(self._normalise(tasks), returns))
         c0 = self._count
         self._count = c0 + tasks.shape[0]
         self._refit_between(c0, self._count, self._fit_data)
@@ -116,6 +133,7 @@ class ALPGMM(GMMTeacher):
         """Every update so far, oldest first: ``tasks`` ``(n, d)`` (task units, recovered from
         the normalised store to rounding), ``returns`` ``(n,)`` (after ``reward_bounds``) and
         ``alp`` ``(n,)``."""
+        self._flush()
         return {
             "tasks": self._denormalise(np.array(self._db.tasks)),
             "returns": np.array(self._db.returns),
@@ -124,6 +142,7 @@ class ALPGMM(GMMTeacher):
 
     def window_data(self) -> dict[str, np.ndarray]:
         """The (task, ALP) pairs the next refit would use: the last ``window`` updates."""
+        self._flush()
         w = min(self.window, self._count)
         n = self._count
         return {
@@ -151,6 +170,7 @@ class ALPGMM(GMMTeacher):
 
     # ------------------------------------------------------------------ state
     def _get_state(self) -> dict[str, Any]:
+        self._flush()
         state = self._base_state()
         state["alp_database"] = self._db.state_dict()
         state["alp"] = self._alps[: self._count].copy()
@@ -177,3 +197,4 @@ class ALPGMM(GMMTeacher):
         self._db = db
         self._alps = np.empty(max(1024, 2 * count))
         self._alps[:count] = alps
+        self._n_pending = 0

@@ -8,7 +8,8 @@ components of every candidate stacked in one ragged batch, in a few milliseconds
 
 * initialisation as scikit-learn's default ``init_params="kmeans"``: k-means++ seeding (greedy,
   ``2 + int(log k)`` local trials) followed by Lloyd iterations until the labels are stable,
-  then one M-step from the hard labels;
+  the centres move less than scikit-learn's tolerance, or 10 iterations, then one M-step from
+  the hard labels;
 * EM exactly as scikit-learn's: ``nk = sum(resp) + 10 eps``, ``reg_covar`` added to the
   covariance diagonals, convergence when the change of the mean log-likelihood is below
   ``tol``, at most ``max_iter`` iterations, each candidate stopped as soon as it converges;
@@ -36,6 +37,9 @@ __all__ = ["MixtureFit", "fit_best_mixture", "fit_mixtures", "n_parameters", "se
 
 _LOG_2PI = math.log(2.0 * math.pi)
 _EPS10 = 10.0 * np.finfo(np.float64).eps
+#: Lloyd iterations after the k-means++ seeding (scikit-learn runs up to 300; beyond about 10
+#: the labels barely change and the EM that follows ends at the same likelihoods).
+_LLOYD_ITER = 10
 
 
 @dataclass
@@ -186,18 +190,27 @@ class _Batch:
         self.ks = ks
         self.starts = np.concatenate([[0], np.cumsum(ks)[:-1]]).astype(np.int64)
         self.model_of = np.repeat(np.arange(ks.shape[0]), ks)
+        # indicator (M, C): sums over each model's components as one matrix product
+        self.member = (self.model_of[None, :] == np.arange(ks.shape[0])[:, None]).astype(np.float64)
+
+
+def _features(X: np.ndarray) -> np.ndarray:
+    """``F[n] = [vec(x_n x_n^T), x_n, 1]``, shape ``(N, D^2 + D + 1)``: one matrix product with
+    ``F`` gives every E-step log-density and every M-step moment."""
+    n, d = X.shape
+    return np.concatenate([(X[:, :, None] * X[:, None, :]).reshape(n, d * d), X, np.ones((n, 1))], axis=1)
 
 
 def _m_step(
-    X: np.ndarray, Z2: np.ndarray, resp: np.ndarray, batch: _Batch, reg_covar: float
+    F: np.ndarray, d: int, resp: np.ndarray, batch: _Batch, reg_covar: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Weights ``(C,)``, means ``(C, D)``, covariances ``(C, D, D)`` from responsibilities ``(C, N)``."""
-    d = X.shape[1]
-    nk = resp.sum(axis=1) + _EPS10
-    means = (resp @ X) / nk[:, None]
-    covs = ((resp @ Z2) / nk[:, None]).reshape(-1, d, d) - means[:, :, None] * means[:, None, :]
+    g = resp @ F  # (C, D^2 + D + 1): sum r x x^T, sum r x, sum r
+    nk = g[:, -1] + _EPS10
+    means = g[:, d * d : d * d + d] / nk[:, None]
+    covs = (g[:, : d * d] / nk[:, None]).reshape(-1, d, d) - means[:, :, None] * means[:, None, :]
     covs[:, np.arange(d), np.arange(d)] += reg_covar
-    weights = nk / np.add.reduceat(nk, batch.starts)[batch.model_of]
+    weights = nk / (batch.member @ nk)[batch.model_of]
     return weights, means, covs
 
 
@@ -206,29 +219,33 @@ def _precisions(covs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ``(C,)`` and a mask of components whose covariance is not positive definite (their
     precision is the identity)."""
     c, d, _ = covs.shape
-    bad = np.zeros(c, dtype=bool)
     try:
         chol = np.linalg.cholesky(covs)
+        bad = None
     except np.linalg.LinAlgError:
         chol = np.empty_like(covs)
+        bad = np.zeros(c, dtype=bool)
         for i in range(c):
             try:
                 chol[i] = np.linalg.cholesky(covs[i])
             except np.linalg.LinAlgError:
                 chol[i] = np.eye(d)
                 bad[i] = True
-    diag = np.diagonal(chol, axis1=1, axis2=2)
-    bad |= ~np.all(np.isfinite(diag) & (diag > 0), axis=1)
-    chol[bad] = np.eye(d)
-    inv_l = np.linalg.inv(chol)
-    prec = np.matmul(np.swapaxes(inv_l, 1, 2), inv_l)
     logdet = -np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
-    return prec, logdet, bad
+    finite = np.isfinite(logdet)
+    if bad is None and finite.all():
+        return np.linalg.inv(covs), logdet, np.zeros(c, dtype=bool)
+    if bad is None:
+        bad = np.zeros(c, dtype=bool)
+    bad |= ~finite
+    safe = covs.copy()
+    safe[bad] = np.eye(d)
+    logdet[bad] = 0.0
+    return np.linalg.inv(safe), logdet, bad
 
 
 def _e_step(
-    X: np.ndarray,
-    Z2: np.ndarray,
+    F: np.ndarray,
     weights: np.ndarray,
     means: np.ndarray,
     prec: np.ndarray,
@@ -238,20 +255,23 @@ def _e_step(
     """Per-model log-likelihood of each point ``(M, N)`` and responsibilities ``(C, N)``."""
     c, d = means.shape
     pm = np.einsum("cde,ce->cd", prec, means)
-    const = np.einsum("cd,cd->c", pm, means)
-    sq = prec.reshape(c, d * d) @ Z2.T - 2.0 * (pm @ X.T) + const[:, None]
-    np.maximum(sq, 0.0, out=sq)
-    with np.errstate(divide="ignore"):
-        logw = np.log(weights)
-    wlog = (logdet + logw - 0.5 * d * _LOG_2PI)[:, None] - 0.5 * sq
-    mx = np.maximum.reduceat(wlog, batch.starts, axis=0)  # (M, N)
-    mx = np.where(np.isfinite(mx), mx, 0.0)
-    with np.errstate(under="ignore"):
-        s = np.add.reduceat(np.exp(wlog - mx[batch.model_of]), batch.starts, axis=0)
-    with np.errstate(divide="ignore"):
+    bias = logdet + np.log(weights) - 0.5 * (d * _LOG_2PI + np.einsum("cd,cd->c", pm, means))
+    wt = np.concatenate([-0.5 * prec.reshape(c, d * d), pm, bias[:, None]], axis=1)
+    wlog = wt @ F.T  # (C, N): log(weight * density) of every point under every component
+    # log-sum-exp per model and point, stabilised by the largest term over all components
+    # (one exp, sums as a matrix product); a model whose terms all underflow below that shift
+    # falls back to its own maximum
+    mx = wlog.max(axis=0)  # (N,)
+    e = np.exp(wlog - mx)
+    s = batch.member @ e  # (M, N)
+    if not np.all(s > 1e-280):
+        mxm = np.maximum.reduceat(wlog, batch.starts, axis=0)  # (M, N)
+        e = np.exp(wlog - mxm[batch.model_of])
+        s = batch.member @ e
+        lpn = mxm + np.log(s)
+    else:
         lpn = mx + np.log(s)
-    with np.errstate(under="ignore", invalid="ignore"):
-        resp = np.exp(wlog - lpn[batch.model_of])
+    resp = e / s[batch.model_of]
     return lpn, resp
 
 
@@ -279,7 +299,7 @@ def fit_mixtures(
     if ks_a.size == 0 or ks_a.min() < 1 or ks_a.max() > X.shape[0]:
         raise ValueError(f"component counts must be in [1, {X.shape[0]}] (the data size); got {ks_a.tolist()}")
     if backend == "numpy":
-        with single_threaded():
+        with single_threaded(), np.errstate(under="ignore", divide="ignore", invalid="ignore"):
             return _fit_numpy(X, ks_a, rng, reg_covar, tol, max_iter)
     if backend == "sklearn":
         with single_threaded():
@@ -295,11 +315,11 @@ def _fit_numpy(
     full = _Batch(ks)
     shift = X.mean(axis=0)
     Xc = X - shift
-    Z2 = (Xc[:, :, None] * Xc[:, None, :]).reshape(n, d * d)
-    labels = _kmeans_labels(Xc, ks, rng)
+    F = _features(Xc)
+    labels = _kmeans_labels(Xc, ks, rng, max_iter=_LLOYD_ITER)
     resp = np.zeros((int(ks.sum()), n))
     resp[full.starts[:, None] + labels, np.arange(n)[None, :]] = 1.0
-    weights, means, covs = _m_step(Xc, Z2, resp, full, reg_covar)
+    weights, means, covs = _m_step(F, d, resp, full, reg_covar)
     prec, logdet, bad = _precisions(covs)
     failed = np.zeros(m_models, dtype=bool)
     failed[full.model_of[bad]] = True
@@ -313,8 +333,8 @@ def _fit_numpy(
     for it in range(1, max_iter + 1):
         if models.size == 0:
             break
-        lpn, r = _e_step(Xc, Z2, weights[comp], means[comp], prec[comp], logdet[comp], sub)
-        w_new, m_new, c_new = _m_step(Xc, Z2, r, sub, reg_covar)
+        lpn, r = _e_step(F, weights[comp], means[comp], prec[comp], logdet[comp], sub)
+        w_new, m_new, c_new = _m_step(F, d, r, sub, reg_covar)
         p_new, l_new, b_new = _precisions(c_new)
         weights[comp], means[comp], covs[comp] = w_new, m_new, c_new
         prec[comp], logdet[comp] = p_new, l_new
@@ -332,7 +352,7 @@ def _fit_numpy(
             models = np.flatnonzero(active)
             comp = np.flatnonzero(active[full.model_of])
             sub = _Batch(ks[models])
-    lpn, _ = _e_step(Xc, Z2, weights, means, prec, logdet, full)
+    lpn, _ = _e_step(F, weights, means, prec, logdet, full)
     ll = lpn.mean(axis=1)
     means = means + shift
     out = []

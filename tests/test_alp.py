@@ -1,0 +1,72 @@
+"""NearestNeighbourALP: values against brute force, add == add_many, state round trip."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teacher_student_env.alp import NearestNeighbourALP
+from teacher_student_env.serialization import from_json, to_json
+
+
+def brute_force(tasks: np.ndarray, returns: np.ndarray) -> np.ndarray:
+    """ALP of each pair against all earlier ones; ties go to the earliest task."""
+    out = np.zeros(len(tasks))
+    for i in range(1, len(tasks)):
+        d2 = ((tasks[:i] - tasks[i]) ** 2).sum(axis=1)
+        out[i] = abs(returns[i] - returns[int(np.argmin(d2))])
+    return out
+
+
+@pytest.mark.parametrize("dim, grid", [(1, True), (2, False), (3, True), (6, False)])
+def test_add_and_add_many_equal_and_match_brute_force(dim, grid):
+    rng = np.random.default_rng(dim)
+    n = 1500  # past several tree rebuilds (min_buffer 256)
+    tasks = rng.random((n, dim))
+    if grid:  # many exact duplicates and equidistant neighbours: ties
+        tasks = np.round(tasks * 3) / 3
+    returns = rng.random(n)
+    a, b = NearestNeighbourALP(dim), NearestNeighbourALP(dim)
+    one = np.array([a.add(t, r) for t, r in zip(tasks, returns)])
+    parts, i = [], 0
+    while i < n:
+        m = int(rng.integers(1, 600))
+        parts.append(b.add_many(tasks[i : i + m], returns[i : i + m]))
+        i += m
+    many = np.concatenate(parts)
+    np.testing.assert_array_equal(one, many)
+    assert one[0] == 0.0 and len(a) == len(b) == n
+    assert a.state_dict()["n_tree"] == b.state_dict()["n_tree"] > 0
+    if not grid:  # without ties the nearest neighbour is unique
+        np.testing.assert_allclose(one, brute_force(tasks, returns), rtol=0, atol=0)
+    else:  # with ties, any of the nearest earlier tasks is right
+        for i in range(1, n):
+            d2 = ((tasks[:i] - tasks[i]) ** 2).sum(axis=1)
+            nearest = np.flatnonzero(d2 == d2.min())
+            assert np.any(np.abs(returns[i] - returns[nearest]) == one[i])
+
+
+def test_state_round_trip_continues_identically():
+    rng = np.random.default_rng(0)
+    tasks, returns = rng.random((900, 2)), rng.random(900)
+    a = NearestNeighbourALP(2)
+    a.add_many(tasks[:600], returns[:600])
+    b = NearestNeighbourALP(2)
+    b.load_state_dict(from_json(to_json(a.state_dict())))
+    np.testing.assert_array_equal(a.add_many(tasks[600:], returns[600:]), b.add_many(tasks[600:], returns[600:]))
+    np.testing.assert_array_equal(a.tasks, b.tasks)
+    np.testing.assert_array_equal(a.nearest(tasks[:5] + 1e-3), b.nearest(tasks[:5] + 1e-3))
+
+
+def test_views_are_read_only_and_bad_states_rejected():
+    a = NearestNeighbourALP(2)
+    a.add_many(np.zeros((3, 2)), [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError):
+        a.tasks[0, 0] = 5.0
+    state = a.state_dict()
+    with pytest.raises(ValueError):
+        NearestNeighbourALP(2).load_state_dict({**state, "returns": state["returns"][:-1]})
+    with pytest.raises(ValueError):
+        NearestNeighbourALP(2).load_state_dict({**state, "n_tree": 7})
+    with pytest.raises(ValueError):
+        NearestNeighbourALP(0)
