@@ -275,3 +275,12 @@ def test_docs_students_examples(monkeypatch):
     ns: dict = {}
     for block in blocks:
         exec(compile(block, "docs/students.md", "exec"), ns)
+
+
+def test_bfloat16_precision_updates():
+    s = small_student(precision="bfloat16", random_steps=0)
+    s.run_episode(np.array([1.0, 1.0]))
+    assert s.n_updates > 0 and all(np.isfinite(v) for v in s.last_losses.values())
+    assert all(p.dtype == torch.float32 for p in s.loss_module.parameters())
+    with pytest.raises(ValueError, match="precision"):
+        small_student(precision="float16")

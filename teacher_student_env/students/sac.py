@@ -98,6 +98,9 @@ class SACStudent(TorchRLStudent):
         original's mean squared error).
     max_grad_norm:
         Optional global gradient-norm clip (None: none, as the paper).
+    precision:
+        ``"float32"`` (default, as the paper) or ``"bfloat16"`` (updates under autocast, about
+        2x faster on CPUs with AMX/AVX-512 bf16 and on GPUs; see :class:`TorchRLStudent`).
     eval_seed:
         ``evaluate`` resets task ``i`` with seed ``eval_seed + i``.
     num_threads:
@@ -125,6 +128,7 @@ class SACStudent(TorchRLStudent):
         gradient_steps: int = 1,
         loss_function: str = "l2",
         max_grad_norm: float | None = None,
+        precision: str = "float32",
         eval_seed: int = 0,
         num_threads: int | None = 1,
         **unknown: Any,
@@ -198,11 +202,16 @@ class SACStudent(TorchRLStudent):
                 alpha_init=self.alpha,
                 fixed_alpha=True,
                 action_spec=spec,
+                # two Q networks as a loop of plain matrix products: faster than vmap's
+                # batched products on the CPU (same results)
+                deactivate_vmap=True,
             )
             loss.make_value_estimator(gamma=self.gamma)
         loss = loss.to(dev)
         updater = SoftUpdate(loss, eps=self.polyak)
-        optimizer = torch.optim.Adam([p for p in loss.parameters() if p.requires_grad], lr=self.lr)
+        params = [p for p in loss.parameters() if p.requires_grad]
+        # the fused kernel (one call for all parameters) is faster and computes the same update
+        optimizer = torch.optim.Adam(params, lr=self.lr, fused=dev.type in ("cpu", "cuda"))
         rb = ReplayBuffer(storage=LazyTensorStorage(self.buffer_size, device=dev))
         self._actor_net = actor_net
 
@@ -221,6 +230,7 @@ class SACStudent(TorchRLStudent):
             update_every=update_every,
             gradient_steps=gradient_steps,
             max_grad_norm=max_grad_norm,
+            precision=precision,
             eval_seed=eval_seed,
             seed=seed,
             device=dev,

@@ -62,6 +62,7 @@ from ..spaces import check_task, check_tasks
 __all__ = ["TorchRLStudent", "make_env", "derive_seeds", "STATE_FORMAT"]
 
 STATE_FORMAT = 1
+PRECISIONS = ("float32", "bfloat16")
 
 
 def make_env(env: Any) -> gym.Env:
@@ -158,6 +159,12 @@ class TorchRLStudent:
         The schedule (see the module docstring). ``update_after`` counts stored transitions.
     max_grad_norm:
         Clip the global gradient norm to this value (None: no clipping).
+    precision:
+        ``"float32"`` (default) or ``"bfloat16"``: the loss's forward (and so its backward) runs
+        under ``torch.autocast`` in bfloat16 (matrix products in bfloat16 with float32
+        accumulation; parameters, optimiser state, replay buffer and acting stay float32).
+        About 2x faster updates on CPUs with AMX/AVX-512 bf16 units and on GPUs; numerics
+        differ from float32, so it is opt-in.
     eval_seed:
         ``evaluate`` plays task ``i`` with ``reset(seed=eval_seed + i)``, so evaluations are
         reproducible and do not draw from the student's generators.
@@ -187,6 +194,7 @@ class TorchRLStudent:
         update_every: int = 1,
         gradient_steps: int = 1,
         max_grad_norm: float | None = None,
+        precision: str = "float32",
         eval_seed: int = 0,
         seed: int | None = None,
         device: Any = "cpu",
@@ -202,6 +210,9 @@ class TorchRLStudent:
         ):
             raise ValueError(f"max_grad_norm must be a positive number or None; got {max_grad_norm!r}")
         self.max_grad_norm = None if max_grad_norm is None else float(max_grad_norm)
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {PRECISIONS}; got {precision!r}")
+        self.precision = precision
         self.eval_seed = _check_int(eval_seed, "eval_seed", 0, 2**31 - 1)
         self.seed = _check_seed(seed)
         if num_threads is not None:
@@ -210,6 +221,7 @@ class TorchRLStudent:
                 torch.set_num_threads(num_threads)
         self.num_threads = num_threads
         self.device = _resolve_device(device)
+        self._autocast = self.precision == "bfloat16"
 
         self.env = make_env(env)
         if eval_env is None and not isinstance(env, gym.Env):
@@ -403,7 +415,8 @@ class TorchRLStudent:
                 batch = self.replay_buffer.sample(self.batch_size)
                 if batch.device != self.device:
                     batch = batch.to(self.device)
-                out = self.loss_module(batch)
+                with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self._autocast):
+                    out = self.loss_module(batch)
                 loss = sum(v for k, v in out.items() if k.startswith("loss_") and v.requires_grad)
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
@@ -508,6 +521,7 @@ class TorchRLStudent:
             "update_every": self.update_every,
             "gradient_steps": self.gradient_steps,
             "max_grad_norm": self.max_grad_norm,
+            "precision": self.precision,
             "eval_seed": self.eval_seed,
         }
 
