@@ -23,6 +23,7 @@ __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 SUBCOMMANDS: tuple[str, ...] = (
     "train",
     "evaluate",
+    "bench", "plot",  # teacher_student_env.experiments (the benchmark suite)
 )
 
 
