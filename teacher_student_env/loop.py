@@ -421,6 +421,22 @@ class VectorCTSLoop:
         self.n[idx] = 0
         self._obs[idx] = 0.0
 
+    def _nearest(self, norm: np.ndarray, n_max: int) -> np.ndarray:
+        """Index of each loop's nearest stored task (earliest among exact ties), ``(B,)``.
+
+        Brute force over the first ``n_max`` slots with the distance formula of
+        NearestNeighbourALP (sum over k of (stored - query)_k squared, in order); unused slots
+        hold +inf and never win. (A float32 pre-pass with exact refinement was tried: no
+        faster at these sizes, the candidate bookkeeping costs what the narrower pass saves.)
+        """
+        d2 = self._hist[0, :, :n_max] - norm[:, 0:1]
+        d2 *= d2
+        for k in range(1, self.d):
+            diff = self._hist[k, :, :n_max] - norm[:, k : k + 1]
+            diff *= diff
+            d2 += diff
+        return np.argmin(d2, axis=1)
+
     def record(self, tasks: np.ndarray, returns: np.ndarray) -> np.ndarray:
         """Record one episode per loop (raw tasks ``(B, d)``, raw returns ``(B,)``).
 
@@ -436,13 +452,7 @@ class VectorCTSLoop:
         if self.teacher_reward == "alp":
             n_max = int(n.max())
             if n_max:
-                d2 = self._hist[0, :, :n_max] - norm[:, 0:1]
-                d2 *= d2
-                for k in range(1, self.d):
-                    diff = self._hist[k, :, :n_max] - norm[:, k : k + 1]
-                    diff *= diff
-                    d2 += diff
-                j = np.argmin(d2, axis=1)
+                j = self._nearest(norm, n_max)
                 nn_ret = self._hist_ret[self._rows, j]
                 reward = np.where(n > 0, np.abs(scaled - nn_ret), 0.0)
             else:

@@ -144,3 +144,19 @@ def test_vector_loop_agrees_with_scalar_loops(reward):
         vec.reset(done)
         for i in np.flatnonzero(done):
             scalars[i].reset()
+
+
+def test_vector_alp_exact_ties_and_near_ties_match_the_scalar_loop():
+    # Tasks from a tiny set (exact duplicates everywhere) plus near-duplicates 1e-9 apart:
+    # the earliest of equally near tasks must win, as in NearestNeighbourALP.
+    rng = np.random.default_rng(1)
+    B, n = 6, 120
+    grid = np.array([[0.0, -1.0], [4.0, 1.0], [2.0, 0.0], [2.0 + 1e-9, 0.0], [1.0, 0.5]])
+    vec = VectorCTSLoop(B, SPACE, capacity=n, history=2)
+    scalars = [CTSLoop(SPACE, history=2) for _ in range(B)]
+    for _ in range(n):
+        tasks = grid[rng.integers(0, len(grid), B)]
+        returns = rng.uniform(0, 10, B)
+        r_vec = vec.record(tasks, returns)
+        r_sca = [s.record(t, r) for s, t, r in zip(scalars, tasks, returns)]
+        np.testing.assert_array_equal(r_vec, r_sca)
