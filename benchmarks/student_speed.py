@@ -27,8 +27,8 @@ import time
 
 import gymnasium as gym
 
-PAPER = dict(lr=1e-3, gamma=0.99, polyak=0.995, batch_size=1000, alpha=0.005,
-             buffer_size=2_000_000, update_every=10, hidden_sizes=(400, 300))
+PAPER = {"lr": 1e-3, "gamma": 0.99, "polyak": 0.995, "batch_size": 1000, "alpha": 0.005,
+         "buffer_size": 2_000_000, "update_every": 10, "hidden_sizes": (400, 300)}
 ENV_ID = "teacher_student_env/StumpTracks-v0"
 
 
@@ -80,7 +80,7 @@ def time_sb3(args, seed: int) -> tuple[float, float, int]:
         "MlpPolicy", env, learning_rate=PAPER["lr"], buffer_size=PAPER["buffer_size"],
         learning_starts=args.warmup, batch_size=PAPER["batch_size"], tau=1 - PAPER["polyak"],
         gamma=PAPER["gamma"], train_freq=(PAPER["update_every"], "step"), gradient_steps=1,
-        ent_coef=PAPER["alpha"], policy_kwargs=dict(net_arch=list(PAPER["hidden_sizes"])),
+        ent_coef=PAPER["alpha"], policy_kwargs={"net_arch": list(PAPER["hidden_sizes"])},
         seed=seed, device="cpu", verbose=0,
     )
     marks: dict[str, float] = {}

@@ -20,7 +20,7 @@ from gymnasium import spaces
 from .serialization import load_json, save_json
 from .spaces import as_task_space, check_tasks, task_space_from_dict, task_space_to_dict
 
-__all__ = ["TestSet", "Evaluation", "evaluate", "DEFAULT_THRESHOLD"]
+__all__ = ["DEFAULT_THRESHOLD", "Evaluation", "TestSet", "evaluate"]
 
 #: Return above which a walker task counts as mastered (the paper's 230).
 DEFAULT_THRESHOLD = 230.0
@@ -187,7 +187,7 @@ def evaluate(student: Any, test_set: TestSet, threshold: float = DEFAULT_THRESHO
     student returns the wrong number of (finite) returns.
     """
     if not isinstance(test_set, TestSet):
-        raise ValueError(f"test_set must be a TestSet; got {type(test_set).__name__}")
+        raise ValueError(f"test_set must be a TestSet; got {type(test_set).__name__}")  # noqa: TRY004 (the project's convention: ValueError)
     try:
         thr = float(threshold)
     except (TypeError, ValueError):

@@ -49,14 +49,14 @@ from .evaluation import DEFAULT_THRESHOLD, TestSet, evaluate
 from .serialization import atomic_write_text, from_plain, load_json, save_json, to_plain
 
 __all__ = [
-    "train",
     "RunResult",
-    "read_jsonl",
-    "load_run",
-    "latest_checkpoint",
-    "save_student_state",
-    "load_student_state",
     "episode_steps",
+    "latest_checkpoint",
+    "load_run",
+    "load_student_state",
+    "read_jsonl",
+    "save_student_state",
+    "train",
 ]
 
 RUN_FORMAT = "teacher_student_env.run"
@@ -178,7 +178,7 @@ def load_student_state(path: str | os.PathLike) -> dict[str, Any]:
             ) from None
         try:
             data = torch.load(path, weights_only=True, map_location="cpu")
-        except Exception as exc:  # torch raises several kinds for bad files
+        except Exception as exc:  # torch raises several kinds for bad files  # noqa: BLE001 (torch raises several kinds for bad files)
             raise ValueError(
                 f"{path}: not a readable student checkpoint (truncated, corrupt or not written "
                 f"by torch.save of plain state): {type(exc).__name__}: {str(exc)[:200]}"
@@ -382,10 +382,10 @@ def train(
         raise ValueError(f"seed must be a non-negative int or None; got {seed!r}")
     for name in ("sample_task", "update", "state_dict", "load_state_dict"):
         if not callable(getattr(teacher, name, None)):
-            raise ValueError(f"teacher must have a {name}() method (a Teacher)")
+            raise ValueError(f"teacher must have a {name}() method (a Teacher)")  # noqa: TRY004
     for name in ("run_episode", "evaluate", "state_dict", "load_state_dict"):
         if not callable(getattr(student, name, None)):
-            raise ValueError(f"student must have a {name}() method (a Student)")
+            raise ValueError(f"student must have a {name}() method (a Student)")  # noqa: TRY004
     thr = float(threshold)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

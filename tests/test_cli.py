@@ -80,5 +80,5 @@ def test_errors_are_one_line(tmp_path, capsys):
 
 def test_entry_point_module():
     proc = subprocess.run([sys.executable, "-m", "teacher_student_env.cli", "--help"],
-                          capture_output=True, text=True, timeout=60)
+                          capture_output=True, text=True, timeout=60, check=False)
     assert proc.returncode == 0 and "train" in proc.stdout

@@ -11,14 +11,13 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from teacher_student_env.evaluation import TestSet
 from teacher_student_env.run import latest_checkpoint, load_run, read_jsonl, train
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _run_helpers import SPACE, MeanTeacher, ScriptedStudent  # noqa: E402
+from _run_helpers import SPACE, MeanTeacher, ScriptedStudent
 
 TESTS = Path(__file__).resolve().parent
 
@@ -37,7 +36,7 @@ def strip_times(records):
 
 
 def test_logs_config_and_evaluations(tmp_path):
-    teacher, student, res = scripted_run(tmp_path / "run")
+    teacher, _, res = scripted_run(tmp_path / "run")
     run = load_run(res.out_dir)
     eps = run["episodes"]
     assert res.steps == 140 and res.episodes == 20 == len(eps)  # 7 steps per episode

@@ -14,13 +14,14 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("torchrl")
 
-import teacher_student_env  # noqa: E402,F401  (registers the env ids)
-from teacher_student_env import Student  # noqa: E402
-from teacher_student_env.students import SACStudent, TorchRLStudent  # noqa: E402
+import teacher_student_env  # noqa: F401  (registers the env ids)
+from teacher_student_env import Student
+from teacher_student_env.students import SACStudent, TorchRLStudent
 
 PM = "teacher_student_env/PointMassReach-v0"
 ROOT = Path(__file__).resolve().parents[1]
-SMALL = dict(hidden_sizes=(32, 32), batch_size=32, random_steps=50, update_after=32, update_every=5)
+SMALL = {"hidden_sizes": (32, 32), "batch_size": 32, "random_steps": 50, "update_after": 32,
+         "update_every": 5}
 
 
 def small_student(seed: int = 0, **kw) -> SACStudent:
@@ -270,11 +271,11 @@ def test_docs_students_examples(monkeypatch):
     pytest.importorskip("baselines")
     monkeypatch.chdir(ROOT)
     text = (ROOT / "docs" / "students.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.DOTALL)
     assert len(blocks) >= 5
     ns: dict = {}
     for block in blocks:
-        exec(compile(block, "docs/students.md", "exec"), ns)
+        exec(compile(block, "docs/students.md", "exec"), ns)  # noqa: S102 (our own docs)
 
 
 def test_bfloat16_precision_updates():

@@ -59,7 +59,7 @@ from ..envs.parametric import get_task_space, is_parametric
 from ..serialization import rng_from_state, rng_state
 from ..spaces import check_task, check_tasks
 
-__all__ = ["TorchRLStudent", "make_env", "derive_seeds", "STATE_FORMAT"]
+__all__ = ["STATE_FORMAT", "TorchRLStudent", "derive_seeds", "make_env"]
 
 STATE_FORMAT = 1
 PRECISIONS = ("float32", "bfloat16")
@@ -76,7 +76,7 @@ def make_env(env: Any) -> gym.Env:
     if callable(env):
         made = env()
         if not isinstance(made, gym.Env):
-            raise ValueError(f"env callable must return a gymnasium.Env; got {type(made).__name__}")
+            raise ValueError(f"env callable must return a gymnasium.Env; got {type(made).__name__}")  # noqa: TRY004
         return made
     raise ValueError(
         f"env must be a gymnasium id, a callable returning an env, or an env; got {env!r}"
@@ -96,7 +96,7 @@ def derive_seeds(seed: int | None) -> tuple[np.random.SeedSequence, int, int]:
 
 def _check_int(value: Any, name: str, lo: int, hi: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an int; got {value!r}")
+        raise ValueError(f"{name} must be an int; got {value!r}")  # noqa: TRY004
     if value < lo or (hi is not None and value > hi):
         rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
         raise ValueError(f"{name} must be {rng}; got {value}")

@@ -1,0 +1,99 @@
+"""Learning check: SACStudent with ALP-GMM on Stump Tracks; the learning curve must rise.
+
+The paper's setting (default walker, Box2D, Stump Tracks bounds, ALP-GMM with
+``reward_bounds=(-150, 350)``, SAC with the paper's hyperparameters, the 50-task uniform test
+set, mastery = return > 230), through :func:`teacher_student_env.run.train`, for a budget
+that fits about an hour on a 2-core CPU (500,000 steps, FACTS.md: ~0.5M steps per hour).
+The reference is the same student before training, on the same test set, in the same run
+(the step-0 evaluation); the check passes when the mean test return of the last evaluation
+beats it by ``--min-gain`` and the training returns of the last tenth of the budget beat
+those of the first tenth.
+
+    OMP_NUM_THREADS=1 python -m benchmarks.learning_check                 # about an hour
+    OMP_NUM_THREADS=1 python -m benchmarks.learning_check --steps 30000 --eval-every 10000 \\
+        --test-tasks 10 --precision bfloat16                              # a few minutes
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--steps", type=int, default=500_000)
+    p.add_argument("--eval-every", type=int, default=50_000)
+    p.add_argument("--test-tasks", type=int, default=50)
+    p.add_argument("--random-steps", type=int, default=10_000)
+    p.add_argument("--precision", default="float32", choices=["float32", "bfloat16"])
+    p.add_argument("--walker", default="default")
+    p.add_argument("--backend", default="box2d")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--min-gain", type=float, default=10.0, help="required rise of the mean test return")
+    p.add_argument("--out", type=Path, default=Path("benchmarks/out/learning_check"))
+    p.add_argument("--resume", action="store_true")
+    args = p.parse_args(argv)
+
+    import gymnasium as gym
+
+    import baselines
+    import teacher_student_env  # noqa: F401
+    from teacher_student_env.evaluation import TestSet
+    from teacher_student_env.run import read_jsonl, train
+    from teacher_student_env.students import SACStudent
+
+    if args.out.exists() and not args.resume:
+        shutil.rmtree(args.out)
+
+    def make():
+        return gym.make("teacher_student_env/StumpTracks-v0", walker=args.walker, backend=args.backend)
+
+    student = SACStudent(make, seed=args.seed + 1, random_steps=args.random_steps,
+                         precision=args.precision)
+    teacher = baselines.make("alp-gmm", student.task_space, seed=args.seed,
+                             reward_bounds=(-150.0, 350.0))
+    test_set = TestSet.uniform(student.task_space, n=args.test_tasks, seed=0)
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    train(teacher, student, total_steps=args.steps, eval_every=args.eval_every, test_set=test_set,
+          seed=args.seed, out_dir=args.out, resume=args.resume, progress=sys.stderr.isatty(),
+          config={"benchmark": "learning_check", "precision": args.precision})
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+
+    evals = read_jsonl(args.out / "evals.jsonl")
+    eps = read_jsonl(args.out / "episodes.jsonl")
+    print(f"\nStump Tracks ({args.walker}, {args.backend}), ALP-GMM, SACStudent "
+          f"(paper hyperparameters, precision={args.precision}, random_steps={args.random_steps}); "
+          f"{args.steps} steps, {len(eps)} episodes, {wall / 60:.1f} min wall, {cpu / 60:.1f} min CPU\n")
+    print("| step | mean test return | vs step 0 | % mastered (> 230) |")
+    print("|---|---|---|---|")
+    ref = evals[0]["mean_return"]
+    for e in evals:
+        print(f"| {e['step']} | {e['mean_return']:.1f} | {e['mean_return'] - ref:+.1f} | "
+              f"{e['percent_mastered']:.1f} |")
+    steps = np.array([e["step"] for e in eps])
+    rets = np.array([e["return"] for e in eps])
+    tenth = args.steps / 10
+    print("\n| training steps | episodes | mean training return |")
+    print("|---|---|---|")
+    for k in range(10):
+        m = (steps > k * tenth) & (steps <= (k + 1) * tenth)
+        if m.any():
+            print(f"| {int(k * tenth)}-{int((k + 1) * tenth)} | {int(m.sum())} | {rets[m].mean():.1f} |")
+    first = rets[steps <= tenth].mean() if np.any(steps <= tenth) else np.nan
+    last = rets[steps > 9 * tenth].mean() if np.any(steps > 9 * tenth) else np.nan
+    gain = evals[-1]["mean_return"] - ref
+    ok = gain >= args.min_gain and last > first
+    print(f"\ntest-return gain {gain:+.1f} (needs >= {args.min_gain}); training return first tenth "
+          f"{first:.1f} -> last tenth {last:.1f}: {'PASS' if ok else 'FAIL'}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
