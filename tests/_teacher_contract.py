@@ -68,6 +68,15 @@ def check_bounds(make: Callable[..., Teacher], n: int, scale: float = 1.0) -> No
     assert batch.shape == (500, 2)
     assert np.all(batch >= space.low) and np.all(batch <= space.high)
     assert t.sample_tasks(0).shape == (0, 2)
+    # snapshot() is plain data (JSON-serialisable) naming its kind, and reading it (or the
+    # state) changes nothing
+    before = state_json(t)
+    snap = t.snapshot()
+    assert snap["kind"] == t.name
+    from_json(to_json(snap))
+    assert state_json(t) == before
+    h = t.sampling_horizon()
+    assert h is None or (isinstance(h, int) and h >= 1)
 
 
 def check_reproducible(make: Callable[..., Teacher], n: int, scale: float = 1.0) -> None:

@@ -1,0 +1,104 @@
+"""Teacher speed: episodes per second of each baseline with a trivial fake student.
+
+Each row plays ``--episodes`` episodes of the CTS loop on the 2-D unit task space with a fake
+student whose return is a cheap function of the task (about a microsecond), so the numbers
+are the teachers' own cost plus the loop's:
+
+* ``sequential``: ``sample_task()`` / student / ``update()`` per episode;
+* ``batched``: ``sample_tasks(h)`` / student on the batch / ``update_many()`` with
+  ``h = sampling_horizon()`` (the tasks left from the current distribution; 1,024 for Random,
+  whose horizon is unlimited), the same algorithm as the sequential loop.
+
+Reference, measured in the same run: the GMM teachers with ``gmm_backend="sklearn"``
+(scikit-learn's ``GaussianMixture`` refits, one thread), on ``--sklearn-episodes`` episodes
+(their refits take seconds). ``eps/s`` is wall-clock, ``cpu eps/s`` uses the process's CPU
+time (steadier on a shared machine); the table gives the median of ``--repeats`` runs and
+the ratios to the reference and to this project's targets (issue 2: ALP-GMM and Covar-GMM
+7,000, RIAC 4,000, Random 100,000 through batched calls).
+
+    OMP_NUM_THREADS=1 python -m benchmarks.teacher_speed
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+TEACHERS = ("random", "oracle", "riac", "covar-gmm", "alp-gmm")
+TARGETS = {"alp-gmm": 7000.0, "covar-gmm": 7000.0, "riac": 4000.0, "random": 100000.0}
+KWARGS: dict[str, dict[str, Any]] = {"oracle": {"threshold": 0.5}}
+
+
+def student_return(task: np.ndarray) -> float:
+    """Fake student: progress in the lower-left corner, a constant elsewhere (about 1 us)."""
+    return 0.9 * task[1] if task[0] < 0.3 else 0.2
+
+
+def student_returns(tasks: np.ndarray) -> np.ndarray:
+    return np.where(tasks[:, 0] < 0.3, 0.9 * tasks[:, 1], 0.2)
+
+
+def run(name: str, episodes: int, loop: str, seed: int = 0, **kwargs: Any) -> tuple[float, float]:
+    """Wall and CPU seconds of ``episodes`` episodes."""
+    import baselines
+    from teacher_student_env import make_task_space
+
+    teacher = baselines.make(name, make_task_space([0, 0], [1, 1]), seed=seed, **{**KWARGS.get(name, {}), **kwargs})
+    w0, c0 = time.perf_counter(), time.process_time()
+    if loop == "sequential":
+        sample, update = teacher.sample_task, teacher.update
+        for _ in range(episodes):
+            task = sample()
+            update(task, student_return(task))
+    else:
+        done = 0
+        while done < episodes:
+            h = teacher.sampling_horizon()
+            n = min(1024 if h is None else h, episodes - done)
+            tasks = teacher.sample_tasks(n)
+            teacher.update_many(tasks, student_returns(tasks))
+            done += n
+    return time.perf_counter() - w0, time.process_time() - c0
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--teachers", default=",".join(TEACHERS))
+    p.add_argument("--episodes", type=int, default=20000)
+    p.add_argument("--sklearn-episodes", type=int, default=5000)
+    p.add_argument("--repeats", type=int, default=3)
+    args = p.parse_args(argv)
+    names = [n.strip() for n in args.teachers.split(",") if n.strip()]
+    rows = []
+    for name in names:
+        for loop in ("sequential", "batched"):
+            ref = None
+            if name in ("alp-gmm", "covar-gmm") and args.sklearn_episodes > 0:
+                w, c = run(name, args.sklearn_episodes, loop, gmm_backend="sklearn")
+                ref = (args.sklearn_episodes / w, args.sklearn_episodes / c)
+                rows.append((f"{name} [sklearn]", loop, args.sklearn_episodes, *ref, None, None))
+            walls, cpus = [], []
+            for r in range(args.repeats):
+                w, c = run(name, args.episodes, loop, seed=r)
+                walls.append(args.episodes / w)
+                cpus.append(args.episodes / c)
+            eps, ceps = statistics.median(walls), statistics.median(cpus)
+            rows.append((name, loop, args.episodes, eps, ceps, ref, TARGETS.get(name)))
+            print(f"  {name:10s} {loop:10s} {eps:10,.0f} eps/s", flush=True)
+    print()
+    head = "| teacher | loop | episodes | eps/s | cpu eps/s | vs sklearn backend (cpu) | target | vs target |"
+    print(head)
+    print("|---|---|---|---|---|---|---|---|")
+    for name, loop, n, eps, ceps, ref, target in rows:
+        vs_ref = f"{ceps / ref[1]:.1f}x" if ref else "-"
+        tgt = f"{target:,.0f}" if target else "-"
+        vs_t = f"{eps / target:.2f}" if target else "-"
+        print(f"| {name} | {loop} | {n:,} | {eps:,.0f} | {ceps:,.0f} | {vs_ref} | {tgt} | {vs_t} |")
+
+
+if __name__ == "__main__":
+    main()
