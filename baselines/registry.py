@@ -32,6 +32,7 @@ BUILTIN: dict[str, str] = {
     "riac": "baselines.riac:RIAC",
     "covar-gmm": "baselines.covar_gmm:CovarGMM",
     "alp-gmm": "baselines.alp_gmm:ALPGMM",
+    "rl-teacher": "baselines.rl_teacher:RLTeacher",
 }
 
 

@@ -45,6 +45,7 @@ __all__ = [
     "WindowPolicy",
     "WindowValue",
     "load_checkpoint",
+    "parse_observation",
     "save_checkpoint",
     "window_features",
 ]
@@ -170,6 +171,22 @@ def window_features(
     return out_t, out_r, out_v
 
 
+def parse_observation(
+    obs: np.ndarray, d: int, window: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Split teacher observations (``(..., d + 2 + H (d + 2))``, the layout of
+    :mod:`teacher_student_env.loop`) into the policy's inputs ``tasks (..., H, d)``,
+    ``returns (..., H)``, ``valid (..., H)`` and ``budget (..., 1)`` (float32)."""
+    obs = np.asarray(obs, dtype=np.float32)
+    size = d + 2 + window * (d + 2)
+    if obs.shape[-1] != size:
+        raise ValueError(f"obs must have {size} entries for d={d}, window={window}; "
+                         f"got shape {obs.shape}")
+    rows = obs[..., d + 2 :].reshape(*obs.shape[:-1], window, d + 2)
+    return (np.ascontiguousarray(rows[..., :d]), np.ascontiguousarray(rows[..., d]),
+            np.ascontiguousarray(rows[..., d + 1]), np.ascontiguousarray(obs[..., d + 1 : d + 2]))
+
+
 def save_checkpoint(path: str | Path, policy: WindowPolicy, config: dict[str, Any]) -> None:
     """Write ``policy``'s state dict to ``path`` (.pt) and ``config`` (plain data) beside it as .json."""
     path = Path(path)
@@ -260,9 +277,22 @@ class RLTeacher(Teacher):
         self._hist_returns = np.zeros(0)
 
     # ------------------------------------------------------------------ policy
+    def observation(self) -> np.ndarray:
+        """The teacher observation the CTS loop would give now (float32, layout of
+        :mod:`teacher_student_env.loop`: last task, last return, budget fraction, window)."""
+        d, h = self.task_space.shape[0], self.window
+        t, r, v = window_features(self._hist_tasks, self._hist_returns, self.n_updates, h)
+        out = np.zeros(d + 2 + h * (d + 2), np.float32)
+        if self._hist_returns.size:
+            out[:d] = self._hist_tasks[-1]
+            out[d] = self._hist_returns[-1]
+        out[d + 1] = min(self.n_updates / self.budget, 1.0)
+        rows = out[d + 2 :].reshape(h, d + 2)
+        rows[:, :d], rows[:, d], rows[:, d + 1] = t, r, v
+        return out
+
     def _dist_params(self) -> tuple[np.ndarray, np.ndarray]:
-        t, r, v = window_features(self._hist_tasks, self._hist_returns, self.n_updates, self.window)
-        b = np.array([min(self.n_updates / self.budget, 1.0)], np.float32)
+        t, r, v, b = parse_observation(self.observation(), self.task_space.shape[0], self.window)
         with torch.no_grad():
             loc, scale = self.policy(
                 torch.from_numpy(t)[None], torch.from_numpy(r)[None],

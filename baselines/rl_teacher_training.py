@@ -303,3 +303,42 @@ def train_rl_teacher(
         save_checkpoint(checkpoint, policy, {"training": config,
                                              "default_budget": int(budget_range[1])})
     return policy, summary
+
+
+def evaluate_policy(
+    policy: WindowPolicy,
+    *,
+    n_dims: int = 2,
+    irrelevant_dims: int = 0,
+    cubes_per_dim: int = 10,
+    budget: int = 1000,
+    num_students: int = 32,
+    seed: int = 0,
+    deterministic: bool = False,
+) -> dict[str, float]:
+    """Play ``budget`` steps of ``num_students`` toy students (one space) with ``policy``.
+
+    Returns the mean teacher reward per step (``"zpd"``: the fraction of proposed tasks that
+    brought a cube closer to mastered) and the mean final % mastered / % unlocked. Sampling
+    noise comes from ``np.random.default_rng(seed)``.
+    """
+    rng = np.random.default_rng(seed)
+    group = ToyTrainingGroup(num_students, n_dims, irrelevant_dims, (cubes_per_dim,),
+                             window=policy.window, budget_range=(budget, budget), reward="zpd",
+                             rng=np.random.default_rng(seed))
+    group.budgets[:] = budget + 1  # no reset inside the evaluation: the fraction stays < 1
+    total = 0.0
+    for _ in range(budget):
+        obs = _to_td(group.obs())
+        with torch.no_grad():
+            loc, scale = policy(obs["tasks"], obs["returns"], obs["valid"], obs["budget"])
+        a = loc.double().numpy()
+        if not deterministic:
+            a = a + scale.double().numpy() * rng.standard_normal(a.shape)
+        rew, _ = group.step(a)
+        total += float(rew.mean())
+    return {
+        "reward_per_step": total / budget,
+        "percent_mastered": float(np.mean(group.students.percent_mastered())),
+        "percent_unlocked": float(np.mean(group.students.percent_unlocked())),
+    }

@@ -1,0 +1,164 @@
+"""The RL-trained teacher: training improves it, it restores exactly, respects bounds, any d."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("torchrl")
+
+import baselines
+from baselines.rl_teacher import (
+    DEFAULT_CHECKPOINT,
+    RLTeacher,
+    WindowPolicy,
+    load_checkpoint,
+    save_checkpoint,
+)
+from baselines.rl_teacher_training import evaluate_policy, train_rl_teacher
+from teacher_student_env import make_task_space
+from teacher_student_env.loop import CTSLoop
+from teacher_student_env.serialization import from_json, to_json
+from teacher_student_env.toy import ToyStudent
+
+SMALL = {"groups": [(2, 0, (6,))], "num_students": 64, "budget_range": (300, 600),
+         "window": 8, "hidden": 32, "rollout_len": 16, "minibatch_size": 512}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A short, seeded training run (about 10 s) and its checkpoint."""
+    path = tmp_path_factory.mktemp("rl") / "teacher.pt"
+    policy, summary = train_rl_teacher(seed=0, total_steps=60_000, checkpoint=str(path),
+                                       log=None, **SMALL)
+    return policy, summary, path
+
+
+def test_short_training_improves_the_teachers_return(trained):
+    import torch
+
+    policy, _, _ = trained
+    torch.manual_seed(0)
+    untrained = WindowPolicy(window=SMALL["window"], hidden=SMALL["hidden"])
+    kw = {"n_dims": 2, "cubes_per_dim": 6, "budget": 400, "num_students": 32, "seed": 7}
+    before = evaluate_policy(untrained, **kw)
+    after = evaluate_policy(policy, **kw)
+    # the untrained policy wastes most tasks on locked cubes (1 cube in 36 is open at first);
+    # the trained one has learnt where learning starts and to stay where tasks still count
+    assert after["reward_per_step"] > before["reward_per_step"] + 0.1, (before, after)
+    assert after["percent_mastered"] > before["percent_mastered"]
+
+
+def test_training_is_deterministic_given_a_seed():
+    import torch
+
+    kw = {**SMALL, "num_students": 32}
+    policy, summary = train_rl_teacher(seed=1, total_steps=4_000, log=None, log_every=2, **kw)
+    again, summary2 = train_rl_teacher(seed=1, total_steps=4_000, log=None, log_every=2, **kw)
+    for a, b in zip(policy.state_dict().values(), again.state_dict().values()):
+        assert torch.equal(a, b)
+    assert np.array_equal(np.asarray(summary["curve"]), np.asarray(summary2["curve"]),
+                          equal_nan=True)
+
+
+def _play(teacher, student, n):
+    tasks = []
+    for _ in range(n):
+        task = teacher.sample_task()
+        teacher.update(task, student.run_episode(task))
+        tasks.append(task)
+    return np.asarray(tasks)
+
+
+def test_saved_and_loaded_teacher_proposes_the_same_tasks(trained, tmp_path):
+    policy, _, path = trained
+    # the checkpoint reloads to the same weights (weights_only torch state + JSON config)
+    loaded, cfg = load_checkpoint(path)
+    assert cfg["window"] == SMALL["window"] and json.loads(path.with_suffix(".json").read_text())
+    for a, b in zip(policy.state_dict().values(), loaded.state_dict().values()):
+        assert np.array_equal(a.numpy(), b.numpy())
+    # two teachers from the checkpoint with one seed propose the same tasks
+    space = ToyStudent(1, 5).task_space
+    t1 = RLTeacher(space, seed=3, checkpoint=str(path), budget=300)
+    t2 = RLTeacher(space, seed=3, checkpoint=str(path), budget=300)
+    s1, s2 = ToyStudent(1, 5), ToyStudent(1, 5)
+    assert np.array_equal(_play(t1, s1, 40), _play(t2, s2, 40))
+    # a restored teacher (plain-data state through JSON) continues identically
+    state = from_json(to_json(t1.state_dict()))
+    t3 = RLTeacher(space, seed=99, checkpoint=str(path), budget=300)
+    t3.load_state_dict(state)
+    s3 = ToyStudent(1, 5)
+    s3.load_state_dict(s1.state_dict())
+    assert np.array_equal(_play(t1, s1, 40), _play(t3, s3, 40))
+    # deterministic mode ignores the seed
+    d1 = RLTeacher(space, seed=1, checkpoint=str(path), deterministic=True)
+    d2 = RLTeacher(space, seed=2, checkpoint=str(path), deterministic=True)
+    assert np.array_equal(_play(d1, ToyStudent(1, 5), 20), _play(d2, ToyStudent(1, 5), 20))
+
+
+@pytest.mark.parametrize("d", [1, 3, 7])
+def test_trained_teacher_respects_bounds_in_any_dimension(trained, d):
+    _, _, path = trained
+    rng = np.random.default_rng(d)
+    low = rng.uniform(-10, 0, d)
+    high = low + rng.uniform(0.1, 5, d)
+    space = make_task_space(low, high)
+    teacher = RLTeacher(space, seed=0, checkpoint=str(path), budget=100)
+    for i in range(60):
+        task = teacher.sample_task()
+        assert task.shape == (d,) and np.all(task >= low) and np.all(task <= high)
+        teacher.update(task, float(rng.uniform(-1, 2)))  # returns outside [0, 1] too
+    many = teacher.sample_tasks(200)
+    assert many.shape == (200, d) and np.all(many >= low) and np.all(many <= high)
+    assert not np.all(many == many[0])  # it samples, it does not repeat one point
+
+
+def test_observation_matches_the_loops_observation(trained):
+    """The teacher's own window gives the policy what CTSLoop's observation holds."""
+    _, _, path = trained
+    space = make_task_space([0, -1], [2, 1])
+    teacher = RLTeacher(space, seed=0, checkpoint=str(path), budget=50, reward_bounds=(-1, 3))
+    loop = CTSLoop(space, teacher_reward="return", history=teacher.window, max_episodes=50,
+                   return_bounds=(-1, 3))
+    loop.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        obs = loop.observation()
+        assert np.allclose(teacher.observation(), obs, atol=1e-6)
+        task = teacher.sample_task()
+        r = float(rng.uniform(-1, 3))
+        teacher.update(task, r)
+        loop.record(task, r)
+
+
+def test_bad_arguments_are_rejected(trained, tmp_path):
+    _, _, path = trained
+    space = make_task_space([0], [1])
+    with pytest.raises(ValueError, match="budget"):
+        RLTeacher(space, checkpoint=str(path), budget=0)
+    with pytest.raises(ValueError, match="does not exist"):
+        RLTeacher(space, checkpoint=str(tmp_path / "missing.pt"))
+    with pytest.raises(ValueError, match="reward"):
+        train_rl_teacher(reward="nope", total_steps=1)
+    # a checkpoint whose config does not fit its weights
+    bad = tmp_path / "bad.pt"
+    save_checkpoint(bad, WindowPolicy(window=4, hidden=16), {})
+    cfg = json.loads(bad.with_suffix(".json").read_text())
+    cfg["hidden"] = 8
+    bad.with_suffix(".json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match="do not match"):
+        load_checkpoint(bad)
+
+
+@pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no shipped checkpoint yet")
+def test_default_checkpoint_through_the_registry():
+    student = ToyStudent(2, 10)
+    teacher = baselines.make("rl-teacher", student.task_space, seed=0, budget=2000)
+    assert isinstance(teacher, RLTeacher)
+    _play(teacher, student, 2000)
+    # the shipped teacher masters cubes on the reference space within 2,000 episodes
+    # (Random masters none: it puts about 1% of its tasks in the origin cube)
+    assert student.percent_mastered() > 1.0
