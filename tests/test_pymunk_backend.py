@@ -16,6 +16,7 @@ from gymnasium.utils.env_checker import check_env
 
 from teacher_student_env.envs.walkers import tracks
 from teacher_student_env.envs.walkers.backend import get_backend
+from teacher_student_env.envs.walkers.pymunk_backend import ANGULAR_SLOP
 
 IDS = {"stump": "teacher_student_env/StumpTracks-v0", "hexagon": "teacher_student_env/HexagonTracks-v0"}
 WALKERS = ("default", "short", "quadruped")
@@ -235,8 +236,8 @@ def test_motor_turns_the_joint_at_its_target_speed_within_its_torque():
     angle, speed = world.joint_states()[2 * knee : 2 * knee + 2]
     assert speed == pytest.approx(-6.0, abs=0.05)
     assert angle == pytest.approx(angle0 - 5 * 6.0 * 0.02, abs=0.02)
-    # the knee stops at its lower limit (-1.6 rad)
+    # the knee stops at its lower limit (-1.6 rad), within Box2D's 2-degree slop beyond it
     for _ in range(50):
         world.step(speeds, torques)
-    assert world.joint_states()[2 * knee] == pytest.approx(-1.6, abs=0.03)
+    assert -1.6 - ANGULAR_SLOP - 1e-3 < world.joint_states()[2 * knee] < -1.59
     env.close()

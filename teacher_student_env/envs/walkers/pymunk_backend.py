@@ -70,9 +70,11 @@ except (ImportError, AttributeError):  # pragma: no cover - another pymunk build
     _ffi = _lib = None
 
 __all__ = [
+    "ANGULAR_SLOP",
     "COLLISION_BIAS",
     "COLLISION_SLOP",
     "ITERATIONS",
+    "MAX_ANGULAR_CORRECTION",
     "SKIN",
     "PymunkWorld",
 ]
@@ -85,6 +87,17 @@ COLLISION_SLOP: float = 0.005
 #: fraction of a contact overlap left uncorrected after one second (pymunk's ``collision_bias``);
 #: ``1e-20`` corrects about 60% of it per 1/50 s step, close to Box2D's position solver
 COLLISION_BIAS: float = 1e-20
+#: joint limits are not corrected within this much of their bounds, radians (Box2D's
+#: ``b2_angularSlop``, 2 degrees); they still stop the joint
+ANGULAR_SLOP: float = 2.0 / 180.0 * math.pi
+#: the most a limit violation is corrected in one step, radians (``b2_maxAngularCorrection``)
+MAX_ANGULAR_CORRECTION: float = 8.0 / 180.0 * math.pi
+#: fraction of a limit's excess beyond the slop corrected per step
+LIMIT_CORRECTION: float = 0.2
+#: the correction speed inside the slop, rad/s: negligible, but non-zero so that pymunk keeps the
+#: limit active
+_RESTING_BIAS = 1e-9
+
 #: pymunk steps per env step (each of ``dt / SUBSTEPS`` seconds)
 SUBSTEPS: int = 1
 #: radius of the walker polygons: Box2D's skins of the walker polygon and of the static edge or
@@ -196,10 +209,13 @@ class PymunkWorld(PhysicsWorld):
         # -- joints: pivot + rotary limit + motor ---------------------------------------------
         motors = []
         self._joint_bodies = []
+        #: per joint: [limit, body a, body b, lower, upper, the max_bias last set]
+        self._limits: list[list] = []
         for spec in morph.joints:
             a, b = bodies[spec.body_a], bodies[spec.body_b]
             pivot = pymunk.PivotJoint(a, b, tuple(spec.anchor_a), tuple(spec.anchor_b))
             limit = pymunk.RotaryLimitJoint(a, b, float(spec.lower), float(spec.upper))
+            limit.error_bias = 0.0  # the correction speed is set per step (see _set_limit_bias)
             motor = pymunk.SimpleMotor(a, b, 0.0)
             motor.max_force = 0.0
             for c in (pivot, limit, motor):
@@ -207,6 +223,7 @@ class PymunkWorld(PhysicsWorld):
             space.add(pivot, limit, motor)
             motors.append(motor)
             self._joint_bodies.append((spec.body_a, spec.body_b))
+            self._limits.append([limit, a, b, float(spec.lower), float(spec.upper), None])
         self._motors = motors
         self._sensor_bodies = [leg.contact_body for leg in morph.legs]
 
@@ -270,7 +287,30 @@ class PymunkWorld(PhysicsWorld):
         self._poses = None
         space, h = self._space, self._h
         for _ in range(self._substeps):
+            self._set_limit_bias(h)
             space.step(h)
+
+    def _set_limit_bias(self, h: float) -> None:
+        """Box2D's limit correction: none within ``ANGULAR_SLOP`` of a limit (the limit still
+        stops the joint), the excess beyond it (at most ``MAX_ANGULAR_CORRECTION``) in one step.
+
+        pymunk's ``RotaryLimitJoint`` is active only while its limit is exceeded, and pushes the
+        joint back at a real velocity proportional to the excess; left to that, a walker resting
+        on its knee limits is pumped out of its rest and creeps. Here the limit's ``max_bias``
+        (the cap on that velocity) is set before each step from the excess: a negligible but
+        non-zero speed inside the slop (keeping the limit active), the Box2D correction beyond.
+        """
+        for entry in self._limits:
+            limit, a, b, lower, upper, last = entry
+            d = b.angle - a.angle
+            excess = lower - d if d < lower else (d - upper if d > upper else 0.0)
+            if excess <= ANGULAR_SLOP:
+                cap = _RESTING_BIAS
+            else:
+                cap = LIMIT_CORRECTION * min(excess - ANGULAR_SLOP, MAX_ANGULAR_CORRECTION) / h
+            if cap != last:
+                limit.max_bias = cap
+                entry[5] = cap
 
     def hull_state(self) -> tuple[float, float, float, float, float, float]:
         x, y, angle = self._all_poses()[self._hull_index]
