@@ -7,10 +7,12 @@ Each run pairs one teacher from ``baselines.make(name, task_space, seed=seed)`` 
 
     {"teacher", "seed", "config": {n_dims, cubes_per_dim, irrelevant_dims, episodes},
      "loop", "chunk", "episode", "percent_unlocked", "percent_mastered",
-     "teacher_seconds", "total_seconds"}
+     "teacher_seconds", "total_seconds", "cpu_seconds"}
 
-(cumulative seconds since the start of the run: ``teacher_seconds`` inside the teacher's
-sample and update calls, ``total_seconds`` the whole loop with the student and bookkeeping).
+(cumulative since the start of the run: ``teacher_seconds`` wall time inside the teacher's
+sample and update calls, ``total_seconds`` wall time of the whole loop with the student and
+bookkeeping, ``cpu_seconds`` the process's CPU time over the same loop; on a shared machine
+episodes per CPU second are the robust speed, the reference was measured on one full core).
 It prints a table per configuration (median % unlocked over seeds at chosen episode counts,
 median final % mastered, episodes per second, and the speed against the original
 implementation's reference numbers as a ratio) and, when matplotlib is installed, writes the
@@ -145,18 +147,20 @@ def run_one(
     records: list[dict[str, Any]] = []
     t_teacher = 0.0
     t_total = 0.0
+    t_cpu = 0.0
 
     def record(ep: int) -> None:
         records.append({**base, "episode": ep, "percent_unlocked": student.percent_unlocked(),
                         "percent_mastered": student.percent_mastered(),
-                        "teacher_seconds": t_teacher, "total_seconds": t_total})
+                        "teacher_seconds": t_teacher, "total_seconds": t_total,
+                        "cpu_seconds": t_cpu})
 
     record(0)
     clock = time.perf_counter
     ep = 0
     while ep < config.episodes:
         stop = min(ep + record_every - ep % record_every, config.episodes)
-        start = clock()
+        start, start_cpu = clock(), time.process_time()
         if loop == "episode":
             sample, play, update = teacher.sample_task, student.run_episode, teacher.update
             for _ in range(stop - ep):
@@ -183,6 +187,7 @@ def run_one(
                 t_teacher += (t1 - t0) + (clock() - t2)
                 ep += n
         t_total += clock() - start
+        t_cpu += time.process_time() - start_cpu
         record(ep)
     return records
 
@@ -270,16 +275,20 @@ def _curves(records: Sequence[dict[str, Any]], config: ToyConfig, teacher: str,
     return np.asarray(common), np.asarray(curves, dtype=np.float64).reshape(len(curves), -1)
 
 
-def _speed(records: Sequence[dict[str, Any]], config: ToyConfig, teacher: str) -> tuple[float, float]:
-    """Median over seeds of episodes/s of the whole loop and of teacher microseconds/episode."""
+def _speed(records: Sequence[dict[str, Any]], config: ToyConfig,
+           teacher: str) -> tuple[float, float, float]:
+    """Medians over seeds: episodes per CPU second and per wall second of the whole loop, and
+    teacher wall microseconds per episode."""
     finals = {}
     for r in records:
         same = r["teacher"] == teacher and r["config"] == asdict(config)
         if same and r["episode"] >= finals.get(r["seed"], {"episode": -1})["episode"]:
             finals[r["seed"]] = r
     eps = [f["episode"] / max(f["total_seconds"], 1e-12) for f in finals.values()]
+    cpu = [f["episode"] / max(f.get("cpu_seconds", f["total_seconds"]), 1e-12)
+           for f in finals.values()]
     tus = [1e6 * f["teacher_seconds"] / max(f["episode"], 1) for f in finals.values()]
-    return float(np.median(eps)), float(np.median(tus))
+    return float(np.median(cpu)), float(np.median(eps)), float(np.median(tus))
 
 
 def summary_table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
@@ -293,7 +302,8 @@ def summary_table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
         loops = {r["loop"] for r in records if r["config"] == asdict(config)}
         lines.append(f"\n{config.label} (loop: {', '.join(sorted(loops))}); median over seeds")
         head = ["teacher", "seeds"] + [f"%unl@{p:,}" for p in points] + [
-            "%mast", "eps/s", "teacher us/ep", "reference eps/s", "ratio", "target"]
+            "%mast", "eps/CPU-s", "eps/wall-s", "teacher us/ep", "reference eps/s", "ratio",
+            "target"]
         rows = []
         for t in teachers:
             episodes, curves = _curves(records, config, t)
@@ -304,10 +314,10 @@ def summary_table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
                 j = int(np.searchsorted(episodes, p))
                 cols.append(f"{np.median(curves[:, j]):.1f}" if j < len(episodes) else "-")
             _, mast = _curves(records, config, t, "percent_mastered")
-            eps, tus = _speed(records, config, t)
+            eps, wall, tus = _speed(records, config, t)
             ref = REFERENCE_EPS.get(t)
             tgt = TARGET_EPS.get(t)
-            cols += [f"{np.median(mast[:, -1]):.1f}", f"{eps:,.0f}", f"{tus:.1f}",
+            cols += [f"{np.median(mast[:, -1]):.1f}", f"{eps:,.0f}", f"{wall:,.0f}", f"{tus:.1f}",
                      f"{ref:,.0f}" if ref else "-", f"{eps / ref:.1f}x" if ref else "-",
                      f"{tgt:,.0f}" if tgt else "-"]
             rows.append(cols)
@@ -316,7 +326,7 @@ def summary_table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
         lines.extend("  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows)
     lines.append(
         "\nreference: the original implementation (flowersteam/teachDeepRL) on the 2-D toy space, "
-        "10 cubes/dim, one full core of this machine kind (FACTS.md); ratio = eps/s / reference.\n"
+        "10 cubes/dim, one full core of this machine kind (FACTS.md); ratio = eps/CPU-s / reference.\n"
         "target: this project's goal on the 2-D 10-cube space (>= 10x the reference; Random's "
         "100,000 is through the batched calls, --loop chunked)."
     )

@@ -348,7 +348,8 @@ def test_toy_benchmark_records_and_chunks_aligned_to_refits(tmp_path):
     assert {250, 500, 750, 1000, 1250} <= bounds  # no chunk straddles a refit
     assert max(made[0].sizes) == 250
     assert set(recs[-1]) >= {"teacher", "seed", "config", "episode", "percent_unlocked",
-                             "percent_mastered", "teacher_seconds", "total_seconds"}
+                             "percent_mastered", "teacher_seconds", "total_seconds",
+                             "cpu_seconds"}
     assert recs[-1]["config"]["cubes_per_dim"] == 6
     ep = toy_space.run_one("x", 1, cfg, record_every=1000, loop="episode", factory=factory)
     assert made[2].n == 1300 and made[2].sizes == []
