@@ -181,6 +181,20 @@ def test_set_body_state_is_reported_back_exactly():
     env.close()
 
 
+def test_hull_within_box2d_time_of_impact_distance_touches_at_once():
+    """A hull ending a step closer than Box2D's time-of-impact distance (0.005) to the ground
+    counts as touching it in that step (Box2D stops it there and begins the contact)."""
+    env = make("stump")
+    env.reset(seed=0, options={"task": [0.0, 6.0]})
+    world, hull = env.world, env.morphology.hull
+    lowest = env.morphology.bodies[hull].vertices[:, 1].min()
+    x = world.hull_state()[0]
+    for gap, touching in ((0.05, False), (0.008, False), (0.003, True), (0.05, False)):
+        world.set_body_state(hull, position=(x, tracks.TERRAIN_HEIGHT - lowest + gap), angle=0.0)
+        assert world.hull_contact() is touching, gap
+    env.close()
+
+
 @pytest.mark.parametrize("walker", WALKERS)
 def test_every_leg_reports_contact_standing_on_flat_ground(walker):
     env = make("stump", walker=walker)

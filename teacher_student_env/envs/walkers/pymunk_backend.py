@@ -76,6 +76,7 @@ __all__ = [
     "ITERATIONS",
     "MAX_ANGULAR_CORRECTION",
     "SKIN",
+    "TOI_DISTANCE",
     "PymunkWorld",
 ]
 
@@ -97,6 +98,11 @@ LIMIT_CORRECTION: float = 0.2
 #: the correction speed inside the slop, rad/s: negligible, but non-zero so that pymunk keeps the
 #: limit active
 _RESTING_BIAS = 1e-9
+
+#: a hull whose polygon ends a step closer than this to static geometry touches it in that step,
+#: world units (Box2D's time-of-impact target, ``max(b2_linearSlop, 2 x b2_polygonRadius - 3 x
+#: b2_linearSlop)``)
+TOI_DISTANCE: float = 0.005
 
 #: pymunk steps per env step (each of ``dt / SUBSTEPS`` seconds)
 SUBSTEPS: int = 1
@@ -253,6 +259,15 @@ class PymunkWorld(PhysicsWorld):
         if fx or fy:
             self._hull.apply_force_at_local_point((float(fx), float(fy)), self._hull.center_of_gravity)
         self._poses: list[tuple[float, float, float]] | None = None
+        #: the hull's polygon with a TOI_DISTANCE skin, posed by hand for _hull_sinks_in
+        hull_spec = morph.bodies[morph.hull]
+        self._hull_probe = pymunk.Poly(
+            None, [(float(x), float(y)) for x, y in hull_spec.vertices.tolist()], radius=TOI_DISTANCE
+        )
+        self._hull_probe.filter = pymunk.ShapeFilter(
+            categories=int(hull_spec.category), mask=int(hull_spec.mask)
+        )
+        self._hull_probe_hit: bool | None = None
 
     # -- reported pose (see the module docstring: Box2D's order) ------------------------------
     def _pose(self, i: int) -> tuple[float, float, float]:
@@ -285,6 +300,7 @@ class PymunkWorld(PhysicsWorld):
             motor.max_force = float(torque)
         self._hull_hit = False
         self._poses = None
+        self._hull_probe_hit = None
         space, h = self._space, self._h
         for _ in range(self._substeps):
             self._set_limit_bias(h)
@@ -332,7 +348,22 @@ class PymunkWorld(PhysicsWorld):
         return [counts[i] > 0 for i in self._sensor_bodies]
 
     def hull_contact(self) -> bool:
-        return self._hull_hit or self._counts[self._hull_index] > 0
+        if self._hull_hit or self._counts[self._hull_index] > 0:
+            return True
+        probe = self._hull_probe_hit
+        if probe is None:
+            probe = self._hull_probe_hit = self._hull_sinks_in()
+        return probe
+
+    def _hull_sinks_in(self) -> bool:
+        """Box2D's time-of-impact rule for the hull: whether, at the reported pose, the hull's
+        polygon comes closer than ``TOI_DISTANCE`` to static geometry (Box2D stops it there and
+        begins the contact within the step; pymunk would find it at the next step)."""
+        x, y, a = self._all_poses()[self._hull_index]
+        c, s = math.cos(a), math.sin(a)
+        probe = self._hull_probe
+        probe.update(pymunk.Transform(a=c, b=s, c=-s, d=c, tx=x, ty=y))
+        return bool(self._space.shape_query(probe))
 
     def cast_rays(
         self, origin: tuple[float, float], offsets: Sequence[tuple[float, float]]
@@ -400,6 +431,7 @@ class PymunkWorld(PhysicsWorld):
         body.angular_velocity = w
         self._space.reindex_shapes_for_body(body)
         self._poses = None
+        self._hull_probe_hit = None
 
     def close(self) -> None:
         self._space = None
