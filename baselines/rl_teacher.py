@@ -259,8 +259,9 @@ class RLTeacher(Teacher):
         deterministic: bool = False,
         budget: int | None = None,
         reward_bounds: tuple[float, float] | None = None,
+        **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds)
+        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
         if checkpoint is not None and not isinstance(checkpoint, (str, Path)):
             raise ValueError(f"checkpoint must be a path or None; got {checkpoint!r}")
         self.checkpoint = None if checkpoint is None else str(checkpoint)
@@ -330,6 +331,8 @@ class RLTeacher(Teacher):
         return {"tasks": self._hist_tasks.copy(), "returns": self._hist_returns.copy()}
 
     def _set_state(self, state: dict[str, Any]) -> None:
+        if set(state) != {"tasks", "returns"}:
+            raise ValueError(f"algorithm state keys must be ['returns', 'tasks']; got {sorted(state)}")
         tasks = np.asarray(state["tasks"], dtype=np.float64)
         returns = np.asarray(state["returns"], dtype=np.float64)
         d = self.task_space.shape[0]

@@ -162,3 +162,31 @@ def test_default_checkpoint_through_the_registry():
     # the shipped teacher masters cubes on the reference space within 2,000 episodes
     # (Random masters none: it puts about 1% of its tasks in the origin cube)
     assert student.percent_mastered() > 1.0
+
+
+@pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no shipped checkpoint yet")
+def test_teacher_contract_with_the_default_checkpoint():
+    """The checks every baseline passes (bounds, reproducibility, exact restore, batched
+    updates, bad input leaves the state unchanged)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from _teacher_contract import (
+        check_bad_inputs,
+        check_batched,
+        check_bounds,
+        check_reproducible,
+        check_round_trip,
+    )
+
+    def make(space, seed=None, **kw):
+        kw.setdefault("budget", 500)
+        return RLTeacher(space, seed=seed, **kw)
+
+    check_bounds(make, 100)
+    check_reproducible(make, 60)
+    check_round_trip(make, 37, 40)
+    check_batched(make, 100, [1, 9, 10, 55, 25])
+    check_bad_inputs(make, 30, other=lambda space, seed=None: baselines.make("random", space, seed=seed),
+                     truncate=("tasks", "returns"))
