@@ -82,18 +82,61 @@ class NearestNeighbourALP:
 
     def _maybe_rebuild(self) -> None:
         if self._n - self._n_tree >= self._buffer_limit():
-            self._tree = cKDTree(self._tasks[: self._n].copy())
-            self._n_tree = self._n
+            self._build_tree(self._n)
+
+    def _build_tree(self, n_tree: int) -> None:
+        """KD-tree over the first ``n_tree`` tasks."""
+        self._n_tree = n_tree
+        self._tree = cKDTree(self._tasks[:n_tree].copy()) if n_tree else None
 
     def _nearest_in_tree(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Index and squared distance (numpy formula) of each query's nearest tree point."""
         m = queries.shape[0]
         if self._tree is None or self._n_tree == 0:
             return np.full(m, -1, dtype=np.int64), np.full(m, np.inf)
-        _, idx = self._tree.query(queries, k=1)
-        idx = np.asarray(idx, dtype=np.int64).reshape(m)
+        return self._tree_nearest(queries)
+
+    def _tree_nearest(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest tree point of each query by the numpy distance formula, earliest on ties.
+
+        The tree breaks exact ties (repeated tasks, equidistant ones) any way it likes, so a
+        tie between the two nearest is resolved over the tie's ball by (numpy squared
+        distance, index): ties go to the earliest task, as in the brute-force buffer.
+        """
+        assert self._tree is not None
+        m = queries.shape[0]
+        k = min(2, self._n_tree)
+        dist, idx = self._tree.query(queries, k=k)
+        idx = np.asarray(idx, dtype=np.int64).reshape(m, k)[:, 0].copy()
         diff = self._tasks[idx] - queries
-        return idx, np.einsum("ij,ij->i", diff, diff)
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        if k == 2:
+            dist = np.asarray(dist).reshape(m, 2)
+            for i in np.flatnonzero(dist[:, 1] <= dist[:, 0] * (1 + 1e-12)):
+                idx[i], d2[i] = self._resolve_tie(queries[i], float(dist[i, 0]))
+        return idx, d2
+
+    def _resolve_tie(self, q: np.ndarray, dist: float) -> tuple[int, float]:
+        """Earliest tree point at the smallest numpy squared distance within ``dist``."""
+        assert self._tree is not None
+        cand = np.asarray(self._tree.query_ball_point(q, dist * (1 + 1e-9) + 1e-300), dtype=np.int64)
+        dc = self._tasks[cand] - q
+        dc2 = np.einsum("ij,ij->i", dc, dc)
+        best = dc2.min()
+        return int(cand[dc2 == best].min()), float(best)
+
+    def _tree_nearest_one(self, q: np.ndarray) -> tuple[int, float]:
+        """:meth:`_tree_nearest` for one query ``q`` of shape ``(1, d)`` (fewer numpy calls)."""
+        assert self._tree is not None
+        if self._n_tree < 2:
+            idx = 0
+        else:
+            dist, t_idx = self._tree.query(q[0], k=2)
+            if dist[1] <= dist[0] * (1 + 1e-12):
+                return self._resolve_tie(q[0], float(dist[0]))
+            idx = int(t_idx[0])
+        diff = self._tasks[idx : idx + 1] - q
+        return idx, float(np.einsum("ij,ij->i", diff, diff)[0])
 
     def _chunk(self, tasks: np.ndarray, returns: np.ndarray) -> np.ndarray:
         """Query then insert a chunk that fits before the next rebuild."""
@@ -152,10 +195,7 @@ class NearestNeighbourALP:
         start = self._n_tree
         best = -1
         if self._tree is not None and start > 0:
-            _, t_idx = self._tree.query(q, k=1)
-            diff = self._tasks[t_idx] - q
-            best_d2 = np.einsum("ij,ij->i", diff, diff)[0]
-            best = int(t_idx[0])
+            best, best_d2 = self._tree_nearest_one(q)
         if n > start:
             diff = q[:, None, :] - self._tasks[start:n][None, :, :]
             d2 = np.einsum("ijk,ijk->ij", diff, diff)[0]
@@ -206,5 +246,4 @@ class NearestNeighbourALP:
         self._n = tasks.shape[0]
         self._tasks[: self._n] = tasks
         self._returns[: self._n] = returns
-        self._n_tree = n_tree
-        self._tree = cKDTree(self._tasks[:n_tree].copy()) if n_tree else None
+        self._build_tree(n_tree)

@@ -150,7 +150,7 @@ def test_vector_alp_exact_ties_and_near_ties_match_the_scalar_loop():
     # Tasks from a tiny set (exact duplicates everywhere) plus near-duplicates 1e-9 apart:
     # the earliest of equally near tasks must win, as in NearestNeighbourALP.
     rng = np.random.default_rng(1)
-    B, n = 6, 120
+    B, n = 3, 700  # past NearestNeighbourALP's first KD-tree rebuild (256 pairs)
     grid = np.array([[0.0, -1.0], [4.0, 1.0], [2.0, 0.0], [2.0 + 1e-9, 0.0], [1.0, 0.5]])
     vec = VectorCTSLoop(B, SPACE, capacity=n, history=2)
     scalars = [CTSLoop(SPACE, history=2) for _ in range(B)]
