@@ -278,7 +278,9 @@ def _curves(records: Sequence[dict[str, Any]], config: ToyConfig, teacher: str,
 def _speed(records: Sequence[dict[str, Any]], config: ToyConfig,
            teacher: str) -> tuple[float, float, float]:
     """Medians over seeds: episodes per CPU second and per wall second of the whole loop, and
-    teacher wall microseconds per episode."""
+    teacher CPU microseconds per episode, estimated as the teacher's share of the loop's wall
+    time times the loop's CPU time (timing every call on the CPU clock would cost more than
+    the Random teacher itself)."""
     finals = {}
     for r in records:
         same = r["teacher"] == teacher and r["config"] == asdict(config)
@@ -287,7 +289,9 @@ def _speed(records: Sequence[dict[str, Any]], config: ToyConfig,
     eps = [f["episode"] / max(f["total_seconds"], 1e-12) for f in finals.values()]
     cpu = [f["episode"] / max(f.get("cpu_seconds", f["total_seconds"]), 1e-12)
            for f in finals.values()]
-    tus = [1e6 * f["teacher_seconds"] / max(f["episode"], 1) for f in finals.values()]
+    tus = [1e6 * f["teacher_seconds"] / max(f["total_seconds"], 1e-12)
+           * f.get("cpu_seconds", f["total_seconds"]) / max(f["episode"], 1)
+           for f in finals.values()]
     return float(np.median(cpu)), float(np.median(eps)), float(np.median(tus))
 
 
@@ -302,7 +306,7 @@ def summary_table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
         loops = {r["loop"] for r in records if r["config"] == asdict(config)}
         lines.append(f"\n{config.label} (loop: {', '.join(sorted(loops))}); median over seeds")
         head = ["teacher", "seeds"] + [f"%unl@{p:,}" for p in points] + [
-            "%mast", "eps/CPU-s", "eps/wall-s", "teacher us/ep", "reference eps/s", "ratio",
+            "%mast", "eps/CPU-s", "eps/wall-s", "teacher CPU us/ep", "reference eps/s", "ratio",
             "target"]
         rows = []
         for t in teachers:
