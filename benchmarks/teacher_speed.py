@@ -65,6 +65,30 @@ def run(name: str, episodes: int, loop: str, seed: int = 0, **kwargs: Any) -> tu
     return time.perf_counter() - w0, time.process_time() - c0
 
 
+def fit_times(repeats: int = 5) -> list[tuple[str, float, float]]:
+    """CPU ms of one refit (k = 2..10, 250 points) per backend, on ALP-GMM-like
+    (task, ALP) and Covar-GMM-like (task, time, return) data; median of ``repeats``."""
+    from baselines.gmm import fit_mixtures
+
+    rng = np.random.default_rng(0)
+    t = rng.random((250, 2))
+    alp_data = np.c_[t, np.where(t[:, 0] < 0.3, np.abs(rng.normal(0.3, 0.1, 250)), 0.0)]
+    time_ = np.arange(250) / 250
+    covar_data = np.c_[t, time_, np.where(t[:, 1] < 0.5, time_, 0.2)]
+    out = []
+    for label, X in (("(task, ALP), D=3", alp_data), ("(task, time, return), D=4", covar_data)):
+        ms = {}
+        for backend in ("numpy", "sklearn"):
+            runs = []
+            for r in range(repeats):
+                c0 = time.process_time()
+                fit_mixtures(X, range(2, 11), np.random.default_rng(r), backend=backend)
+                runs.append(1e3 * (time.process_time() - c0))
+            ms[backend] = statistics.median(runs)
+        out.append((label, ms["numpy"], ms["sklearn"]))
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--teachers", default=",".join(TEACHERS))
@@ -72,6 +96,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--sklearn-episodes", type=int, default=5000)
     p.add_argument("--repeats", type=int, default=3)
     args = p.parse_args(argv)
+    print("| refit data (250 points, k = 2..10) | numpy backend, CPU ms | sklearn backend, CPU ms | speed-up |")
+    print("|---|---|---|---|")
+    for label, a, b in fit_times():
+        print(f"| {label} | {a:.1f} | {b:.1f} | {b / a:.1f}x |")
+    print(flush=True)
     names = [n.strip() for n in args.teachers.split(",") if n.strip()]
     rows = []
     for name in names:
