@@ -610,8 +610,8 @@ class TorchRLStudent:
         try:
             for k, m in mods.items():
                 m.load_state_dict(state["modules"][k])
+            # torch casts the optimiser's state onto each parameter's device and dtype
             self.optimizer.load_state_dict(state["optimizer"])
-            _optimizer_to(self.optimizer, self.device)
             if state.get("buffer") is not None:
                 self._load_buffer(state["buffer"])
             self._gen.set_state(state["torch_rng"])
@@ -665,15 +665,3 @@ def _cpu_state(obj: Any) -> Any:
     if isinstance(obj, tuple):
         return tuple(_cpu_state(v) for v in obj)
     return obj
-
-
-def _optimizer_to(optimizer: Any, device: torch.device) -> None:
-    """Move an optimiser's state tensors beside its parameters (after loading CPU tensors)."""
-    for group in optimizer.param_groups:
-        for p in group["params"]:
-            st = optimizer.state.get(p)
-            if not st:
-                continue
-            for k, v in st.items():
-                if isinstance(v, torch.Tensor) and k != "step":
-                    st[k] = v.to(p.device)
