@@ -53,6 +53,7 @@ class _Region:
         "dim",
         "end",
         "high",
+        "limit",
         "low",
         "parent",
         "returns",
@@ -69,8 +70,11 @@ class _Region:
         self.threshold = 0.0
         self.children: tuple[int, int] | None = None
         self.cap = cap
-        self.tasks = np.empty((2 * cap, d))
-        self.returns = np.empty(2 * cap)
+        # the buffer grows from 32 rows up to cap + cap // 4 (then the newest cap rows are
+        # moved to the front every cap // 4 appends): memory about 1.25 * cap rows per region
+        self.limit = cap + max(1, cap // 4)
+        self.tasks = np.empty((min(self.limit, 32), d))
+        self.returns = np.empty(self.tasks.shape[0])
         self.start = 0
         self.end = 0
         self.alp = 0.0
@@ -79,8 +83,20 @@ class _Region:
     def size(self) -> int:
         return self.end - self.start
 
+    def _reallocate(self, rows: int) -> None:
+        n = self.end - self.start
+        tasks = np.empty((rows, self.tasks.shape[1]))
+        returns = np.empty(rows)
+        tasks[:n] = self.tasks[self.start : self.end]
+        returns[:n] = self.returns[self.start : self.end]
+        self.tasks, self.returns = tasks, returns
+        self.start, self.end = 0, n
+
     def set_points(self, tasks: np.ndarray, returns: np.ndarray) -> None:
         n = tasks.shape[0]
+        if n > self.tasks.shape[0]:
+            self.tasks = np.empty((min(self.limit, max(32, n + n // 2)), self.tasks.shape[1]))
+            self.returns = np.empty(self.tasks.shape[0])
         self.tasks[:n] = tasks
         self.returns[:n] = returns
         self.start, self.end = 0, n
@@ -88,10 +104,14 @@ class _Region:
 
     def add(self, task: np.ndarray, r: float) -> None:
         if self.end == self.tasks.shape[0]:
-            n = self.end - self.start
-            self.tasks[:n] = self.tasks[self.start : self.end]
-            self.returns[:n] = self.returns[self.start : self.end]
-            self.start, self.end = 0, n
+            rows = self.tasks.shape[0]
+            if rows < self.limit:
+                self._reallocate(min(self.limit, 2 * rows))
+            else:  # start >= limit - cap >= 1 here: move the pairs to the front
+                n = self.end - self.start
+                self.tasks[:n] = self.tasks[self.start : self.end]
+                self.returns[:n] = self.returns[self.start : self.end]
+                self.start, self.end = 0, n
         self.tasks[self.end] = task
         self.returns[self.end] = r
         self.end += 1
