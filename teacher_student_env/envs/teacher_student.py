@@ -119,13 +119,13 @@ class TeacherStudentEnv(AECEnv):
         mastered_threshold: float | None = None,
     ) -> None:
         super().__init__()
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed must be a non-negative int or None; got {seed!r}")
         self._make = env_factory(env)
         self.render_mode = render_mode
         self.student_env = self._make(render_mode)
         self.task_space = get_task_space(self.student_env)
         self.d = int(self.task_space.shape[0])
-        if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
-            raise ValueError(f"seed must be a non-negative int or None; got {seed!r}")
         self.seed = seed
         self.clip_actions = bool(clip_actions)
         self.probe_policy = probe_policy
