@@ -402,7 +402,7 @@ class VectorToyStudent:
     same tasks. Student ``b`` plays ``tasks[b]`` in :meth:`run_episodes_batch`. While
     ``num_students * max_b cubes_per_dim[b] ** n_dims <= 2**24`` the state is two dense arrays
     (counts int32 and unlocked bool, shape ``(num_students, max cubes)``) and a step is a few
-    vectorised operations (about 0.1 ms for 1024 students on the 2-D toy space); otherwise it
+    vectorised operations (under 0.1 ms for 1024 students on the 2-D toy space); otherwise it
     holds one sparse :class:`ToyStudent` per row and loops (same results, slower).
 
     Parameters
