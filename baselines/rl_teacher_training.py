@@ -35,10 +35,17 @@ from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from baselines.rl_teacher import WindowPolicy, WindowValue, save_checkpoint
-from teacher_student_env.toy import MASTERED_COUNT, MAX_COUNT, VectorToyStudent
+from baselines.rl_teacher import WindowPolicy, WindowValue, parse_observation, save_checkpoint
+from teacher_student_env.toy import MASTERED_COUNT, MAX_COUNT
 
-__all__ = ["DEFAULT_GROUPS", "ToyTrainingGroup", "make_actor", "make_critic", "train_rl_teacher"]
+__all__ = [
+    "DEFAULT_GROUPS",
+    "ToyTrainingGroup",
+    "evaluate_policy",
+    "make_actor",
+    "make_critic",
+    "train_rl_teacher",
+]
 
 OBS_KEYS = ["tasks", "returns", "valid", "budget"]
 
@@ -57,11 +64,16 @@ DEFAULT_GROUPS: tuple[tuple[int, int, tuple[int, ...]], ...] = (
 
 
 class ToyTrainingGroup:
-    """``num_students`` toy students of one dimension, each on its own random toy space.
+    """``num_students`` toy teacher envs of one task dimension, each on its own random toy space.
 
-    Keeps every student's window of its last ``window`` (normalised task, return) pairs and
-    its budget; :meth:`step` takes actions in [-1, 1]^d, runs one student episode each and
-    returns ``(reward, done)``; finished students start a new episode on a new random space.
+    A thin adapter over :class:`~teacher_student_env.envs.vector_toy.VectorToyTeacherEnv`
+    (``teacher_reward="return"``: the env's observation and bookkeeping; the teacher reward
+    is computed here from the students' returns). Every sub-env draws its cubes per dimension
+    from ``cubes_choices`` and its budget log-uniformly from ``budget_range`` at each of its
+    resets (the first budgets are shortened at random so that resets do not all coincide).
+    :meth:`obs` gives the policy's inputs parsed from the env's flat observation; :meth:`step`
+    takes actions (clipped to [-1, 1]^d by the env), returns ``(reward, done)`` and restarts
+    finished sub-envs on new spaces.
     """
 
     def __init__(
@@ -75,50 +87,52 @@ class ToyTrainingGroup:
         budget_range: tuple[int, int],
         reward: str,
         rng: np.random.Generator,
-        student_cls: Any = None,
+        stagger: bool = True,
     ) -> None:
+        from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
+
         self.B = int(num_students)
         self.n, self.irr = int(n_dims), int(irrelevant_dims)
         self.d = self.n + self.irr
         self.cubes_choices = np.asarray(cubes_choices, dtype=np.int64)
         self.window = int(window)
-        self.budget_range = budget_range
+        self.budget_range = (int(budget_range[0]), int(budget_range[1]))
         self.reward = reward
         self.rng = rng
-        cls = student_cls or VectorToyStudent
-        self.cubes = self.rng.choice(self.cubes_choices, self.B)
-        self.students = cls(
-            self.B, self.n, self.cubes, self.irr, seed=int(self.rng.integers(2**31))
+        self.env = VectorToyTeacherEnv(
+            self.B, n_dims=self.n, irrelevant_dims=self.irr,
+            cubes_per_dim=(int(self.cubes_choices.min()), int(self.cubes_choices.max())),
+            budget=self.budget_range, teacher_reward="return", history=self.window,
+            clip_actions=True, autoreset_mode="disabled",
         )
-        self.tasks = np.zeros((self.B, self.window, self.d), np.float32)
-        self.returns = np.zeros((self.B, self.window), np.float32)
-        self.valid = np.zeros((self.B, self.window), np.float32)
-        self.t = np.zeros(self.B, np.int64)
-        self.budgets = self._draw_budgets(self.B)
-        # stagger the first episodes so that resets do not all happen together
-        self.budgets = np.maximum(1, (self.budgets * self.rng.uniform(0.1, 1.0, self.B)).astype(np.int64))
-        self.mastered = np.asarray(self.students.percent_mastered(), dtype=np.float64).copy()
+        cubes, budgets = self._draw()
+        if stagger:
+            budgets = np.maximum(1, (budgets * self.rng.uniform(0.1, 1.0, self.B)).astype(np.int64))
+        self._obs, info = self.env.reset(
+            seed=int(self.rng.integers(2**31)), options={"cubes_per_dim": cubes, "budget": budgets}
+        )
+        self.mastered = np.asarray(info["percent_mastered"], dtype=np.float64).copy()
         self.episode_return = np.zeros(self.B)
         self.finished: list[tuple[float, float, int]] = []  # (return, % mastered, budget)
 
-    def _draw_budgets(self, k: int) -> np.ndarray:
+    @property
+    def students(self):
+        """The env's :class:`~teacher_student_env.toy.VectorToyStudent`."""
+        return self.env.students
+
+    def _draw(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = self.budget_range
-        return np.exp(self.rng.uniform(math.log(lo), math.log(hi), k)).astype(np.int64)
+        budgets = np.exp(self.rng.uniform(math.log(lo), math.log(hi), self.B)).astype(np.int64)
+        return self.rng.choice(self.cubes_choices, self.B), np.clip(budgets, lo, hi)
 
     def obs(self) -> dict[str, np.ndarray]:
-        return {
-            "tasks": self.tasks.copy(),
-            "returns": self.returns.copy(),
-            "valid": self.valid.copy(),
-            "budget": (self.t / self.budgets).astype(np.float32)[:, None],
-        }
+        t, r, v, b = parse_observation(self._obs, self.d, self.window)
+        return {"tasks": t, "returns": r, "valid": v, "budget": b}
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
-        ret = np.asarray(
-            self.students.run_episodes_batch((a + 1.0) / 2.0, validate=False), dtype=np.float64
-        )
-        mastered = np.asarray(self.students.percent_mastered(), dtype=np.float64)
+        obs, _, _, trunc, info = self.env.step(np.asarray(actions, dtype=np.float64))
+        ret = np.asarray(info["episode_return"], dtype=np.float64)
+        mastered = np.asarray(info["percent_mastered"], dtype=np.float64)
         if self.reward == "zpd":
             rew = ((ret > 0.0) & (ret <= ZPD_HIGH)).astype(np.float64)
         elif self.reward == "competence":
@@ -127,33 +141,19 @@ class ToyTrainingGroup:
             rew = ret
         self.mastered = mastered.copy()
         self.episode_return += rew
-        # window: shift left, append newest
-        self.tasks[:, :-1] = self.tasks[:, 1:]
-        self.tasks[:, -1] = a
-        self.returns[:, :-1] = self.returns[:, 1:]
-        self.returns[:, -1] = ret
-        self.valid[:, :-1] = self.valid[:, 1:]
-        self.valid[:, -1] = 1.0
-        self.t += 1
-        done = self.t >= self.budgets
+        done = np.asarray(trunc, dtype=bool)
         if done.any():
-            idx = np.flatnonzero(done)
-            for i in idx:
-                self.finished.append((float(self.episode_return[i]), float(mastered[i]), int(self.budgets[i])))
-            self.cubes[idx] = self.rng.choice(self.cubes_choices, idx.size)
-            self._reset_students(idx)
-            self.tasks[idx] = 0.0
-            self.returns[idx] = 0.0
-            self.valid[idx] = 0.0
-            self.t[idx] = 0
-            self.budgets[idx] = self._draw_budgets(idx.size)
-            self.episode_return[idx] = 0.0
-            self.mastered[idx] = np.asarray(self.students.percent_mastered(), dtype=np.float64)[idx]
+            budgets = info["budget"]
+            for i in np.flatnonzero(done):
+                self.finished.append((float(self.episode_return[i]), float(mastered[i]),
+                                      int(budgets[i])))
+            cubes, new_budgets = self._draw()
+            obs, info = self.env.reset(options={"reset_mask": done, "cubes_per_dim": cubes,
+                                                "budget": new_budgets})
+            self.episode_return[done] = 0.0
+            self.mastered[done] = np.asarray(info["percent_mastered"], dtype=np.float64)[done]
+        self._obs = obs
         return rew, done
-
-    def _reset_students(self, idx: np.ndarray) -> None:
-        self.students.reset_students(idx, self.cubes[idx])
-
 
 def make_actor(policy: WindowPolicy) -> ProbabilisticActor:
     """torchrl actor: ``WindowPolicy`` -> independent Gaussian, writing ``action`` (the env
@@ -200,7 +200,6 @@ def train_rl_teacher(
     checkpoint: str | None = None,
     log: Callable[[str], None] | None = print,
     log_every: int = 50,
-    student_cls: Any = None,
 ) -> tuple[WindowPolicy, dict[str, Any]]:
     """Train a :class:`WindowPolicy` teacher with PPO on random toy spaces.
 
@@ -229,8 +228,7 @@ def train_rl_teacher(
         actor, critic = make_actor(policy), make_critic(value)
         envs = [
             ToyTrainingGroup(num_students, n, irr, cubes, window=window, budget_range=budget_range,
-                             reward=reward, rng=np.random.default_rng(rng.integers(2**63)),
-                             student_cls=student_cls)
+                             reward=reward, rng=np.random.default_rng(rng.integers(2**63)))
             for n, irr, cubes in groups
         ]
         adv = GAE(gamma=gamma, lmbda=lmbda, value_network=critic, average_gae=False)
@@ -323,10 +321,10 @@ def evaluate_policy(
     noise comes from ``np.random.default_rng(seed)``.
     """
     rng = np.random.default_rng(seed)
+    # budget + 1: no reset inside the evaluation (the last step is not the budget's end)
     group = ToyTrainingGroup(num_students, n_dims, irrelevant_dims, (cubes_per_dim,),
-                             window=policy.window, budget_range=(budget, budget), reward="zpd",
-                             rng=np.random.default_rng(seed))
-    group.budgets[:] = budget + 1  # no reset inside the evaluation: the fraction stays < 1
+                             window=policy.window, budget_range=(budget + 1, budget + 1),
+                             reward="zpd", rng=np.random.default_rng(seed), stagger=False)
     total = 0.0
     for _ in range(budget):
         obs = _to_td(group.obs())

@@ -15,7 +15,7 @@ fixed number of episodes, and the ratio of each median % mastered to Random's.
 Examples::
 
     # the recorded run: train (about 25 minutes here), save, evaluate
-    python -m benchmarks.rl_teacher --train-steps 12000000 --seeds 5 --workers 2 \\
+    python -m benchmarks.rl_teacher --train-steps 10000000 --seeds 5 --workers 2 \\
         --checkpoint baselines/checkpoints/rl_teacher_default.pt
     # evaluate an existing checkpoint only (the shipped default when --checkpoint is omitted)
     python -m benchmarks.rl_teacher --train-steps 0 --seeds 5 --workers 2
@@ -111,7 +111,7 @@ def table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--train-steps", type=int, default=12_000_000,
+    p.add_argument("--train-steps", type=int, default=10_000_000,
                    help="teacher steps of PPO training (0: evaluate --checkpoint only)")
     p.add_argument("--train-seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1, help="torch threads during training")
