@@ -319,8 +319,10 @@ def summary_table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
                 cols.append(f"{np.median(curves[:, j]):.1f}" if j < len(episodes) else "-")
             _, mast = _curves(records, config, t, "percent_mastered")
             eps, wall, tus = _speed(records, config, t)
-            ref = REFERENCE_EPS.get(t)
-            tgt = TARGET_EPS.get(t)
+            # the reference was measured on the 2-D 10-cube space only
+            on_ref = (config.n_dims, config.cubes_per_dim, config.irrelevant_dims) == (2, 10, 0)
+            ref = REFERENCE_EPS.get(t) if on_ref else None
+            tgt = TARGET_EPS.get(t) if on_ref else None
             cols += [f"{np.median(mast[:, -1]):.1f}", f"{eps:,.0f}", f"{wall:,.0f}", f"{tus:.1f}",
                      f"{ref:,.0f}" if ref else "-", f"{eps / ref:.1f}x" if ref else "-",
                      f"{tgt:,.0f}" if tgt else "-"]
