@@ -98,6 +98,25 @@ def test_same_seed_and_task_give_identical_episodes(kind, walker):
     assert not np.array_equal(o1[:n], o3[:n])
 
 
+def test_public_api_fallback_gives_the_same_episode():
+    """The fast paths (Chipmunk's C functions behind pymunk's properties and queries) change
+    nothing: with them switched off an episode is identical, bit for bit."""
+    envs = [make("hexagon", walker="quadruped"), make("hexagon", walker="quadruped")]
+    for env in envs:
+        env.reset(seed=4, options={"task": np.full(12, 1.5)})
+    world = envs[1].world
+    if not (world._fast_rays and world._fast_bodies and world._fast_joints):  # pragma: no cover
+        pytest.skip("this pymunk build has no fast paths")
+    world._fast_rays = world._fast_bodies = world._fast_joints = False
+    rng = np.random.default_rng(3)
+    for _ in range(150):
+        a = rng.uniform(-1, 1, 8)
+        (o1, r1, t1, *_), (o2, r2, t2, *_) = (env.step(a) for env in envs)
+        assert np.array_equal(o1, o2) and r1 == r2 and t1 == t2
+        if t1:
+            break
+
+
 def test_lidar_sees_the_exact_ground_and_stump_geometry():
     """Rays hit the description's shapes, not the collision skin of the walker parts."""
     env = make("stump", task_bounds=[[0, 8], [0, 6]])
@@ -124,7 +143,7 @@ def test_lidar_sees_the_exact_ground_and_stump_geometry():
     assert frac == 1.0
 
 
-def test_rays_fast_path_equals_the_public_query_and_ignore_shapes_around_the_origin():
+def test_fast_paths_equal_the_public_api_and_rays_ignore_shapes_around_the_origin():
     env = make("hexagon", walker="quadruped")
     env.reset(seed=3, options={"task": np.full(12, 2.0)})
     world = env.world
@@ -138,6 +157,13 @@ def test_rays_fast_path_equals_the_public_query_and_ignore_shapes_around_the_ori
     world._fast_rays = False
     slow = [world.cast_rays(tuple(o), offsets) for o in origins]
     assert fast == slow
+    # body states through Chipmunk's getters equal pymunk's properties
+    for _ in range(5):
+        world.step([4.0, -6.0] * 4, [100.0] * 8)
+        states = world._all_states()
+        world._states, world._fast_bodies = None, False
+        assert world._all_states() == states
+        world._fast_bodies = True
     # from inside an obstacle, that obstacle is ignored (as Box2D does); the ground is still seen
     v = env.track.obstacles[0].vertices
     inside = (float(v[:, 0].mean()), float(g + 0.05))

@@ -44,6 +44,7 @@ engines; the settings chosen to make the walkers behave as on Box2D are:
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 from collections.abc import Sequence
@@ -207,6 +208,16 @@ class PymunkWorld(PhysicsWorld):
             space.add(body, poly)
             bodies.append(body)
         self._bodies = bodies
+        #: read body states through Chipmunk's getters (no Vec2d objects) when available
+        self._fast_bodies = (
+            self._fast_rays
+            and all(hasattr(b, "_body") for b in bodies)
+            and all(
+                hasattr(_lib, f)
+                for f in ("cpBodyGetPosition", "cpBodyGetVelocity", "cpBodyGetAngle",
+                          "cpBodyGetAngularVelocity")
+            )
+        )
         self._hull_index = morph.hull
         self._hull = bodies[morph.hull]
         #: centre of mass of each body in its local frame (constant)
@@ -231,6 +242,15 @@ class PymunkWorld(PhysicsWorld):
             self._joint_bodies.append((spec.body_a, spec.body_b))
             self._limits.append([limit, a, b, float(spec.lower), float(spec.upper), None])
         self._motors = motors
+        #: set motors and limits through Chipmunk's setters when available
+        self._fast_joints = (
+            self._fast_bodies
+            and all(hasattr(c, "_constraint") for c in motors + [e[0] for e in self._limits])
+            and all(
+                hasattr(_lib, f)
+                for f in ("cpSimpleMotorSetRate", "cpConstraintSetMaxForce", "cpConstraintSetMaxBias")
+            )
+        )
         self._sensor_bodies = [leg.contact_body for leg in morph.legs]
 
         # -- contacts ---------------------------------------------------------------------------
@@ -258,7 +278,7 @@ class PymunkWorld(PhysicsWorld):
         fx, fy = description.initial_force
         if fx or fy:
             self._hull.apply_force_at_local_point((float(fx), float(fy)), self._hull.center_of_gravity)
-        self._poses: list[tuple[float, float, float]] | None = None
+        self._states: list[tuple[float, float, float, float, float, float]] | None = None
         #: the hull's polygon with a TOI_DISTANCE skin, posed by hand for _hull_sinks_in
         hull_spec = morph.bodies[morph.hull]
         self._hull_probe = pymunk.Poly(
@@ -268,38 +288,69 @@ class PymunkWorld(PhysicsWorld):
             categories=int(hull_spec.category), mask=int(hull_spec.mask)
         )
         self._hull_probe_hit: bool | None = None
+        #: bounds for skipping the probe: the hull's reach around its origin, the ground's top,
+        #: and the obstacles sorted by x_min: x_min, the running max of x_max, and y_max
+        self._hull_reach = float(np.hypot(*hull_spec.vertices.T).max()) + TOI_DISTANCE
+        self._ground_top = float(np.asarray(track.ground)[:, 1].max())
+        spans = sorted(
+            (float(o.vertices[:, 0].min()), float(o.vertices[:, 0].max()), float(o.vertices[:, 1].max()))
+            for o in track.obstacles
+        )
+        self._obstacle_spans = (
+            [sp[0] for sp in spans],
+            list(itertools.accumulate((sp[1] for sp in spans), max)),
+            [sp[2] for sp in spans],
+        )
 
     # -- reported pose (see the module docstring: Box2D's order) ------------------------------
-    def _pose(self, i: int) -> tuple[float, float, float]:
-        """Body ``i``'s origin and angle at the start of the next step."""
+    def _raw_state(self, i: int) -> tuple[float, float, float, float, float, float]:
+        """Body ``i``'s stored ``(x, y, angle, vx, vy, omega)`` (origin, centre-of-mass velocity)."""
+        if self._fast_bodies:
+            cb = self._bodies[i]._body
+            p = _lib.cpBodyGetPosition(cb)
+            v = _lib.cpBodyGetVelocity(cb)
+            return (p.x, p.y, _lib.cpBodyGetAngle(cb), v.x, v.y, _lib.cpBodyGetAngularVelocity(cb))
         body = self._bodies[i]
+        x, y = body.position
+        vx, vy = body.velocity
+        return (x, y, body.angle, vx, vy, body.angular_velocity)
+
+    def _state(self, i: int) -> tuple[float, float, float, float, float, float]:
+        """Body ``i``'s reported state: its origin and angle at the start of the next step, and
+        its velocities."""
+        x, y, a0, vx, vy, w = self._raw_state(i)
         dt = self._h
         cx, cy = self._cogs[i]
-        x, y = body.position
-        a0 = body.angle
-        w = body.angular_velocity
-        vx, vy = body.velocity
         a1 = a0 + w * dt
+        if cx == 0.0 and cy == 0.0:
+            return (x + vx * dt, y + vy * dt, a1, vx, vy, w)
         c0, s0 = math.cos(a0), math.sin(a0)
         c1, s1 = math.cos(a1), math.sin(a1)
         # world centre of mass now, moved by v dt, minus the rotated local centre of mass
         gx = x + c0 * cx - s0 * cy + vx * dt
         gy = y + s0 * cx + c0 * cy + vy * dt
-        return (gx - (c1 * cx - s1 * cy), gy - (s1 * cx + c1 * cy), a1)
+        return (gx - (c1 * cx - s1 * cy), gy - (s1 * cx + c1 * cy), a1, vx, vy, w)
 
-    def _all_poses(self) -> list[tuple[float, float, float]]:
-        poses = self._poses
-        if poses is None:
-            poses = self._poses = [self._pose(i) for i in range(len(self._bodies))]
-        return poses
+    def _all_states(self) -> list[tuple[float, float, float, float, float, float]]:
+        states = self._states
+        if states is None:
+            states = self._states = [self._state(i) for i in range(len(self._bodies))]
+        return states
 
     # -- hot path -------------------------------------------------------------------------------
     def step(self, motor_speeds: Sequence[float], max_torques: Sequence[float]) -> None:
-        for motor, speed, torque in zip(self._motors, motor_speeds, max_torques):
-            motor.rate = -float(speed)
-            motor.max_force = float(torque)
+        if self._fast_joints:  # Chipmunk's setters, without pymunk's attribute checks
+            set_rate, set_force = _lib.cpSimpleMotorSetRate, _lib.cpConstraintSetMaxForce
+            for motor, speed, torque in zip(self._motors, motor_speeds, max_torques):
+                c = motor._constraint
+                set_rate(c, -float(speed))
+                set_force(c, float(torque))
+        else:
+            for motor, speed, torque in zip(self._motors, motor_speeds, max_torques):
+                motor.rate = -float(speed)
+                motor.max_force = float(torque)
         self._hull_hit = False
-        self._poses = None
+        self._states = None
         self._hull_probe_hit = None
         space, h = self._space, self._h
         for _ in range(self._substeps):
@@ -307,8 +358,9 @@ class PymunkWorld(PhysicsWorld):
             space.step(h)
 
     def _set_limit_bias(self, h: float) -> None:
-        """Box2D's limit correction: none within ``ANGULAR_SLOP`` of a limit (the limit still
-        stops the joint), the excess beyond it (at most ``MAX_ANGULAR_CORRECTION``) in one step.
+        """Box2D-like limit correction: none within ``ANGULAR_SLOP`` of a limit (the limit still
+        stops the joint), ``LIMIT_CORRECTION`` of the excess beyond it (at most
+        ``MAX_ANGULAR_CORRECTION``) per step.
 
         pymunk's ``RotaryLimitJoint`` is active only while its limit is exceeded, and pushes the
         joint back at a real velocity proportional to the excess; left to that, a walker resting
@@ -316,31 +368,34 @@ class PymunkWorld(PhysicsWorld):
         (the cap on that velocity) is set before each step from the excess: a negligible but
         non-zero speed inside the slop (keeping the limit active), the Box2D correction beyond.
         """
+        fast = self._fast_joints
+        if fast:
+            get_angle, set_max_bias = _lib.cpBodyGetAngle, _lib.cpConstraintSetMaxBias
         for entry in self._limits:
             limit, a, b, lower, upper, last = entry
-            d = b.angle - a.angle
+            d = get_angle(b._body) - get_angle(a._body) if fast else b.angle - a.angle
             excess = lower - d if d < lower else (d - upper if d > upper else 0.0)
             if excess <= ANGULAR_SLOP:
                 cap = _RESTING_BIAS
             else:
                 cap = LIMIT_CORRECTION * min(excess - ANGULAR_SLOP, MAX_ANGULAR_CORRECTION) / h
             if cap != last:
-                limit.max_bias = cap
+                if fast:
+                    set_max_bias(limit._constraint, cap)
+                else:
+                    limit.max_bias = cap
                 entry[5] = cap
 
     def hull_state(self) -> tuple[float, float, float, float, float, float]:
-        x, y, angle = self._all_poses()[self._hull_index]
-        hull = self._hull
-        vx, vy = hull.velocity
-        return (x, y, angle, vx, vy, hull.angular_velocity)
+        return self._all_states()[self._hull_index]
 
     def joint_states(self) -> list[float]:
-        poses = self._all_poses()
-        bodies = self._bodies
+        states = self._all_states()
         out = []
         for ia, ib in self._joint_bodies:
-            out.append(poses[ib][2] - poses[ia][2])
-            out.append(bodies[ib].angular_velocity - bodies[ia].angular_velocity)
+            sa, sb = states[ia], states[ib]
+            out.append(sb[2] - sa[2])
+            out.append(sb[5] - sa[5])
         return out
 
     def leg_contacts(self) -> list[bool]:
@@ -355,11 +410,24 @@ class PymunkWorld(PhysicsWorld):
             probe = self._hull_probe_hit = self._hull_sinks_in()
         return probe
 
+    def _static_top_near(self, x0: float, x1: float) -> float:
+        """The highest static point with x in ``[x0, x1]`` (a bound: whole obstacles count)."""
+        top = self._ground_top
+        lefts, reach_right, tops = self._obstacle_spans
+        i = bisect.bisect_left(reach_right, x0)  # every obstacle before i ends left of x0
+        while i < len(lefts) and lefts[i] <= x1:
+            top = max(top, tops[i])
+            i += 1
+        return top
+
     def _hull_sinks_in(self) -> bool:
         """Box2D's time-of-impact rule for the hull: whether, at the reported pose, the hull's
         polygon comes closer than ``TOI_DISTANCE`` to static geometry (Box2D stops it there and
         begins the contact within the step; pymunk would find it at the next step)."""
-        x, y, a = self._all_poses()[self._hull_index]
+        x, y, a = self._all_states()[self._hull_index][:3]
+        reach = self._hull_reach
+        if y - reach > self._static_top_near(x - reach, x + reach):
+            return False  # nothing static within reach of the hull: skip the query
         c, s = math.cos(a), math.sin(a)
         probe = self._hull_probe
         probe.update(pymunk.Transform(a=c, b=s, c=-s, d=c, tx=x, ty=y))
@@ -398,7 +466,7 @@ class PymunkWorld(PhysicsWorld):
 
     # -- rendering and tests ----------------------------------------------------------------
     def body_poses(self) -> np.ndarray:
-        return np.array(self._all_poses(), dtype=np.float64)
+        return np.array([st[:3] for st in self._all_states()], dtype=np.float64)
 
     def set_body_state(
         self,
@@ -409,7 +477,7 @@ class PymunkWorld(PhysicsWorld):
         angular_velocity: float | None = None,
     ) -> None:
         body = self._bodies[index]
-        x, y, a = self._all_poses()[index]
+        x, y, a = self._all_states()[index][:3]
         if position is not None:
             x, y = float(position[0]), float(position[1])
         if angle is not None:
@@ -430,7 +498,7 @@ class PymunkWorld(PhysicsWorld):
         body.velocity = (vx, vy)
         body.angular_velocity = w
         self._space.reindex_shapes_for_body(body)
-        self._poses = None
+        self._states = None
         self._hull_probe_hit = None
 
     def close(self) -> None:
