@@ -118,6 +118,31 @@ class _Region:
         if self.end - self.start > self.cap:
             self.start += 1
 
+    def add_many(self, tasks: np.ndarray, returns: np.ndarray) -> None:
+        """Same pairs as ``add`` one by one (the newest ``cap`` are kept)."""
+        k = tasks.shape[0]
+        if k == 0:
+            return
+        n = self.end - self.start
+        keep = min(n + k, self.cap)
+        old = keep - min(k, keep)  # existing pairs that stay
+        rows = self.tasks.shape[0]
+        if self.end + min(k, keep) > rows or old < n:
+            # rebuild compactly: the newest `old` existing pairs, then the new ones
+            size = min(self.limit, max(rows, keep + keep // 2, 32))
+            t_new = np.empty((size, self.tasks.shape[1]))
+            r_new = np.empty(size)
+            t_new[:old] = self.tasks[self.end - old : self.end]
+            r_new[:old] = self.returns[self.end - old : self.end]
+            t_new[old:keep] = tasks[k - (keep - old) :]
+            r_new[old:keep] = returns[k - (keep - old) :]
+            self.tasks, self.returns = t_new, r_new
+            self.start, self.end = 0, keep
+        else:
+            self.tasks[self.end : self.end + k] = tasks
+            self.returns[self.end : self.end + k] = returns
+            self.end += k
+
     def drop_oldest(self, n: int) -> None:
         self.start += n
 
@@ -300,6 +325,64 @@ class RIAC(Teacher):
                 j = pos.get(p)
                 if j is not None:
                     vec[j] = regs[p].alp
+
+    def _route(self, tasks: np.ndarray) -> list[tuple[int, np.ndarray]]:
+        """Every region with the (ascending) indices of the tasks that pass through it."""
+        regs = self._regions
+        out = []
+        stack = [(0, np.arange(tasks.shape[0]))]
+        while stack:
+            rid, idx = stack.pop()
+            out.append((rid, idx))
+            reg = regs[rid]
+            if reg.children is not None:
+                up = tasks[idx, reg.dim] >= reg.threshold
+                hi, lo = idx[up], idx[~up]
+                if lo.size:
+                    stack.append((reg.children[0], lo))
+                if hi.size:
+                    stack.append((reg.children[1], hi))
+        return out
+
+    def _update_many(self, tasks: np.ndarray, returns: np.ndarray) -> None:
+        """Vectorised between split attempts: the batch is routed through the tree, the pairs
+        up to the next leaf reaching ``max_region_size`` are appended in bulk, that leaf is
+        split (or flushed) exactly as :meth:`_update` would, and the rest is routed again."""
+        regs = self._regions
+        cap = self.max_region_size
+        n = tasks.shape[0]
+        touched: set[int] = set()
+        i = 0
+        n_regions = len(regs)
+        while i < n:
+            seg_t, seg_r = tasks[i:], returns[i:]
+            routes = self._route(seg_t)
+            last = seg_t.shape[0] - 1
+            trigger_leaf = -1
+            for rid, idx in routes:
+                if regs[rid].children is None:
+                    room = max(1, cap - regs[rid].size)
+                    if idx.size >= room and idx[room - 1] < last + (trigger_leaf < 0):
+                        last, trigger_leaf = int(idx[room - 1]), rid
+            for rid, idx in routes:
+                sel = idx[: np.searchsorted(idx, last, side="right")]
+                if sel.size:
+                    regs[rid].add_many(seg_t[sel], seg_r[sel])
+                    touched.add(rid)
+            self._count += last + 1
+            i += last + 1
+            if trigger_leaf >= 0:
+                self._split_or_flush(trigger_leaf)
+        for rid in touched:
+            regs[rid].alp = regs[rid].compute_alp()
+        if len(regs) != n_regions:
+            self._refresh_sampling_set()
+        else:
+            pos, vec = self._sample_pos, self._alp_vec
+            for rid in touched:
+                j = pos.get(rid)
+                if j is not None:
+                    vec[j] = regs[rid].alp
 
     # ------------------------------------------------------------------ sampling
     def _choose(self, u: np.ndarray | float) -> np.ndarray:

@@ -140,3 +140,37 @@ def test_leaves_only_sampling():
     snap = t.snapshot()
     assert snap["n_splits"] >= 1
     assert np.all(snap["probabilities"][~snap["leaf"]] == 0)
+
+
+@pytest.mark.parametrize("trial", range(6))
+def test_vectorised_update_many_equals_sequential_updates(trial):
+    """Random region sizes, minimum widths, dimensions and batch sizes (grids for ties):
+    the same regions, pairs, splits, flushes, generator and next tasks."""
+    from teacher_student_env.serialization import to_json
+
+    rng = np.random.default_rng(trial)
+    d = int(rng.integers(1, 4))
+    space = make_task_space([0] * d, [1] * d)
+    cap = int(rng.integers(4, 60))
+    kw = {
+        "max_region_size": cap,
+        "min_region_size": int(rng.integers(1, cap // 2 + 1)),
+        "min_region_fraction": float(rng.choice([0.0, 0.05, 1 / 6, 0.3])),
+    }
+    n = 1000
+    x = rng.random((n, d))
+    if trial % 2 == 0:
+        x = np.round(x * 4) / 4
+    r = np.where(x[:, 0] < 0.5, np.arange(n) / n, 0.3) + 0.01 * rng.random(n)
+    a, b = RIAC(space, seed=trial, **kw), RIAC(space, seed=trial, **kw)
+    for task, ret in zip(x, r):
+        a.update(task, ret)
+    i = 0
+    while i < n:
+        m = int(rng.integers(1, 400))
+        b.update_many(x[i : i + m], r[i : i + m])
+        i += m
+    assert a.snapshot()["n_splits"] + a.snapshot()["n_flushes"] > 5
+    assert to_json(a.state_dict()) == to_json(b.state_dict())
+    np.testing.assert_array_equal(a.snapshot()["probabilities"], b.snapshot()["probabilities"])
+    np.testing.assert_array_equal(a.sample_tasks(50), b.sample_tasks(50))
