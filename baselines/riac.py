@@ -26,7 +26,8 @@ Paper, Sec. 4.1 and Appendix B (after Baranes & Oudeyer 2009):
    restricts the choice to leaves.
 
 A task on a split threshold goes to the upper child (children are ``[low, t)`` and
-``[t, high]`` on the split dimension).
+``[t, high]`` on the split dimension). ``update_many`` is vectorised between split attempts
+and gives exactly the state of one-by-one updates.
 """
 
 from __future__ import annotations
