@@ -36,10 +36,23 @@ engines; the settings chosen to make the walkers behave as on Box2D are:
   anchor), a ``RotaryLimitJoint`` (``lower <= angle(b) - angle(a) <= upper``) and a
   ``SimpleMotor`` whose ``rate`` is minus the target speed (pymunk's motor drives
   ``omega(a) - omega(b)`` towards ``rate``) and whose ``max_force`` is the torque limit.
+- **Limit slop.** Box2D leaves a limit violation of up to :data:`ANGULAR_SLOP` (2 degrees)
+  uncorrected and removes the rest with position iterations that give the bodies no velocity;
+  pymunk pushes a violated limit back with a real velocity, which pumped a quadruped resting on
+  its knee limits out of its rest. Before every step each limit's correction speed is capped:
+  negligible within the slop, :data:`LIMIT_CORRECTION` of the excess per step beyond it.
+- **Time of impact.** Box2D stops a body that would sink into static geometry during a step and
+  begins its contact in that step; here the hull counts as touching when, at its reported pose,
+  it is within :data:`TOI_DISTANCE` of static geometry (so a fast hull impact ends the episode
+  at the same step as on Box2D).
 - **Contacts.** One ``Space.on_collision`` handler for static geometry against anything counts,
   per walker body, the static shapes it touches (``begin`` +1, ``separate`` -1) and latches hull
   contacts during a step; the ground polyline's collinear runs are merged into single segments
   (Box2D uses one chain shape: no seams to catch a foot on).
+
+On the hot path the backend calls the Chipmunk functions that pymunk's public API wraps (the
+segment query, the body getters, the motor and limit setters) where the pymunk build exposes
+them, and pymunk's public API otherwise; both give identical results.
 """
 
 from __future__ import annotations
