@@ -174,6 +174,31 @@ def test_fast_paths_equal_the_public_api_and_rays_ignore_shapes_around_the_origi
     env.close()
 
 
+def test_a_bent_ground_polyline_is_built_as_its_merged_runs():
+    """Descriptions with a non-flat ground work too: collinear edges merge, bends stay."""
+    import dataclasses
+
+    from teacher_student_env.envs.walkers.backend import WorldDescription
+    from teacher_student_env.envs.walkers.bodies import make_morphology
+    from teacher_student_env.envs.walkers.pymunk_backend import PymunkWorld, _merged_runs
+
+    flat = tracks.stump_track([0.0, 6.0], 0)
+    assert _merged_runs(flat.ground) == [(tuple(flat.ground[0]), tuple(flat.ground[-1]))]
+    ground = flat.ground.copy()
+    ground[100:, 1] += (ground[100:, 0] - ground[100, 0]) * 0.25  # a 1:4 ramp from x = 46.7
+    ground[150:, 1] = ground[150, 1]  # and a plateau
+    assert len(_merged_runs(ground)) == 3
+    track = dataclasses.replace(flat, ground=ground, obstacles=())
+    morph = make_morphology("default")
+    world = PymunkWorld(WorldDescription(track=track, morphology=morph, spawn=(4.0, 6.0)))
+    for x in (20.0, 50.0, 60.0, 80.0):
+        y = float(np.interp(x, ground[:, 0], ground[:, 1]))
+        (frac,) = world.cast_rays((x, y + 2.0), [(0.0, -4.0)])
+        assert frac == pytest.approx(0.5, abs=1e-9)
+    world.step([0.0] * 4, [0.0] * 4)
+    world.close()
+
+
 def test_set_body_state_is_reported_back_exactly():
     env = make("stump", walker="quadruped")
     env.reset(seed=0, options={"task": [1.0, 2.0]})

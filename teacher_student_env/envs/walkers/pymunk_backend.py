@@ -88,8 +88,10 @@ __all__ = [
     "COLLISION_BIAS",
     "COLLISION_SLOP",
     "ITERATIONS",
+    "LIMIT_CORRECTION",
     "MAX_ANGULAR_CORRECTION",
     "SKIN",
+    "SUBSTEPS",
     "TOI_DISTANCE",
     "PymunkWorld",
 ]
@@ -183,9 +185,13 @@ class PymunkWorld(PhysicsWorld):
         # static elasticity 1: the product with a walker part's restitution is that restitution,
         # i.e. Box2D's max(r, 0) for static geometry of restitution 0
         static_filter = pymunk.ShapeFilter(categories=CATEGORY_GROUND, mask=_ALL)
-        shapes: list[pymunk.Shape] = [
-            pymunk.Segment(static, a, b, 0.0) for a, b in _merged_runs(track.ground)
-        ]
+        runs = _merged_runs(track.ground)
+        shapes: list[pymunk.Shape] = []
+        for i, (a, b) in enumerate(runs):
+            segment = pymunk.Segment(static, a, b, 0.0)
+            if len(runs) > 1:  # a bent ground: tell Chipmunk the neighbours (no seams, as a chain)
+                segment.set_neighbors(runs[i - 1][0] if i else a, runs[i + 1][1] if i + 1 < len(runs) else b)
+            shapes.append(segment)
         shapes.extend(
             pymunk.Poly(static, [(float(x), float(y)) for x, y in ob.vertices.tolist()], radius=0.0)
             for ob in track.obstacles
