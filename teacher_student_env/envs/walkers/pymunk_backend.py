@@ -114,6 +114,9 @@ LIMIT_CORRECTION: float = 0.2
 #: the correction speed inside the slop, rad/s: negligible, but non-zero so that pymunk keeps the
 #: limit active
 _RESTING_BIAS = 1e-9
+#: pymunk's limits sit this far inside the description's (radians), so that a joint exactly at a
+#: limit (the knees at spawn) has it active, as Box2D's inclusive test does
+_LIMIT_INSET = 1e-9
 
 #: a hull whose polygon ends a step closer than this to static geometry touches it in that step,
 #: world units (Box2D's time-of-impact target, ``max(b2_linearSlop, 2 x b2_polygonRadius - 3 x
@@ -250,7 +253,10 @@ class PymunkWorld(PhysicsWorld):
         for spec in morph.joints:
             a, b = bodies[spec.body_a], bodies[spec.body_b]
             pivot = pymunk.PivotJoint(a, b, tuple(spec.anchor_a), tuple(spec.anchor_b))
-            limit = pymunk.RotaryLimitJoint(a, b, float(spec.lower), float(spec.upper))
+            # a hair inside the bounds: like Box2D, a joint exactly at a limit has it active
+            limit = pymunk.RotaryLimitJoint(
+                a, b, float(spec.lower) + _LIMIT_INSET, float(spec.upper) - _LIMIT_INSET
+            )
             limit.error_bias = 0.0  # the correction speed is set per step (see _set_limit_bias)
             motor = pymunk.SimpleMotor(a, b, 0.0)
             motor.max_force = 0.0
