@@ -1,22 +1,27 @@
-"""Training the RL teacher with torchrl: PPO (``ClipPPOLoss`` + ``GAE``) on batched toy students.
+"""Training the RL teacher with torchrl: PPO (``ClipPPOLoss`` + ``GAE``) on the vectorised toy
+teacher env.
 
-One training "group" is ``num_students`` toy students of one task dimension (``n_dims``
-relevant plus ``irrelevant_dims``) stepped together in numpy; every student draws a fresh toy
-space (cubes per dimension) and a budget (number of teacher steps) for each of its training
-episodes. Groups of several dimensions are trained in turn (one rollout each, round robin),
-all with the same dimension-agnostic :class:`~baselines.rl_teacher.WindowPolicy`.
+One training "group" is a :class:`~teacher_student_env.envs.vector_toy.VectorToyTeacherEnv`
+of ``num_students`` sub-envs of one task dimension (``n_dims`` relevant plus
+``irrelevant_dims``); every sub-env draws a fresh toy space (cubes per dimension, from the
+group's list) and a budget (log-uniform in ``budget_range``) at each of its resets. Groups of
+several dimensions are trained in turn (one rollout each, round robin), all with the same
+dimension-agnostic :class:`~baselines.rl_teacher.WindowPolicy`.
 
-Each rollout of ``rollout_len`` steps per student becomes a TensorDict of batch shape
-``(num_students, rollout_len)`` (keys ``tasks``, ``returns``, ``valid``, ``budget``, ``action``,
-``action_log_prob`` and their ``next`` entries), GAE computes advantages with the value network,
-and ``ClipPPOLoss`` is minimised for ``epochs`` passes over shuffled minibatches.
+Each rollout of ``rollout_len`` steps per sub-env becomes a TensorDict of batch shape
+``(num_students, rollout_len)`` (keys ``tasks``, ``returns``, ``valid``, ``budget`` parsed from
+the env's observation, ``action``, ``action_log_prob``, and the ``next`` entries with
+``reward``, ``done``, ``terminated``); torchrl's ``GAE`` computes advantages with the value
+network, and ``ClipPPOLoss`` is minimised for ``epochs`` passes over shuffled minibatches.
+The end of the budget is treated as terminal (the policy observes the budget fraction).
 
 The teacher's reward (``reward="zpd"``, the default) is 1 when the proposed task fell in the
-student's zone of proximal development (return strictly between the "locked" 0 and the
-"mastered" cap), 0 otherwise; ``reward="competence"`` is the change of the student's
-% mastered (in percentage points) after each step. See ``docs/rl_teacher.md``.
+student's zone of proximal development, i.e. in an unlocked cube that is not mastered yet
+(toy return in ``(0, 0.76]``), else 0; ``reward="competence"`` is the change of the student's
+% mastered after each step; ``reward="return"`` the toy return. See ``docs/rl_teacher.md``.
 
-The recipe is deterministic given ``seed`` (numpy generators and a forked torch generator).
+The recipe is deterministic given ``seed`` (numpy generators and a forked torch generator;
+one torch thread by default).
 """
 
 from __future__ import annotations
@@ -313,12 +318,16 @@ def evaluate_policy(
     num_students: int = 32,
     seed: int = 0,
     deterministic: bool = False,
+    hide_budget: bool = False,
+    window_used: int | None = None,
 ) -> dict[str, float]:
     """Play ``budget`` steps of ``num_students`` toy students (one space) with ``policy``.
 
     Returns the mean teacher reward per step (``"zpd"``: the fraction of proposed tasks that
     brought a cube closer to mastered) and the mean final % mastered / % unlocked. Sampling
-    noise comes from ``np.random.default_rng(seed)``.
+    noise comes from ``np.random.default_rng(seed)``. Ablations: ``hide_budget`` shows the
+    policy a budget fraction of 0 throughout; ``window_used=k`` marks all but the newest ``k``
+    window entries as missing.
     """
     rng = np.random.default_rng(seed)
     # budget + 1: no reset inside the evaluation (the last step is not the budget's end)
@@ -327,7 +336,15 @@ def evaluate_policy(
                              reward="zpd", rng=np.random.default_rng(seed), stagger=False)
     total = 0.0
     for _ in range(budget):
-        obs = _to_td(group.obs())
+        raw = group.obs()
+        if hide_budget:
+            raw["budget"][:] = 0.0
+        if window_used is not None:
+            cut = policy.window - int(window_used)
+            raw["tasks"][:, :cut] = 0.0
+            raw["returns"][:, :cut] = 0.0
+            raw["valid"][:, :cut] = 0.0
+        obs = _to_td(raw)
         with torch.no_grad():
             loc, scale = policy(obs["tasks"], obs["returns"], obs["valid"], obs["budget"])
         a = loc.double().numpy()
