@@ -49,7 +49,7 @@ def time_sac_student(args, seed: int, precision: str = "float32") -> tuple[float
 
     student = SACStudent(lambda: make_env(args.walker, args.backend), seed=seed,
                          random_steps=args.warmup, update_after=args.warmup, num_threads=1,
-                         precision=precision, **PAPER)
+                         precision=precision, device=args.device, **PAPER)
     teacher = make_teacher(student.task_space, seed)
 
     def episode() -> None:
@@ -81,7 +81,7 @@ def time_sb3(args, seed: int) -> tuple[float, float, int]:
         learning_starts=args.warmup, batch_size=PAPER["batch_size"], tau=1 - PAPER["polyak"],
         gamma=PAPER["gamma"], train_freq=(PAPER["update_every"], "step"), gradient_steps=1,
         ent_coef=PAPER["alpha"], policy_kwargs={"net_arch": list(PAPER["hidden_sizes"])},
-        seed=seed, device="cpu", verbose=0,
+        seed=seed, device=args.device, verbose=0,
     )
     marks: dict[str, float] = {}
 
@@ -108,6 +108,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--warmup", type=int, default=1000, help="random-action steps first (both)")
     p.add_argument("--window", type=int, default=2000, help="timed steps after the warm-up")
     p.add_argument("--rounds", type=int, default=2, help="alternating rounds per learner")
+    p.add_argument("--device", default="cpu", help="cpu or cuda (both learners)")
     p.add_argument("--bf16", action="store_true",
                    help="add a row for SACStudent(precision='bfloat16') (opt-in numerics)")
     args = p.parse_args(argv)
@@ -126,7 +127,7 @@ def main(argv: list[str] | None = None) -> None:
               + " steps per CPU second", flush=True)
     ref_cpu = statistics.median(x[0] for x in rows["stable-baselines3 SAC"])
     ref_wall = statistics.median(x[1] for x in rows["stable-baselines3 SAC"])
-    print(f"\nStump Tracks ({args.walker} walker, {args.backend}), ALP-GMM, paper SAC "
+    print(f"\nStump Tracks ({args.walker} walker, {args.backend}), ALP-GMM, device {args.device}, paper SAC "
           f"hyperparameters; warm-up {args.warmup} random steps, timed window {args.window} "
           f"steps, median of {args.rounds} round(s)\n")
     print("| learner | env steps / CPU s | ratio | env steps / wall s | ratio |")

@@ -259,7 +259,7 @@ class TorchRLStudent:
         self._gen.manual_seed(torch_seed)
         self._cuda_state: torch.Tensor | None = None
         if self.device.type == "cuda":
-            with torch.random.fork_rng(devices=[self.device]):
+            with torch.random.fork_rng(devices=[self.device]), torch.cuda.device(self.device):
                 torch.cuda.manual_seed(int(torch.randint(0, 2**62, (1,), generator=self._gen)))
                 self._cuda_state = torch.cuda.get_rng_state(self.device)
 
