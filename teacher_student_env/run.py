@@ -274,9 +274,8 @@ class _Progress:
             return
         ev = "-" if last_eval is None else f"{last_eval:.1f}%"
         if self.bar is not None:
-            self.bar.n = min(steps, self.total)
             self.bar.set_postfix(episodes=episodes, mastered=ev, refresh=False)
-            self.bar.refresh()
+            self.bar.update(max(0, min(steps, self.total) - self.bar.n))  # tqdm computes the speed
             return
         now = time.perf_counter()
         if now - self.last_print < 2.0 and steps < self.total:
