@@ -116,16 +116,20 @@ def check_task(task: Any, space: spaces.Box, name: str = "task") -> np.ndarray:
     Tasks must be finite and inside ``[low, high]`` (a relative tolerance of 1e-12 of the
     range is accepted and clipped away, so that affine round trips do not fail).
     """
+    # Fast path (the hot path of every teacher update): a float64 array of the right shape
+    # inside the (finite) bounds. NaN and inf fail a comparison and take the full checks.
+    if (
+        type(task) is np.ndarray
+        and task.dtype == np.float64
+        and task.shape == space.shape
+        and (task >= space.low).all()
+        and (task <= space.high).all()
+    ):
+        return task.copy()
     try:
-        arr = np.array(task, dtype=np.float64)
+        arr = np.asarray(task, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be an array of numbers; got {task!r}") from None
-    low, high = space.low, space.high
-    # Fast path (the hot path of every teacher update): right shape, finite, inside the box.
-    # NaN fails both comparisons, so it falls through to the checks below.
-    if arr.shape == space.shape and bool(np.all(arr >= low)) and bool(np.all(arr <= high)):
-        if np.isfinite(arr).all():
-            return arr
     if arr.shape != space.shape:
         raise ValueError(f"{name} must have shape {space.shape}; got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):

@@ -132,25 +132,6 @@ class Teacher:
         task = np.asarray(self._sample(), dtype=np.float64)
         return np.minimum(np.maximum(task, self.task_space.low), self.task_space.high)
 
-    def _checked_task(self, task: Any) -> np.ndarray:
-        """:func:`check_task` with a fast path for a float64 array of the right shape that is
-        inside the bounds (same tolerance, same result, same errors)."""
-        cache = self.__dict__.get("_task_check_cache")
-        space = self.task_space
-        if cache is None or cache[0] is not space:
-            tol = 1e-12 * np.maximum(space.high - space.low, 1.0)
-            cache = (space, space.shape, space.low - tol, space.high + tol)
-            self._task_check_cache = cache
-        if (
-            type(task) is np.ndarray
-            and task.dtype == np.float64
-            and task.shape == cache[1]
-            and (task >= cache[2]).all()
-            and (task <= cache[3]).all()
-        ):
-            return np.minimum(np.maximum(task, space.low), space.high)
-        return check_task(task, space, "task")
-
     def sample_tasks(self, n: int) -> np.ndarray:
         """Propose ``n`` tasks from the current distribution, shape ``(n, d)``.
 
@@ -177,7 +158,7 @@ class Teacher:
 
     def update(self, task: Any, episodic_return: float) -> None:
         """Learn from the return a student obtained on ``task`` (raw, before scaling)."""
-        task_a = self._checked_task(task)
+        task_a = check_task(task, self.task_space, "task")
         r = check_return(episodic_return, "episodic_return")
         self._update(task_a, float(self.scale_return(r)))
         self.n_updates += 1
