@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import logging
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -398,7 +399,21 @@ class TorchRLStudent:
             batch_size=[n],
         )
         self._n_pend = 0
-        self.replay_buffer.extend(td.to(self.device))
+        self._extend(td.to(self.device))
+
+    def _extend(self, td: TensorDict) -> None:
+        storage = getattr(self.replay_buffer, "storage", None)
+        if getattr(storage, "initialized", True):
+            self.replay_buffer.extend(td)
+            return
+        # torchrl logs an INFO line when a lazy storage allocates; keep the first write quiet
+        log = logging.getLogger("torchrl")
+        level = log.level
+        log.setLevel(max(level, logging.WARNING))
+        try:
+            self.replay_buffer.extend(td)
+        finally:
+            log.setLevel(level)
 
     def n_stored(self) -> int:
         """Transitions stored (replay buffer plus not yet flushed)."""
@@ -642,8 +657,7 @@ class TorchRLStudent:
                 for p in parts[:-1]:
                     node = node.setdefault(p, {})
                 node[parts[-1]] = value
-            td = TensorDict(tree, batch_size=[n]).to(self.device)
-            rb.extend(td)
+            self._extend(TensorDict(tree, batch_size=[n]).to(self.device))
         rb.writer.load_state_dict(buf["writer"])
 
     def __repr__(self) -> str:
