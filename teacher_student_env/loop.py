@@ -40,7 +40,7 @@ Teacher rewards
     returns (n,)``, no learning) and the reward is the change of the metric since the last
     measurement (the first one is taken at :meth:`CTSLoop.reset`); other episodes get 0.
     ``competence_metric="mean_return"`` (scaled mean return) or ``"percent_mastered"``
-    (percent of probe returns ``>= mastered_threshold``, raw returns).
+    (percent of probe returns ``> mastered_threshold``, raw returns).
 a callable ``fn(task, episodic_return, loop) -> float``
     called after the pair is recorded (it is ``loop.tasks[-1]``, ``loop.returns[-1]``; raw
     task, raw return).
@@ -131,7 +131,7 @@ class CTSLoop:
     competence_metric:
         ``"mean_return"`` or ``"percent_mastered"``.
     mastered_threshold:
-        Raw return at or above which a probe task counts as mastered (required for
+        Raw return above which a probe task counts as mastered (required for
         ``"percent_mastered"``).
     seed:
         Seed for drawing the probe tasks.
@@ -241,7 +241,7 @@ class CTSLoop:
                 f"got shape {returns.shape}"
             )
         if self.competence_metric == "percent_mastered":
-            return float(100.0 * np.mean(returns >= self.mastered_threshold))
+            return float(100.0 * np.mean(returns > self.mastered_threshold))
         return float(np.mean([self.scale(r) for r in returns]))
 
     # ------------------------------------------------------------------ budget

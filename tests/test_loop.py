@@ -78,7 +78,7 @@ def test_competence_reward_measures_change_every_k_episodes():
                        probe_tasks=np.ones((4, 2)), probe_every=1,
                        competence_metric="percent_mastered", mastered_threshold=2)
     mastered.reset()
-    assert mastered.competence == 50.0
+    assert mastered.competence == 25.0  # returns 0, 1, 2, 3: only 3 is above 2
 
 
 def test_custom_reward_callable_sees_recorded_pair():

@@ -10,7 +10,7 @@ A *parametric env* is a ``gymnasium.Env`` with
   has no ``"task"``), the env draws one uniformly from its own ``np_random``, so that
   gymnasium's determinism checks pass;
 * the task of the current episode in ``info["task"]`` (from ``reset``) and as ``env.task``;
-* optionally ``mastered_threshold``: an episodic return at or above which the task counts as
+* optionally ``mastered_threshold``: an episodic return above which the task counts as
   mastered (230 for the walkers); the env then reports ``info["mastered"]`` at the last step
   of each episode.
 
@@ -88,7 +88,7 @@ class ParametricEnv(gym.Env):
     """
 
     task_space: spaces.Box
-    #: Episodic return at or above which a task counts as mastered (None: no such notion).
+    #: Episodic return above which a task counts as mastered (None: no such notion).
     mastered_threshold: float | None = None
 
     task: np.ndarray | None = None

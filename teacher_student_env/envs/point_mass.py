@@ -25,8 +25,8 @@ drag (1/s), fraction of the episode elapsed in [0, 1].
 Reward per step (dense, shaped): ``10 * (d_prev - d) / max(d_0, 1)`` (progress towards the
 goal; sums to about 10 on arrival), ``+ 1`` while inside the goal disc (radius
 ``goal_radius``), ``- 0.05 * |a|^2`` (effort). Episodes last ``max_episode_steps`` (100)
-steps and end by truncation only. A task counts as mastered when the episodic return is at
-least :attr:`PointMassReachEnv.mastered_threshold` (50: in the goal for about half of the
+steps and end by truncation only. A task counts as mastered when the episodic return is
+above :attr:`PointMassReachEnv.mastered_threshold` (50: in the goal for about half of the
 episode); the last step's ``info["mastered"]`` says so.
 """
 
@@ -176,7 +176,7 @@ class PointMassReachEnv(ParametricEnv):
         info: dict[str, Any] = {"distance": self._dist, "in_goal": in_goal}
         if truncated:
             info["episode_return"] = self._return
-            info["mastered"] = bool(self._return >= self.mastered_threshold)
+            info["mastered"] = bool(self._return > self.mastered_threshold)
         return self._obs(), float(reward), False, truncated, info
 
     def render(self) -> np.ndarray | None:
