@@ -99,10 +99,16 @@ class WindowPolicy(nn.Module):
     proposed point is the sample clipped to [-1, 1]^d.
     """
 
-    def __init__(self, window: int = 16, hidden: int = 64, min_scale: float = 1e-3) -> None:
+    def __init__(
+        self, window: int = 16, hidden: int = 64, min_scale: float = 1e-3,
+        max_scale: float | None = None,
+    ) -> None:
         super().__init__()
         self.window = int(window)
         self.min_scale = float(min_scale)
+        self.max_scale = None if max_scale is None else float(max_scale)
+        if self.max_scale is not None and not self.max_scale > self.min_scale:
+            raise ValueError(f"max_scale must be above min_scale={min_scale}; got {max_scale}")
         self.encoder = _DimEncoder(window, hidden)
         # attention logits per window entry from (return, valid, age) and the pooled context
         # (split first layer: the context part is computed once per sample, not per entry)
@@ -131,7 +137,11 @@ class WindowPolicy(nn.Module):
             torch.cat([e, pooled.unsqueeze(-2).expand(*pooled.shape[:-1], d, -1)], dim=-1)
         )
         loc = mix + out[..., 0]
-        scale = nn.functional.softplus(out[..., 1] - 1.0) + self.min_scale
+        if self.max_scale is None:  # unbounded (the first checkpoints)
+            scale = nn.functional.softplus(out[..., 1] - 1.0) + self.min_scale
+        else:  # bounded: an entropy bonus cannot blow it up where nothing is left to learn
+            span = self.max_scale - self.min_scale
+            scale = self.min_scale + span * torch.sigmoid(out[..., 1] - 0.75)
         return loc, scale
 
 
@@ -193,7 +203,8 @@ def save_checkpoint(path: str | Path, policy: WindowPolicy, config: dict[str, An
     path.parent.mkdir(parents=True, exist_ok=True)
     cfg = dict(config)
     cfg.update({"format": CONFIG_FORMAT, "window": policy.window,
-                "hidden": policy.encoder.hidden, "min_scale": policy.min_scale})
+                "hidden": policy.encoder.hidden, "min_scale": policy.min_scale,
+                "max_scale": policy.max_scale})
     state = {k: v.detach().clone().contiguous() for k, v in policy.state_dict().items()}
     tmp = path.with_suffix(".pt.tmp")
     torch.save(state, tmp)
@@ -215,7 +226,8 @@ def load_checkpoint(path: str | Path | None = None) -> tuple[WindowPolicy, dict[
     cfg = json.loads(cfg_path.read_text())
     if cfg.get("format") != CONFIG_FORMAT:
         raise ValueError(f"{cfg_path}: config format {cfg.get('format')!r} is not {CONFIG_FORMAT}")
-    policy = WindowPolicy(window=cfg["window"], hidden=cfg["hidden"], min_scale=cfg["min_scale"])
+    policy = WindowPolicy(window=cfg["window"], hidden=cfg["hidden"], min_scale=cfg["min_scale"],
+                          max_scale=cfg.get("max_scale"))
     state = torch.load(path, map_location="cpu", weights_only=True)
     try:
         policy.load_state_dict(state)

@@ -191,6 +191,7 @@ def train_rl_teacher(
     budget_range: tuple[int, int] = (1000, 20000),
     window: int = 16,
     hidden: int = 64,
+    max_scale: float | None = 1.0,
     reward: str = "zpd",
     rollout_len: int = 32,
     epochs: int = 2,
@@ -199,7 +200,7 @@ def train_rl_teacher(
     gamma: float = 0.98,
     lmbda: float = 0.95,
     clip_epsilon: float = 0.2,
-    entropy_coeff: float = 1e-2,
+    entropy_coeff: float = 5e-3,
     max_grad_norm: float = 1.0,
     num_threads: int = 1,
     checkpoint: str | None = None,
@@ -220,6 +221,7 @@ def train_rl_teacher(
     config = {
         "seed": seed, "total_steps": total_steps, "num_students": num_students,
         "budget_range": list(budget_range), "window": window, "hidden": hidden,
+        "max_scale": max_scale,
         "reward": reward, "rollout_len": rollout_len, "epochs": epochs,
         "minibatch_size": minibatch_size, "lr": lr, "gamma": gamma, "lmbda": lmbda,
         "clip_epsilon": clip_epsilon, "entropy_coeff": entropy_coeff,
@@ -228,7 +230,7 @@ def train_rl_teacher(
     rng = np.random.default_rng(seed)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
-        policy = WindowPolicy(window=window, hidden=hidden)
+        policy = WindowPolicy(window=window, hidden=hidden, max_scale=max_scale)
         value = WindowValue(window=window, hidden=hidden)
         actor, critic = make_actor(policy), make_critic(value)
         envs = [

@@ -76,16 +76,19 @@ def evaluate(teachers: Sequence[str], configs: Sequence[ToyConfig], seeds: Seque
 def table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
           configs: Sequence[ToyConfig]) -> str:
     """Median final % mastered / % unlocked per (config, teacher) and ratios vs Random."""
-    def final(t: str, c: ToyConfig, key: str) -> list[float]:
+    def _finals(t: str, c: ToyConfig) -> list[dict[str, Any]]:
         by_seed: dict[int, dict[str, Any]] = {}
         for r in records:
             latest = r["episode"] >= by_seed.get(r["seed"], {"episode": -1})["episode"]
             if r["teacher"] == t and r["config"] == asdict(c) and latest:
                 by_seed[r["seed"]] = r
-        return [v[key] for v in by_seed.values()]
+        return list(by_seed.values())
+
+    def final(t: str, c: ToyConfig, key: str) -> list[float]:
+        return [r[key] for r in _finals(t, c)]
 
     head = ["space", "episodes", "teacher", "seeds", "%mastered", "%unlocked", "vs random",
-            "eps/s"]
+            "eps/CPU-s"]
     rows = []
     for c in configs:
         ref = np.median(final("random", c, "percent_mastered") or [np.nan])
@@ -94,14 +97,14 @@ def table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
             if not m:
                 continue
             u = final(t, c, "percent_unlocked")
-            secs = final(t, c, "total_seconds")
+            cpu = [r.get("cpu_seconds", r["total_seconds"]) for r in _finals(t, c)]
             med = float(np.median(m))
             ratio = "-" if not np.isfinite(ref) else ("inf" if ref == 0 and med > 0 else
                                                       f"{med / ref:.2f}x" if ref > 0 else "-")
             irr = f"+{c.irrelevant_dims}irr" if c.irrelevant_dims else ""
             rows.append([f"{c.n_dims}-D {c.cubes_per_dim}c{irr}", f"{c.episodes:,}", t,
                          str(len(m)), f"{med:.1f}", f"{np.median(u):.1f}", ratio,
-                         f"{c.episodes / max(np.median(secs), 1e-9):,.0f}"])
+                         f"{c.episodes / max(np.median(cpu), 1e-9):,.0f}"])
     widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
     lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths))]
     lines += ["  ".join(x.rjust(w) for x, w in zip(r, widths)) for r in rows]
@@ -115,6 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="teacher steps of PPO training (0: evaluate --checkpoint only)")
     p.add_argument("--train-seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1, help="torch threads during training")
+    p.add_argument("--window", type=int, default=None,
+                   help="observation window H (default: train_rl_teacher's)")
     p.add_argument("--checkpoint", default=None,
                    help="where training writes the checkpoint / which one to evaluate "
                         "(default: train to /tmp/rl_teacher_bench.pt; evaluate the shipped one)")
@@ -122,21 +127,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--out", type=Path, default=None, help="write records.jsonl and train.json here")
+    p.add_argument("--from-records", type=Path, default=None,
+                   help="only print the table of a records.jsonl written by an earlier run")
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> str:
     args = build_parser().parse_args(argv)
     teachers = [t.strip() for t in args.teachers.split(",") if t.strip()]
+    if args.from_records is not None:
+        with open(args.from_records) as fh:
+            text = table([json.loads(line) for line in fh], teachers, HELD_OUT)
+        print(text)
+        return text
     checkpoint = args.checkpoint
     if args.train_steps > 0:
         from baselines.rl_teacher_training import train_rl_teacher
 
         checkpoint = checkpoint or "/tmp/rl_teacher_bench.pt"
         t0 = time.perf_counter()
+        extra = {} if args.window is None else {"window": args.window}
         _, summary = train_rl_teacher(seed=args.train_seed, total_steps=args.train_steps,
                                       num_threads=args.threads, checkpoint=checkpoint,
-                                      log=lambda s: print(s, flush=True))
+                                      log=lambda s: print(s, flush=True), **extra)
         print(f"trained {args.train_steps:,} teacher steps in {time.perf_counter() - t0:.0f} s "
               f"-> {checkpoint}", flush=True)
         if args.out is not None:
