@@ -272,8 +272,14 @@ def pairwise_table(rs: ResultSet, config_id: str) -> list[dict[str, Any]]:
     return rows
 
 
-def toy_median_table(rs: ResultSet, checkpoints: Sequence[float] = (0.25, 0.5, 1.0)) -> list[dict[str, Any]]:
-    """Median metric over seeds per condition at fractions of the budget (Appendix A)."""
+def toy_median_table(
+    rs: ResultSet,
+    checkpoints: Sequence[float] = (0.1, 0.25, 0.5, 1.0),
+    levels: Sequence[float] = (50.0, 100.0),
+) -> list[dict[str, Any]]:
+    """Median metric over seeds per condition at fractions of the budget, and the first
+    evaluation at which the median curve reaches each of ``levels`` (Appendix A: "reaching a
+    100% median performance after 52k episodes"); ``"-"`` when it never does."""
     rows = []
     for cid in rs.config_ids:
         for t in rs.teachers:
@@ -281,12 +287,16 @@ def toy_median_table(rs: ResultSet, checkpoints: Sequence[float] = (0.25, 0.5, 1
             if not runs:
                 continue
             x, Y = aligned_curves(runs)
+            med = np.median(Y, axis=0)
             row: dict[str, Any] = {"config": cid, "teacher": t, "n": len(runs)}
             for f in checkpoints:
                 target = f * x[-1]
                 j = int(np.searchsorted(x, target - 1e-9))
                 j = min(j, len(x) - 1)
-                row[f"median@{int(x[j])}"] = float(np.median(Y[:, j]))
+                row[f"median@{int(x[j])}"] = float(med[j])
+            for level in levels:
+                hit = np.flatnonzero(med >= level - 1e-9)
+                row[f"median reaches {level:g}% at"] = int(x[hit[0]]) if hit.size else "-"
             rows.append(row)
     return rows
 
