@@ -1,8 +1,8 @@
 """``make demo``: a miniature of the paper's main study in a few minutes on two cores.
 
-1. A slice of the toy-space grid (Appendix A): the reference space, +10 irrelevant dimensions
-   and 20 cubes per dimension, the four LP/Random teachers, 3 seeds, 20,000 episodes each
-   (``tse bench toy_space --scale 0.2 --seeds 3 --configs reference,irrelevant-10,cubes-20``).
+1. A slice of the toy-space grid (Appendix A): the reference space and 20 cubes per
+   dimension, the paper's four toy-space teachers, 3 seeds, 20,000 episodes each
+   (``tse bench toy_space --scale 0.2 --seeds 3 --configs reference,cubes-20``).
 2. A short Stump Tracks run: ALP-GMM and Random with the paper's SAC student on the default
    walker, one seed, a few thousand environment steps (far too few to master a track: the
    paper's students start progressing after about a million steps; this shows the pipeline,
@@ -23,7 +23,7 @@ from typing import Any
 __all__ = ["TOY_SLICE", "run_demo"]
 
 #: The toy-space slice of the demo: (config ids, scale, seeds).
-TOY_SLICE = (("reference", "irrelevant-10", "cubes-20"), 0.2, 3)
+TOY_SLICE = (("reference", "cubes-20"), 0.2, 3)
 
 
 def run_demo(
