@@ -120,6 +120,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=1, help="torch threads during training")
     p.add_argument("--window", type=int, default=None,
                    help="observation window H (default: train_rl_teacher's)")
+    p.add_argument("--entropy-coeff", type=float, default=None,
+                   help="PPO entropy bonus (default: train_rl_teacher's)")
+    p.add_argument("--max-scale", default=None,
+                   help="bound of the policy's scale, or 'none' (default: train_rl_teacher's)")
     p.add_argument("--checkpoint", default=None,
                    help="where training writes the checkpoint / which one to evaluate "
                         "(default: train to /tmp/rl_teacher_bench.pt; evaluate the shipped one)")
@@ -146,7 +150,13 @@ def main(argv: Sequence[str] | None = None) -> str:
 
         checkpoint = checkpoint or "/tmp/rl_teacher_bench.pt"
         t0 = time.perf_counter()
-        extra = {} if args.window is None else {"window": args.window}
+        extra: dict[str, Any] = {}
+        if args.window is not None:
+            extra["window"] = args.window
+        if args.entropy_coeff is not None:
+            extra["entropy_coeff"] = args.entropy_coeff
+        if args.max_scale is not None:
+            extra["max_scale"] = None if args.max_scale.lower() == "none" else float(args.max_scale)
         _, summary = train_rl_teacher(seed=args.train_seed, total_steps=args.train_steps,
                                       num_threads=args.threads, checkpoint=checkpoint,
                                       log=lambda s: print(s, flush=True), **extra)

@@ -190,3 +190,18 @@ def test_teacher_contract_with_the_default_checkpoint():
     check_batched(make, 100, [1, 9, 10, 55, 25])
     check_bad_inputs(make, 30, other=lambda space, seed=None: baselines.make("random", space, seed=seed),
                      truncate=("tasks", "returns"))
+
+
+def test_bounded_scale_option():
+    import torch
+
+    policy = WindowPolicy(window=4, hidden=16, max_scale=0.5)
+    with torch.no_grad():
+        for shift in (-50.0, 0.0, 50.0):
+            for p in policy.head[-1].parameters():
+                p.fill_(shift)
+            _, scale = policy(torch.rand(5, 4, 3) * 2 - 1, torch.rand(5, 4), torch.ones(5, 4),
+                              torch.rand(5, 1))
+            assert torch.all(scale >= policy.min_scale) and torch.all(scale <= 0.5)
+    with pytest.raises(ValueError, match="max_scale"):
+        WindowPolicy(window=4, hidden=16, max_scale=1e-4)
