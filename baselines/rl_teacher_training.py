@@ -93,6 +93,7 @@ class ToyTrainingGroup:
         reward: str,
         rng: np.random.Generator,
         stagger: bool = True,
+        mirror: bool = False,
     ) -> None:
         from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
 
@@ -110,6 +111,8 @@ class ToyTrainingGroup:
             budget=self.budget_range, teacher_reward="return", history=self.window,
             clip_actions=True, autoreset_mode="disabled",
         )
+        self.mirror = bool(mirror)
+        self.flip = np.ones((self.B, self.d))
         cubes, budgets = self._draw()
         if stagger:
             budgets = np.maximum(1, (budgets * self.rng.uniform(0.1, 1.0, self.B)).astype(np.int64))
@@ -125,17 +128,26 @@ class ToyTrainingGroup:
         """The env's :class:`~teacher_student_env.toy.VectorToyStudent`."""
         return self.env.students
 
-    def _draw(self) -> tuple[np.ndarray, np.ndarray]:
+    def _draw(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        if self.mirror:  # each sub-env sees its toy space mirrored along random dimensions
+            signs = self.rng.choice(np.array([-1.0, 1.0]), (self.B, self.d))
+            if rows is None:
+                self.flip = signs
+            else:
+                self.flip[rows] = signs[rows]
         lo, hi = self.budget_range
         budgets = np.exp(self.rng.uniform(math.log(lo), math.log(hi), self.B)).astype(np.int64)
         return self.rng.choice(self.cubes_choices, self.B), np.clip(budgets, lo, hi)
 
     def obs(self) -> dict[str, np.ndarray]:
         t, r, v, b = parse_observation(self._obs, self.d, self.window)
+        if self.mirror:
+            t = (t * self.flip[:, None, :]).astype(np.float32)
         return {"tasks": t, "returns": r, "valid": v, "budget": b}
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        obs, _, _, trunc, info = self.env.step(np.asarray(actions, dtype=np.float64))
+        a = np.asarray(actions, dtype=np.float64)
+        obs, _, _, trunc, info = self.env.step(a * self.flip if self.mirror else a)
         ret = np.asarray(info["episode_return"], dtype=np.float64)
         mastered = np.asarray(info["percent_mastered"], dtype=np.float64)
         if self.reward == "zpd":
@@ -152,7 +164,7 @@ class ToyTrainingGroup:
             for i in np.flatnonzero(done):
                 self.finished.append((float(self.episode_return[i]), float(mastered[i]),
                                       int(budgets[i])))
-            cubes, new_budgets = self._draw()
+            cubes, new_budgets = self._draw(np.flatnonzero(done))
             obs, info = self.env.reset(options={"reset_mask": done, "cubes_per_dim": cubes,
                                                 "budget": new_budgets})
             self.episode_return[done] = 0.0
@@ -193,6 +205,7 @@ def train_rl_teacher(
     hidden: int = 64,
     max_scale: float | None = None,
     reward: str = "zpd",
+    mirror: bool = False,
     rollout_len: int = 32,
     epochs: int = 2,
     minibatch_size: int = 4096,
@@ -222,7 +235,7 @@ def train_rl_teacher(
         "seed": seed, "total_steps": total_steps, "num_students": num_students,
         "budget_range": list(budget_range), "window": window, "hidden": hidden,
         "max_scale": max_scale,
-        "reward": reward, "rollout_len": rollout_len, "epochs": epochs,
+        "reward": reward, "mirror": mirror, "rollout_len": rollout_len, "epochs": epochs,
         "minibatch_size": minibatch_size, "lr": lr, "gamma": gamma, "lmbda": lmbda,
         "clip_epsilon": clip_epsilon, "entropy_coeff": entropy_coeff,
         "groups": [[n, i, list(c)] for n, i, c in groups],
@@ -235,7 +248,8 @@ def train_rl_teacher(
         actor, critic = make_actor(policy), make_critic(value)
         envs = [
             ToyTrainingGroup(num_students, n, irr, cubes, window=window, budget_range=budget_range,
-                             reward=reward, rng=np.random.default_rng(rng.integers(2**63)))
+                             reward=reward, rng=np.random.default_rng(rng.integers(2**63)),
+                             mirror=mirror)
             for n, irr, cubes in groups
         ]
         adv = GAE(gamma=gamma, lmbda=lmbda, value_network=critic, average_gae=False)

@@ -205,3 +205,17 @@ def test_bounded_scale_option():
             assert torch.all(scale >= policy.min_scale) and torch.all(scale <= 0.5)
     with pytest.raises(ValueError, match="max_scale"):
         WindowPolicy(window=4, hidden=16, max_scale=1e-4)
+
+
+def test_mirrored_training_spaces_show_the_teacher_its_own_frame():
+    from baselines.rl_teacher_training import ToyTrainingGroup
+
+    g = ToyTrainingGroup(6, 2, 1, (4,), window=4, budget_range=(50, 50), reward="zpd",
+                         rng=np.random.default_rng(0), mirror=True, stagger=False)
+    assert set(np.unique(g.flip)) <= {-1.0, 1.0} and np.any(g.flip < 0)
+    a = np.tile([-0.95, -0.95, 0.3], (6, 1))  # the teacher's low corner
+    rew, _ = g.step(a)
+    np.testing.assert_allclose(g.obs()["tasks"][:, -1], a, atol=1e-6)  # its own action back
+    # the student played the mirrored task: only sub-envs not mirrored on x0, x1 got reward
+    plain = np.all(g.flip[:, :2] > 0, axis=1)
+    np.testing.assert_array_equal(rew > 0, plain)
