@@ -1,12 +1,14 @@
-"""``make demo``: the toy-space benchmark at a small size (well under a minute on 2 cores).
+"""``make demo``: a miniature of the paper's main study (a few minutes on 2 cores).
 
-All five baseline teachers on the paper's reference toy space (2-D, 10 cubes per dimension),
-3 seeds, 10,000 episodes each, through the faithful per-episode loop. Prints the benchmark's
-table (median % unlocked, episodes per second against the original implementation) and
-writes the Appendix-A style figure and the JSON-lines records to ``demo_out/``.
+A slice of the toy-space grid of Appendix A and a short Stump Tracks run with the SAC student,
+through the benchmark suite (``tse bench`` / ``tse plot``); see
+:mod:`teacher_student_env.experiments.demo`. Prints the tables and writes the figures to
+``demo_out/toy`` and ``demo_out/stump_tracks``.
 
-Extra arguments are passed on to :mod:`benchmarks.toy_space`, e.g.
-``python -m benchmarks.demo --episodes 20000 --seeds 5``.
+``python -m benchmarks.demo --toy-benchmark [flags]`` runs the earlier demo instead: all five
+baseline teachers on the reference toy space, 3 seeds, 10,000 episodes each, through the
+faithful per-episode loop, with the toy benchmark's speed table (flags are passed on to
+:mod:`benchmarks.toy_space`, e.g. ``--episodes 20000 --seeds 5``).
 """
 
 from __future__ import annotations
@@ -31,7 +33,12 @@ DEMO_ARGS = [
 
 def main(argv: Sequence[str] | None = None) -> None:
     extra = list(sys.argv[1:] if argv is None else argv)
-    toy_space.main(DEMO_ARGS + extra)  # later flags override the demo's
+    if extra[:1] == ["--toy-benchmark"]:
+        toy_space.main(DEMO_ARGS + extra[1:])  # later flags override the demo's
+        return
+    from teacher_student_env.experiments.demo import run_demo
+
+    run_demo("demo_out")
 
 
 if __name__ == "__main__":

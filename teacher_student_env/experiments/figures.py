@@ -122,6 +122,8 @@ def plot_toy_medians(rs: ResultSet, path: str | Path) -> Path:
     groups: dict[str, list[str]] = {}
     for cid in cids:
         groups.setdefault(rs.group_of(cid), []).append(cid)
+    if max(len(v) for v in groups.values()) == 1:  # one config per group: a single row
+        groups = {"": [m for v in groups.values() for m in v]}
     n_rows = len(groups)
     n_cols = max(len(v) for v in groups.values())
     fig, axes = plt.subplots(n_rows, n_cols, figsize=(4.4 * n_cols, 3.5 * n_rows), squeeze=False)
@@ -141,7 +143,7 @@ def plot_toy_medians(rs: ResultSet, path: str | Path) -> Path:
                 for row in Y:
                     ax.plot(x, row, color=col, alpha=0.15, linewidth=0.7)
                 ax.plot(x, np.median(Y, axis=0), color=col, linewidth=2.2, label=f"{t} (n={len(runs)})")
-            ax.set_title(cid if group == cid else f"{group}: {cid}", fontsize=9)
+            ax.set_title(cid if group in ("", cid) else f"{group}: {cid}", fontsize=9)
             ax.set_xlabel(_xlabel(rs))
             _eng(ax)
             ax.set_ylim(0, 100)
