@@ -112,6 +112,31 @@ def table(records: Sequence[dict[str, Any]], teachers: Sequence[str],
     return "\n".join(lines)
 
 
+def mirrored_check(teachers: Sequence[str], seeds: Sequence[int], *, checkpoint: str | None,
+                   episodes: int = 20000) -> str:
+    """Median % mastered on the 2-D/10-cube space as is and mirrored (the student plays
+    ``1 - p``, so learning starts at the high corner): does a teacher rely on the corner?"""
+    from teacher_student_env.toy import ToyStudent
+
+    lines = [("   teacher    normal  mirrored   (2-D, 10 cubes, "
+              f"{episodes:,} episodes, median % mastered over seeds {list(seeds)})")]
+    for name in teachers:
+        cols = []
+        for mirrored in (False, True):
+            scores = []
+            for seed in seeds:
+                student = ToyStudent(2, 10)
+                teacher = rl_factory(name, student.task_space, seed, checkpoint=checkpoint,
+                                     budget=episodes)
+                for _ in range(episodes):
+                    task = teacher.sample_task()
+                    teacher.update(task, student.run_episode(1.0 - task if mirrored else task))
+                scores.append(student.percent_mastered())
+            cols.append(f"{np.median(scores):8.1f}")
+        lines.append(f"{name:>10}  " + "  ".join(cols))
+    return "\n".join(lines)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--train-steps", type=int, default=10_000_000,
@@ -131,6 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--out", type=Path, default=None, help="write records.jsonl and train.json here")
+    p.add_argument("--mirrored-check", action="store_true",
+                   help="only compare the teachers on the 2-D/10-cube space and its mirror image")
     p.add_argument("--from-records", type=Path, default=None,
                    help="only print the table of a records.jsonl written by an earlier run")
     return p
@@ -139,6 +166,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> str:
     args = build_parser().parse_args(argv)
     teachers = [t.strip() for t in args.teachers.split(",") if t.strip()]
+    if args.mirrored_check:
+        text = mirrored_check(teachers, list(range(3)), checkpoint=args.checkpoint)
+        print(text)
+        return text
     if args.from_records is not None:
         with open(args.from_records) as fh:
             text = table([json.loads(line) for line in fh], teachers, HELD_OUT)
