@@ -14,7 +14,7 @@ fixed number of episodes, and the ratio of each median % mastered to Random's.
 
 Examples::
 
-    # the recorded run: train (about 25 minutes here), save, evaluate
+    # the recorded run: train (29 minutes on the shared machine, about 15 alone), save, evaluate
     python -m benchmarks.rl_teacher --train-steps 10000000 --seeds 5 --workers 2 \\
         --checkpoint baselines/checkpoints/rl_teacher_default.pt
     # evaluate an existing checkpoint only (the shipped default when --checkpoint is omitted)
