@@ -89,6 +89,8 @@ def test_runs_are_condition_and_seed_with_distinct_fingerprints():
     assert {r.condition_id for r in runs} == {"height-0-4/alp-gmm"}
     assert [r.run_id for r in runs] == [f"height-0-4/alp-gmm/seed_{k}" for k in range(len(runs))]
     assert len({r.fingerprint() for r in runs}) == len(runs)
+    same = load_experiment("unfeasibility").expand(0.1, teachers=["ALP_GMM"], configs=["height-0-4"])
+    assert [r.run_id for r in same] == [r.run_id for r in runs]  # the registry's spelling
     other = load_experiment("unfeasibility").expand(0.2, teachers=["alp-gmm"], configs=["height-0-4"])
     assert runs[0].fingerprint() != other[0].fingerprint()  # another budget is another run
 

@@ -280,9 +280,12 @@ class Experiment:
             raise ValueError(f"evals must be an int >= 1; got {evals!r}")
         if not isinstance(scale, (int, float)) or not (0 < scale <= 1) or math.isnan(scale):
             raise ValueError(f"scale must be in (0, 1]; got {scale!r}")
-        names = list(teachers) if teachers else list(self.teachers)
-        for t in names:
-            _check_id(t, "teacher name")
+        # the registry's spelling: case-insensitive, "_" is "-" ("ALP_GMM" is "alp-gmm")
+        names = [
+            _check_id(t, "teacher name").strip().lower().replace("_", "-")
+            for t in (teachers or self.teachers)
+        ]
+        names = list(dict.fromkeys(names))
         if seeds is None:
             n_seeds = scale_seeds(self.seeds, scale)
         else:
