@@ -119,6 +119,9 @@ def make_student(spec: RunSpec) -> Any:
                 "SAC students need torch: pip install 'teacher-student-env[torchrl]'"
             ) from None
         torch.set_num_threads(1)
+        import logging
+
+        logging.getLogger("torchrl").setLevel(logging.WARNING)  # no INFO line per replay buffer
         from ..students import SACStudent
 
         env = spec.config["env"]
