@@ -129,7 +129,7 @@ def _kill_after_checkpoint(spec_dict, out: Path, train_dir: Path) -> int:
             assert proc.poll() is None, "the run ended before its first checkpoint"
             assert time.time() < deadline
             time.sleep(0.005)
-        time.sleep(0.3)
+        time.sleep(0.05)  # a little past the checkpoint, well before the end
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
