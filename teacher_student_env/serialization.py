@@ -17,15 +17,15 @@ from typing import Any
 import numpy as np
 
 __all__ = [
-    "to_plain",
-    "from_plain",
-    "to_json",
-    "from_json",
-    "save_json",
-    "load_json",
     "atomic_write_text",
-    "rng_state",
+    "from_json",
+    "from_plain",
+    "load_json",
     "rng_from_state",
+    "rng_state",
+    "save_json",
+    "to_json",
+    "to_plain",
 ]
 
 _ARRAY_KEY = "__ndarray__"

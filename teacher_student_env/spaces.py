@@ -15,16 +15,16 @@ import numpy as np
 from gymnasium import spaces
 
 __all__ = [
-    "make_task_space",
-    "task_space_to_dict",
-    "task_space_from_dict",
-    "check_task",
-    "check_tasks",
     "check_return",
     "check_returns",
-    "normalise_task",
+    "check_task",
+    "check_tasks",
     "denormalise_task",
     "dim_names",
+    "make_task_space",
+    "normalise_task",
+    "task_space_from_dict",
+    "task_space_to_dict",
 ]
 
 
@@ -69,7 +69,7 @@ def as_task_space(space: Any) -> spaces.Box:
     Raises ValueError for anything that is not a bounded 1-D Box.
     """
     if not isinstance(space, spaces.Box):
-        raise ValueError(f"task_space must be a gymnasium.spaces.Box; got {type(space).__name__}")
+        raise ValueError(f"task_space must be a gymnasium.spaces.Box; got {type(space).__name__}")  # noqa: TRY004 (bad input is a ValueError here)
     if len(space.shape) != 1:
         raise ValueError(f"task_space must be 1-D; got shape {space.shape}")
     if not space.is_bounded("both"):

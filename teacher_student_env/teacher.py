@@ -194,7 +194,7 @@ class Teacher:
         another class, another task space, other hyperparameters, or is corrupt.
         """
         if not isinstance(state, dict):
-            raise ValueError(f"state must be a dict from state_dict(); got {type(state).__name__}")
+            raise ValueError(f"state must be a dict from state_dict(); got {type(state).__name__}")  # noqa: TRY004
         missing = {"format", "teacher", "task_space", "rng", "algorithm", "params"} - set(state)
         if missing:
             raise ValueError(f"inconsistent state dict: missing keys {sorted(missing)}")
