@@ -25,6 +25,8 @@ _LAZY = {
     "CurriculumVectorEnv": "teacher_student_env.envs.curriculum",
     "TeacherPolicy": "teacher_student_env.envs.teacher_agent",
     "PolicyStudent": "teacher_student_env.envs.policy_student",
+    "ToyStudent": "teacher_student_env.toy",
+    "VectorToyStudent": "teacher_student_env.toy",
 }
 
 __all__ = [
@@ -36,7 +38,9 @@ __all__ = [
     "TeacherEnv",
     "TeacherPolicy",
     "TeacherStudentEnv",
+    "ToyStudent",
     "ToyTeacherEnv",
+    "VectorToyStudent",
     "VectorToyTeacherEnv",
     "__version__",
     "make_task_space",
