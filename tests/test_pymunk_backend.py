@@ -27,11 +27,6 @@ def make(kind="stump", **kw):
     return gym.make(IDS[kind], backend="pymunk", **kw).unwrapped
 
 
-def contacts(env, obs):
-    n = len(env.morphology.legs)
-    return obs[8 : 8 + 5 * n : 5]
-
-
 def episode(env, seed, task, n, action_seed=7):
     """Observations and rewards of ``n`` seeded random-action steps (or until the end)."""
     obs, _ = env.reset(seed=seed, options={"task": task})
@@ -244,43 +239,6 @@ def test_hull_within_box2d_time_of_impact_distance_touches_at_once():
         world.set_body_state(hull, position=(x, tracks.TERRAIN_HEIGHT - lowest + gap), angle=0.0)
         assert world.hull_contact() is touching, gap
     env.close()
-
-
-@pytest.mark.parametrize("walker", WALKERS)
-def test_every_leg_reports_contact_standing_on_flat_ground(walker):
-    env = make("stump", walker=walker)
-    env.reset(seed=0, options={"task": [0.0, 6.0]})
-    seen = []
-    for _ in range(60):  # zero torque: the walker lands on the flat start pad
-        obs, _, term, _, _ = env.step(np.zeros(env.action_space.shape))
-        if term:
-            break
-        seen.append(contacts(env, obs))
-    seen = np.array(seen)
-    assert len(seen) >= 40 and set(np.unique(seen)) <= {0.0, 1.0}
-    assert seen.all(axis=1).sum() >= 10  # every leg touches the ground at once
-    assert np.all(seen.mean(axis=0) > 0.5)  # and each one most of the time
-    for i in range(len(env.morphology.bodies)):  # lifted off the ground, no leg touches
-        x, y, _a = env.world.body_poses()[i]
-        env.world.set_body_state(i, position=(x, y + 2.0), velocity=(0.0, 0.0))
-    obs, *_ = env.step(np.zeros(env.action_space.shape))
-    assert not contacts(env, obs).any()
-
-
-def test_hull_pushed_into_a_stump_ends_with_minus_100():
-    env = make("stump", task_bounds=[[0, 8], [0, 6]])
-    env.reset(seed=0, options={"task": [7.5, 6.0]})  # stumps higher than the walker
-    stump = env.track.obstacles[0].vertices
-    nose = env.morphology.bodies[env.morphology.hull].vertices[:, 0].max()
-    dx = stump[:, 0].min() - 0.15 - nose - env.world.hull_state()[0]
-    for i, (x, y, _a) in enumerate(env.world.body_poses()):
-        env.world.set_body_state(i, position=(x + dx, y), velocity=(4.0, 0.0))
-    for _ in range(25):
-        _, r, term, _, _ = env.step(np.zeros(4))
-        if term:
-            break
-    assert term and r == -100 and env.world.hull_contact()
-    assert env.world.hull_state()[0] + nose == pytest.approx(stump[:, 0].min(), abs=0.1)
 
 
 def test_motor_turns_the_joint_at_its_target_speed_within_its_torque():

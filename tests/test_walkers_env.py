@@ -21,6 +21,7 @@ from teacher_student_env.envs.walkers.walker_env import MAX_EPISODE_STEPS
 
 IDS = {"stump": "teacher_student_env/StumpTracks-v0", "hexagon": "teacher_student_env/HexagonTracks-v0"}
 WALKERS = ("default", "short", "quadruped")
+BACKENDS = ("box2d", "pymunk")  # the physics-sanity checks both engines must pass
 INFO_KEYS = {"task", "distance", "episode_return", "mastered", "reached_end"}
 
 
@@ -184,9 +185,10 @@ def test_reward_is_progress_minus_angle_change_minus_torque():
     assert info["distance"] == pytest.approx(x1 - env.track.start_x)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("walker", WALKERS)
-def test_every_leg_reports_contact_standing_on_flat_ground(walker):
-    env = make("stump", walker=walker)
+def test_every_leg_reports_contact_standing_on_flat_ground(walker, backend):
+    env = make("stump", walker=walker, backend=backend)
     obs, _ = env.reset(seed=0, options={"task": [0.0, 6.0]})
     seen = []
     for _ in range(60):  # zero torque: the walker lands on the flat start pad
@@ -241,8 +243,9 @@ def test_reaching_the_finish_line_terminates_without_penalty():
     assert term and info["reached_end"] and r > -100
 
 
-def test_hull_pushed_into_a_stump_ends_with_minus_100():
-    env = make("stump", task_bounds=[[0, 8], [0, 6]])
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_hull_pushed_into_a_stump_ends_with_minus_100(backend):
+    env = make("stump", task_bounds=[[0, 8], [0, 6]], backend=backend)
     env.reset(seed=0, options={"task": [7.5, 6.0]})  # stumps higher than the walker
     stump = env.track.obstacles[0].vertices
     hull = env.morphology.bodies[env.morphology.hull]
