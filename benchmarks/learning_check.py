@@ -32,6 +32,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--test-tasks", type=int, default=50)
     p.add_argument("--random-steps", type=int, default=10_000)
     p.add_argument("--precision", default="float32", choices=["float32", "bfloat16"])
+    p.add_argument("--batch-size", type=int, default=1000, help="SAC batch (paper: 1000)")
+    p.add_argument("--update-every", type=int, default=10,
+                   help="environment steps per gradient step (paper: 10)")
     p.add_argument("--walker", default="default")
     p.add_argument("--backend", default="box2d")
     p.add_argument("--seed", type=int, default=0)
@@ -55,7 +58,8 @@ def main(argv: list[str] | None = None) -> int:
         return gym.make("teacher_student_env/StumpTracks-v0", walker=args.walker, backend=args.backend)
 
     student = SACStudent(make, seed=args.seed + 1, random_steps=args.random_steps,
-                         precision=args.precision)
+                         precision=args.precision, batch_size=args.batch_size,
+                         update_every=args.update_every)
     teacher = baselines.make("alp-gmm", student.task_space, seed=args.seed,
                              reward_bounds=(-150.0, 350.0))
     test_set = TestSet.uniform(student.task_space, n=args.test_tasks, seed=0)
@@ -63,13 +67,15 @@ def main(argv: list[str] | None = None) -> int:
     c0 = time.process_time()
     train(teacher, student, total_steps=args.steps, eval_every=args.eval_every, test_set=test_set,
           seed=args.seed, out_dir=args.out, resume=args.resume, progress=sys.stderr.isatty(),
-          config={"benchmark": "learning_check", "precision": args.precision})
+          config={"benchmark": "learning_check", "precision": args.precision,
+                  "batch_size": args.batch_size, "update_every": args.update_every})
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
 
     evals = read_jsonl(args.out / "evals.jsonl")
     eps = read_jsonl(args.out / "episodes.jsonl")
     print(f"\nStump Tracks ({args.walker}, {args.backend}), ALP-GMM, SACStudent "
-          f"(paper hyperparameters, precision={args.precision}, random_steps={args.random_steps}); "
+          f"(precision={args.precision}, batch {args.batch_size}, one update per "
+          f"{args.update_every} steps, random_steps={args.random_steps}); "
           f"{args.steps} steps, {len(eps)} episodes, {wall / 60:.1f} min wall, {cpu / 60:.1f} min CPU\n")
     print("| step | mean test return | vs step 0 | % mastered (> 230) |")
     print("|---|---|---|---|")

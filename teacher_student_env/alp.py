@@ -10,6 +10,14 @@ the buffer grows past ``max(min_buffer, buffer_factor * sqrt(n))``, so that inse
 amortised ``O(sqrt(n) log n)`` and queries ``O(log n + sqrt(n))``. The nearest neighbour is
 decided with one distance formula everywhere (ties go to the earliest task), so
 :meth:`add_many` gives exactly the values of the same pairs added one by one.
+
+KD-trees degrade to slow brute force beyond about ten dimensions (toy spaces with irrelevant
+dimensions, Hexagon Tracks). There (``method="auto"`` picks it for ``dim > 8``) the database is
+searched exhaustively with matrix products instead: squared distances
+``|x|^2 - 2 x.q + |q|^2`` for a whole batch of queries in one BLAS call, which bound the exact
+(difference-formula) distance within a rounding tolerance; the few candidates within that
+tolerance of the minimum are then re-measured with the same difference formula as everywhere
+else. The result is the same neighbour, ties included, as the tree method.
 """
 
 from __future__ import annotations
@@ -33,15 +41,37 @@ class NearestNeighbourALP:
     min_buffer, buffer_factor:
         Rebuild schedule of the KD-tree (see module docstring). They change speed only,
         never results.
+    method:
+        ``"kdtree"`` (tree plus buffer), ``"matmul"`` (exhaustive search by matrix products,
+        for high dimensions) or ``"auto"`` (``"kdtree"`` for ``dim <= 8``, else ``"matmul"``).
+        Speed only: both give identical values.
     """
 
-    def __init__(self, dim: int, *, min_buffer: int = 256, buffer_factor: float = 4.0) -> None:
+    #: ``method="auto"`` uses the KD-tree up to this dimension
+    KDTREE_MAX_DIM = 8
+
+    def __init__(
+        self,
+        dim: int,
+        *,
+        min_buffer: int = 256,
+        buffer_factor: float = 4.0,
+        method: str = "auto",
+    ) -> None:
         if dim < 1:
             raise ValueError(f"dim must be >= 1; got {dim}")
+        if method not in ("auto", "kdtree", "matmul"):
+            raise ValueError(f"method must be 'auto', 'kdtree' or 'matmul'; got {method!r}")
         self.dim = int(dim)
         self.min_buffer = int(min_buffer)
         self.buffer_factor = float(buffer_factor)
+        if method == "auto":
+            method = "kdtree" if self.dim <= self.KDTREE_MAX_DIM else "matmul"
+        self.method = method
         self._tasks = np.empty((1024, self.dim))
+        self._sqnorms = np.empty(1024)  # |x|^2 of each stored task
+        # matmul method: rows [-x, |x|^2 / 2], so that [q, 1] . row = |x - q|^2 / 2 - |q|^2 / 2
+        self._aug = np.empty((1024 if self.method == "matmul" else 0, self.dim + 1))
         self._returns = np.empty(1024)
         self._n = 0
         self._tree: cKDTree | None = None
@@ -74,8 +104,108 @@ class NearestNeighbourALP:
         t[: self._n] = self._tasks[: self._n]
         r = np.empty(cap)
         r[: self._n] = self._returns[: self._n]
-        self._tasks, self._returns = t, r
+        q = np.empty(cap)
+        q[: self._n] = self._sqnorms[: self._n]
+        if self.method == "matmul":
+            a = np.empty((cap, self.dim + 1))
+            a[: self._n] = self._aug[: self._n]
+            self._aug = a
+        self._tasks, self._returns, self._sqnorms = t, r, q
         self._tasks.flags.writeable = True
+
+    def _store(self, tasks: np.ndarray, returns: np.ndarray) -> None:
+        """Append pairs (capacity already grown)."""
+        n, m = self._n, tasks.shape[0]
+        self._tasks[n : n + m] = tasks
+        self._returns[n : n + m] = returns
+        self._sqnorms[n : n + m] = np.einsum("ij,ij->i", tasks, tasks)
+        if self.method == "matmul":
+            self._aug[n : n + m, :-1] = -tasks
+            self._aug[n : n + m, -1] = 0.5 * self._sqnorms[n : n + m]
+        self._n = n + m
+
+    # Rows of the database compared per matrix product (keeps the (m, block) block in cache).
+    _MATMUL_BLOCK = 1024
+
+    def _matmul_nearest(self, queries: np.ndarray, visible: np.ndarray) -> np.ndarray:
+        """Nearest stored task of each query among the first ``visible[i]`` tasks.
+
+        Exhaustive: ``(|x|^2 - 2 x.q) / 2`` by blocks of matrix products differs from half the
+        difference formula's squared distance (less the constant ``|q|^2 / 2``) by at most
+        ``tol`` (rounding of both formulas: a few ``(d + 2) * eps * (|x| + |q|)^2``). Every
+        task within ``2 tol`` of the smallest value is a candidate (a first pass finds each
+        block's minimum, a second one lists the candidates of the blocks that can hold one),
+        and the candidates are re-measured with the difference formula (earliest index on
+        ties), so the answer is the one the other paths give.
+        Returns indices, ``-1`` where nothing is visible.
+        """
+        m = queries.shape[0]
+        out = np.full(m, -1, dtype=np.int64)
+        n = int(visible.max()) if m else 0
+        if n == 0:
+            return out
+        qq = np.einsum("ij,ij->i", queries, queries)
+        xmax = float(np.sqrt(self._sqnorms[:n].max()))
+        eps = np.finfo(np.float64).eps
+        # half the squared distance, less |q|^2 / 2: v = |x|^2 / 2 - x.q, from one product
+        # [q, 1] . [-x, |x|^2 / 2]; its rounding error is at most tol (in these units)
+        tol = 4.0 * (self.dim + 2) * eps * (xmax + np.sqrt(qq)) ** 2 + 1e-300
+        q_aug = np.empty((m, self.dim + 1))
+        q_aug[:, :-1] = queries
+        q_aug[:, -1] = 1.0
+        block = self._MATMUL_BLOCK
+        first_hidden = int(visible.min())
+
+        def block_values(rows: np.ndarray, lo: int, hi: int) -> np.ndarray:
+            v = q_aug[rows] @ self._aug[lo:hi].T  # (len(rows), hi - lo)
+            if hi > first_hidden:  # some queries may not see some of these tasks
+                v[visible[rows, None] <= np.arange(lo, hi)[None, :]] = np.inf
+            return v
+
+        # pass 1: each query's smallest value per block (one product and one min per block)
+        starts = range(0, n, block)
+        all_rows = np.arange(m)
+        block_min = np.empty((m, len(starts)))
+        for b, lo in enumerate(starts):
+            block_min[:, b] = block_values(all_rows, lo, min(n, lo + block)).min(axis=1)
+        best = block_min.min(axis=1)
+        limit = np.where(np.isfinite(best), best + 2.0 * tol, -np.inf)
+        # pass 2: only the (query, block) pairs that can hold a candidate, usually one a query
+        hit_q, hit_b = np.nonzero(block_min <= limit[:, None])
+        cand_q: list[np.ndarray] = []
+        cand_j: list[np.ndarray] = []
+        for b in np.unique(hit_b):
+            rows = hit_q[hit_b == b]
+            lo = int(b) * block
+            v = block_values(rows, lo, min(n, lo + block))
+            qi, jj = np.nonzero(v <= limit[rows, None])
+            cand_q.append(rows[qi])
+            cand_j.append(jj + lo)
+        if not cand_q:
+            return out
+        qi = np.concatenate(cand_q)
+        jj = np.concatenate(cand_j)
+        diff = self._tasks[jj] - queries[qi]
+        exact = np.einsum("ij,ij->i", diff, diff)
+        order = np.lexsort((jj, exact, qi))  # by query, then distance, then index
+        qi, jj = qi[order], jj[order]
+        first = np.ones(qi.shape[0], dtype=bool)
+        first[1:] = qi[1:] != qi[:-1]
+        out[qi[first]] = jj[first]
+        return out
+
+    def _matmul_add_many(self, tasks: np.ndarray, returns: np.ndarray) -> np.ndarray:
+        """:meth:`add_many` for the matmul method: each pair sees all earlier pairs."""
+        m = tasks.shape[0]
+        out = np.empty(m)
+        for lo in range(0, m, 256):  # bounded (chunk, block) products
+            hi = min(m, lo + 256)
+            n0 = self._n
+            self._store(tasks[lo:hi], returns[lo:hi])
+            nn = self._matmul_nearest(tasks[lo:hi], n0 + np.arange(hi - lo))
+            prev = self._returns[np.maximum(nn, 0)]
+            out[lo:hi] = np.where(nn >= 0, np.abs(returns[lo:hi] - prev), 0.0)
+        return out
 
     def _buffer_limit(self) -> int:
         return max(self.min_buffer, int(self.buffer_factor * math.sqrt(max(self._n_tree, 1))))
@@ -144,9 +274,10 @@ class NearestNeighbourALP:
         t_idx, t_d2 = self._nearest_in_tree(tasks)
         # Brute force over the buffer (tasks added since the last rebuild) and the chunk itself.
         start = self._n_tree
-        self._tasks[self._n : self._n + m] = tasks
-        self._returns[self._n : self._n + m] = returns
-        cand = self._tasks[start : self._n + m]  # (b + m, d)
+        n0 = self._n
+        self._store(tasks, returns)
+        self._n = n0  # counted below, once the chunk's own neighbours are known
+        cand = self._tasks[start : n0 + m]  # (b + m, d)
         diff = tasks[:, None, :] - cand[None, :, :]
         d2 = np.einsum("ijk,ijk->ij", diff, diff)  # (m, b + m)
         b = self._n - start
@@ -170,6 +301,10 @@ class NearestNeighbourALP:
     def nearest(self, tasks: np.ndarray) -> np.ndarray:
         """Index of each query's nearest stored task (shape ``(m,)``; -1 when empty)."""
         q = np.atleast_2d(np.asarray(tasks, dtype=np.float64))
+        if q.shape[1] != self.dim:
+            raise ValueError(f"tasks must have shape (m, {self.dim}); got {np.shape(tasks)}")
+        if self.method == "matmul":
+            return self._matmul_nearest(q, np.full(q.shape[0], self._n))
         t_idx, t_d2 = self._nearest_in_tree(q)
         start = self._n_tree
         if self._n > start:
@@ -192,6 +327,8 @@ class NearestNeighbourALP:
         n = self._n
         if n + 1 > self._tasks.shape[0]:
             self._grow(1)
+        if self.method == "matmul":
+            return float(self._matmul_add_many(q, np.array([r]))[0])
         start = self._n_tree
         best = -1
         if self._tree is not None and start > 0:
@@ -205,6 +342,7 @@ class NearestNeighbourALP:
         alp = abs(r - float(self._returns[best])) if best >= 0 else 0.0
         self._tasks[n] = q[0]
         self._returns[n] = r
+        self._sqnorms[n] = float(np.einsum("ij,ij->i", q, q)[0])
         self._n = n + 1
         if self._n - start >= self._buffer_limit():
             self._maybe_rebuild()
@@ -216,6 +354,8 @@ class NearestNeighbourALP:
         returns = np.asarray(returns, dtype=np.float64).reshape(-1)
         out = np.empty(tasks.shape[0])
         self._grow(tasks.shape[0])
+        if self.method == "matmul":
+            return self._matmul_add_many(tasks, returns)
         i = 0
         while i < tasks.shape[0]:
             room = self._buffer_limit() - (self._n - self._n_tree)
@@ -243,7 +383,11 @@ class NearestNeighbourALP:
             raise ValueError("ALP database: tasks, returns and n_tree are inconsistent")
         self._tasks = np.empty((max(1024, tasks.shape[0] * 2), self.dim))
         self._returns = np.empty(self._tasks.shape[0])
-        self._n = tasks.shape[0]
-        self._tasks[: self._n] = tasks
-        self._returns[: self._n] = returns
-        self._build_tree(n_tree)
+        self._sqnorms = np.empty(self._tasks.shape[0])
+        self._aug = np.empty((self._tasks.shape[0] if self.method == "matmul" else 0, self.dim + 1))
+        self._n = 0
+        self._store(tasks, returns)
+        if self.method == "matmul":
+            self._n_tree, self._tree = n_tree, None  # kept for the state; no tree is searched
+        else:
+            self._build_tree(n_tree)

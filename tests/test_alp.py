@@ -70,3 +70,47 @@ def test_views_are_read_only_and_bad_states_rejected():
         NearestNeighbourALP(2).load_state_dict({**state, "n_tree": 7})
     with pytest.raises(ValueError):
         NearestNeighbourALP(0)
+
+
+@pytest.mark.parametrize("dim, grid", [(2, True), (5, False), (12, True), (52, False)])
+def test_matmul_method_gives_the_kdtree_values_exactly(dim, grid):
+    """The exhaustive matrix-product search (high dimensions) picks the same neighbour as the
+    KD-tree path, ties to the earliest task included, one by one and in batches."""
+    rng = np.random.default_rng(100 + dim)
+    n = 1200 if dim < 52 else 2600  # 2600 rows: more than two matrix-product blocks
+    tasks = rng.random((n, dim))
+    if grid:  # exact duplicates and equidistant neighbours
+        tasks = np.round(tasks * 2) / 2
+    returns = rng.random(n)
+    tree = NearestNeighbourALP(dim, method="kdtree").add_many(tasks, returns)
+    mm = NearestNeighbourALP(dim, method="matmul")
+    parts, i = [], 0
+    while i < n:
+        m = int(rng.integers(1, 700))
+        parts.append(mm.add_many(tasks[i : i + m], returns[i : i + m]))
+        i += m
+    np.testing.assert_array_equal(np.concatenate(parts), tree)
+    one = NearestNeighbourALP(dim, method="matmul")
+    np.testing.assert_array_equal([one.add(t, r) for t, r in zip(tasks[:300], returns[:300])], tree[:300])
+    if not grid:
+        np.testing.assert_array_equal(tree[:400], brute_force(tasks[:400], returns[:400]))
+    queries = rng.random((40, dim))
+    ref = NearestNeighbourALP(dim, method="kdtree")
+    ref.add_many(tasks, returns)
+    np.testing.assert_array_equal(mm.nearest(queries), ref.nearest(queries))
+
+
+def test_method_auto_and_state_round_trip_of_the_matmul_method():
+    assert NearestNeighbourALP(8).method == "kdtree"
+    assert NearestNeighbourALP(9).method == "matmul"
+    with pytest.raises(ValueError, match="method"):
+        NearestNeighbourALP(3, method="ball-tree")
+    rng = np.random.default_rng(1)
+    tasks, returns = rng.random((700, 22)), rng.random(700)
+    a = NearestNeighbourALP(22)
+    a.add_many(tasks[:500], returns[:500])
+    b = NearestNeighbourALP(22)
+    b.load_state_dict(from_json(to_json(a.state_dict())))
+    np.testing.assert_array_equal(a.add_many(tasks[500:], returns[500:]), b.add_many(tasks[500:], returns[500:]))
+    with pytest.raises(ValueError, match="shape"):
+        a.nearest(np.zeros((2, 3)))
