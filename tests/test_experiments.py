@@ -56,13 +56,18 @@ def test_unfeasibility_widens_the_training_space_but_keeps_the_test_set():
 def test_toy_grid_is_appendix_a():
     exp = load_experiment("toy_space")
     toy = {c["id"]: c["toy"] for c in exp.configs}
-    assert sorted(t["n_dims"] for t in toy.values() if t["irrelevant_dims"] == 0
-                  and t["cubes_per_dim"] == 10) == [2, 3, 4, 6]
+    relevant = {t["n_dims"]: t["cubes_per_dim"] for t in toy.values() if t["irrelevant_dims"] == 0
+                and t["cubes_per_dim"] <= 10}
+    assert relevant == {2: 10, 3: 6, 4: 5, 6: 4}
     assert sorted(t["irrelevant_dims"] for t in toy.values() if t["irrelevant_dims"]) == [10, 20, 50]
-    assert sorted(t["cubes_per_dim"] for t in toy.values() if t["cubes_per_dim"] != 10) == [20, 50, 100]
+    assert sorted(t["cubes_per_dim"] for t in toy.values() if t["cubes_per_dim"] > 10) == [20, 50, 100]
     assert exp.seeds == 20
     runs = exp.expand(1.0)
     assert max(r.budget["episodes"] for r in runs) == 1_000_000
+    # every space can be fully unlocked within its budget: 75 episodes per cube at the least
+    for r in runs:
+        cubes = r.config["toy"]["cubes_per_dim"] ** r.config["toy"]["n_dims"]
+        assert 75 * cubes <= r.budget["episodes"], r.config_id
 
 
 def test_scale_shrinks_steps_episodes_snapshots_and_seeds():
