@@ -12,6 +12,11 @@ those of the first tenth.
     OMP_NUM_THREADS=1 python -m benchmarks.learning_check                 # about an hour
     OMP_NUM_THREADS=1 python -m benchmarks.learning_check --steps 30000 --eval-every 10000 \\
         --test-tasks 10 --precision bfloat16                              # a few minutes
+
+``--learner sb3`` runs the reference instead: stable-baselines3's SAC with the same
+hyperparameters on ``CurriculumWrapper(env, ALP-GMM)`` (same seeds, same test set, same
+evaluation schedule and report), to tell a slow budget from a defect of the student. Run both
+(two processes, one a core) and compare the printed tables.
 """
 
 from __future__ import annotations
@@ -41,6 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--min-gain", type=float, default=10.0, help="required rise of the mean test return")
     p.add_argument("--out", type=Path, default=Path("benchmarks/out/learning_check"))
     p.add_argument("--resume", action="store_true")
+    p.add_argument("--learner", default="sac-student", choices=["sac-student", "sb3"],
+                   help="the library's SACStudent, or stable-baselines3's SAC as the reference")
     args = p.parse_args(argv)
 
     import gymnasium as gym
@@ -57,23 +64,28 @@ def main(argv: list[str] | None = None) -> int:
     def make():
         return gym.make("teacher_student_env/StumpTracks-v0", walker=args.walker, backend=args.backend)
 
-    student = SACStudent(make, seed=args.seed + 1, random_steps=args.random_steps,
-                         precision=args.precision, batch_size=args.batch_size,
-                         update_every=args.update_every)
+    hyper = {"random_steps": args.random_steps, "batch_size": args.batch_size,
+             "update_every": args.update_every}
+    student = SACStudent(make, seed=args.seed + 1, precision=args.precision, **hyper)
     teacher = baselines.make("alp-gmm", student.task_space, seed=args.seed,
                              reward_bounds=(-150.0, 350.0))
     test_set = TestSet.uniform(student.task_space, n=args.test_tasks, seed=0)
     t0 = time.perf_counter()
     c0 = time.process_time()
-    train(teacher, student, total_steps=args.steps, eval_every=args.eval_every, test_set=test_set,
-          seed=args.seed, out_dir=args.out, resume=args.resume, progress=sys.stderr.isatty(),
-          config={"benchmark": "learning_check", "precision": args.precision,
-                  "batch_size": args.batch_size, "update_every": args.update_every})
+    config = {"benchmark": "learning_check", "learner": args.learner, "precision": args.precision,
+              "batch_size": args.batch_size, "update_every": args.update_every}
+    if args.learner == "sb3":
+        train_sb3(make, student, teacher, test_set, args, config)
+    else:
+        train(teacher, student, total_steps=args.steps, eval_every=args.eval_every,
+              test_set=test_set, seed=args.seed, out_dir=args.out, resume=args.resume,
+              progress=sys.stderr.isatty(), config=config)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
 
     evals = read_jsonl(args.out / "evals.jsonl")
     eps = read_jsonl(args.out / "episodes.jsonl")
-    print(f"\nStump Tracks ({args.walker}, {args.backend}), ALP-GMM, SACStudent "
+    name = "stable-baselines3 SAC (reference)" if args.learner == "sb3" else "SACStudent"
+    print(f"\nStump Tracks ({args.walker}, {args.backend}), ALP-GMM, {name} "
           f"(precision={args.precision}, batch {args.batch_size}, one update per "
           f"{args.update_every} steps, random_steps={args.random_steps}); "
           f"{args.steps} steps, {len(eps)} episodes, {wall / 60:.1f} min wall, {cpu / 60:.1f} min CPU\n")
@@ -99,6 +111,82 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\ntest-return gain {gain:+.1f} (needs >= {args.min_gain}); training return first tenth "
           f"{first:.1f} -> last tenth {last:.1f}: {'PASS' if ok else 'FAIL'}")
     return 0 if ok else 1
+
+
+def train_sb3(make, student, teacher, test_set, args, config) -> None:
+    """The reference: ``stable_baselines3.SAC`` with the student's hyperparameters on
+    ``CurriculumWrapper(env, teacher)``, evaluated on ``test_set`` by ``student.evaluate``'s
+    protocol (same eval env and reset seeds) with SB3's deterministic policy; writes the same
+    ``episodes.jsonl`` / ``evals.jsonl`` as :func:`teacher_student_env.run.train`."""
+    import json
+
+    import torch
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from teacher_student_env.envs.curriculum import CurriculumWrapper
+    from teacher_student_env.evaluation import evaluate
+
+    torch.set_num_threads(1)
+    h = student.hyperparameters()
+    env = CurriculumWrapper(make(), teacher)
+    model = SAC(
+        "MlpPolicy", env, learning_rate=h["lr"], buffer_size=h["buffer_size"],
+        learning_starts=h["random_steps"], batch_size=h["batch_size"], tau=1 - h["polyak"],
+        gamma=h["gamma"], train_freq=(h["update_every"], "step"), gradient_steps=1,
+        ent_coef=h["alpha"], policy_kwargs={"net_arch": list(h["hidden_sizes"])},
+        seed=args.seed + 1, device="cpu", verbose=0,
+    )
+
+    class Judge:
+        """Plays the test set with SB3's deterministic policy on the student's eval env."""
+
+        task_space = student.task_space
+
+        def evaluate(self, tasks):
+            student_act = student.act
+            student.act = lambda obs, deterministic=False: model.predict(obs, deterministic=True)[0]
+            try:
+                return student.evaluate(tasks)
+            finally:
+                student.act = student_act
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "config.json").write_text(json.dumps(config))
+    with open(args.out / "episodes.jsonl", "w") as ep_log, open(args.out / "evals.jsonl", "w") as ev_log:
+        t0 = time.perf_counter()
+        state = {"ret": 0.0, "len": 0, "episode": 0, "next_eval": 0}
+
+        def run_eval(step: int) -> None:
+            ev = evaluate(Judge(), test_set)
+            ev_log.write(json.dumps({"step": step, "episode": state["episode"],
+                                     "time": time.perf_counter() - t0,
+                                     "mean_return": float(np.mean(ev.returns)),
+                                     "percent_mastered": float(ev.percent_mastered)}) + "\n")
+            ev_log.flush()
+            state["next_eval"] += args.eval_every
+
+        class Log(BaseCallback):
+            def _on_step(self) -> bool:
+                state["ret"] += float(self.locals["rewards"][0])
+                state["len"] += 1
+                if self.locals["dones"][0]:
+                    step = self.model.num_timesteps
+                    ep_log.write(json.dumps({"episode": state["episode"], "step": step,
+                                             "task": self.locals["infos"][0]["curriculum_task"].tolist(),
+                                             "return": state["ret"],
+                                             "length": state["len"],
+                                             "time": time.perf_counter() - t0}) + "\n")
+                    ep_log.flush()
+                    state.update(ret=0.0, len=0, episode=state["episode"] + 1)
+                    if step >= state["next_eval"]:
+                        run_eval(step)
+                return True
+
+        run_eval(0)
+        model.learn(total_timesteps=args.steps, callback=Log())
+        if state["next_eval"] - args.eval_every < model.num_timesteps:
+            run_eval(model.num_timesteps)
 
 
 if __name__ == "__main__":
