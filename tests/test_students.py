@@ -49,11 +49,12 @@ def random_policy_returns(tasks: np.ndarray) -> np.ndarray:
     return np.asarray(out)
 
 
-def test_sac_learns_point_mass_reach():
+@pytest.mark.parametrize("precision", ["float32", "bfloat16"])
+def test_sac_learns_point_mass_reach(precision):
     """A real learning check: 1500 steps raise the return far above a random policy's."""
     student = SACStudent(
         PM, seed=0, hidden_sizes=(64, 64), batch_size=128, lr=3e-3,
-        random_steps=500, update_after=256, update_every=1,
+        random_steps=500, update_after=256, update_every=1, precision=precision,
     )
     train_tasks = easy_tasks(20, 0)
     rng = np.random.default_rng(1)
@@ -283,5 +284,12 @@ def test_bfloat16_precision_updates():
     s.run_episode(np.array([1.0, 1.0]))
     assert s.n_updates > 0 and all(np.isfinite(v) for v in s.last_losses.values())
     assert all(p.dtype == torch.float32 for p in s.loss_module.parameters())
+    # the heads stay float32 under autocast: Q values and the policy's loc/scale need more
+    # than bfloat16's 8 bits (a bfloat16 loc drifted to 1e10 on Stump Tracks)
+    batch = s.replay_buffer.sample(16)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        loc, scale = s._actor_net(batch["observation"])
+        q = s.loss_module.qvalue_network(batch.clone())["state_action_value"]
+    assert loc.dtype == scale.dtype == q.dtype == torch.float32
     with pytest.raises(ValueError, match="precision"):
         small_student(precision="float16")

@@ -36,17 +36,40 @@ __all__ = ["SACStudent"]
 _LOSS_FUNCTIONS = ("l2", "l1", "smooth_l1")
 
 
+class _Float32Linear(nn.Linear):
+    """A linear output layer that stays float32 under ``torch.autocast``.
+
+    With ``precision="bfloat16"`` the hidden layers run in bfloat16, but the heads must not:
+    bfloat16 keeps 8 significant bits, so a Q value near 30 is rounded to 0.125, more than a
+    step's reward (the TD error drowns), and a bfloat16 policy mean saturates tanh with a
+    clamped gradient (``1 - (1 - 2^-7)^2``) that lets the pre-tanh mean drift without bound.
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        with torch.autocast(x.device.type, enabled=False):
+            return super().forward(x.float())
+
+
+def _mlp(in_features: int, out_features: int, hidden: tuple[int, ...]) -> nn.Module:
+    """ReLU MLP with the given hidden widths and a float32 linear head."""
+    return nn.Sequential(
+        MLP(
+            in_features=in_features,
+            out_features=hidden[-1],
+            num_cells=list(hidden[:-1]),
+            activation_class=nn.ReLU,
+            activate_last_layer=True,
+        ),
+        _Float32Linear(hidden[-1], out_features),
+    )
+
+
 class _QNet(nn.Module):
     """Q(s, a): an MLP on the concatenated observation and (normalised) action."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...]) -> None:
         super().__init__()
-        self.mlp = MLP(
-            in_features=obs_dim + act_dim,
-            out_features=1,
-            num_cells=list(hidden),
-            activation_class=nn.ReLU,
-        )
+        self.mlp = _mlp(obs_dim + act_dim, 1, hidden)
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         return self.mlp(torch.cat([observation, action], dim=-1))
@@ -176,15 +199,7 @@ class SACStudent(TorchRLStudent):
         _, _, init_seed = derive_seeds(seed)
         with torch.random.fork_rng(devices=[dev] if dev.type == "cuda" else []):
             torch.manual_seed(init_seed)
-            actor_net = nn.Sequential(
-                MLP(
-                    in_features=obs_dim,
-                    out_features=2 * act_dim,
-                    num_cells=list(hidden),
-                    activation_class=nn.ReLU,
-                ),
-                NormalParamExtractor(),
-            ).to(dev)
+            actor_net = nn.Sequential(_mlp(obs_dim, 2 * act_dim, hidden), NormalParamExtractor()).to(dev)
             actor = ProbabilisticActor(
                 TensorDictModule(actor_net, in_keys=["observation"], out_keys=["loc", "scale"]),
                 in_keys=["loc", "scale"],
