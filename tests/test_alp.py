@@ -46,13 +46,15 @@ def test_add_and_add_many_equal_and_match_brute_force(dim, grid):
             assert np.any(np.abs(returns[i] - returns[nearest]) == one[i])
 
 
-def test_state_round_trip_continues_identically():
+@pytest.mark.parametrize("dim", [2, 22])  # the KD-tree and the matrix-product method
+def test_state_round_trip_continues_identically(dim):
     rng = np.random.default_rng(0)
-    tasks, returns = rng.random((900, 2)), rng.random(900)
-    a = NearestNeighbourALP(2)
+    tasks, returns = rng.random((900, dim)), rng.random(900)
+    a = NearestNeighbourALP(dim)
     a.add_many(tasks[:600], returns[:600])
-    b = NearestNeighbourALP(2)
+    b = NearestNeighbourALP(dim)
     b.load_state_dict(from_json(to_json(a.state_dict())))
+    assert b.method == a.method
     np.testing.assert_array_equal(a.add_many(tasks[600:], returns[600:]), b.add_many(tasks[600:], returns[600:]))
     np.testing.assert_array_equal(a.tasks, b.tasks)
     np.testing.assert_array_equal(a.nearest(tasks[:5] + 1e-3), b.nearest(tasks[:5] + 1e-3))
@@ -100,17 +102,10 @@ def test_matmul_method_gives_the_kdtree_values_exactly(dim, grid):
     np.testing.assert_array_equal(mm.nearest(queries), ref.nearest(queries))
 
 
-def test_method_auto_and_state_round_trip_of_the_matmul_method():
+def test_method_auto_and_bad_input():
     assert NearestNeighbourALP(8).method == "kdtree"
     assert NearestNeighbourALP(9).method == "matmul"
     with pytest.raises(ValueError, match="method"):
         NearestNeighbourALP(3, method="ball-tree")
-    rng = np.random.default_rng(1)
-    tasks, returns = rng.random((700, 22)), rng.random(700)
-    a = NearestNeighbourALP(22)
-    a.add_many(tasks[:500], returns[:500])
-    b = NearestNeighbourALP(22)
-    b.load_state_dict(from_json(to_json(a.state_dict())))
-    np.testing.assert_array_equal(a.add_many(tasks[500:], returns[500:]), b.add_many(tasks[500:], returns[500:]))
     with pytest.raises(ValueError, match="shape"):
-        a.nearest(np.zeros((2, 3)))
+        NearestNeighbourALP(22).nearest(np.zeros((2, 3)))
