@@ -16,7 +16,10 @@ those of the first tenth.
 ``--learner sb3`` runs the reference instead: stable-baselines3's SAC with the same
 hyperparameters on ``CurriculumWrapper(env, ALP-GMM)`` (same seeds, same test set, same
 evaluation schedule and report), to tell a slow budget from a defect of the student. Run both
-(two processes, one a core) and compare the printed tables.
+(two processes, one a core) and compare the printed tables. ``--batch-size 256 --update-every
+1`` gives ten times the paper's updates per step (what an hour allows here; RESULTS.md,
+"Learning check", has the runs so far: on this 2-core CPU neither SACStudent nor the
+stable-baselines3 reference learns to walk within an hour).
 """
 
 from __future__ import annotations
