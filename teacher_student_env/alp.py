@@ -75,6 +75,7 @@ class NearestNeighbourALP:
         self._returns = np.empty(1024)
         self._n = 0
         self._tree: cKDTree | None = None
+        self._tree_rows = np.empty(0, dtype=np.int64)  # global index of each tree point
         self._n_tree = 0
 
     def __len__(self) -> int:
@@ -215,9 +216,27 @@ class NearestNeighbourALP:
             self._build_tree(self._n)
 
     def _build_tree(self, n_tree: int) -> None:
-        """KD-tree over the first ``n_tree`` tasks."""
+        """KD-tree over the distinct tasks among the first ``n_tree``, each at its earliest index.
+
+        Repeated tasks (a teacher's samples clipped to a corner of the box, for example) are
+        stored once in the tree, as their first occurrence: the earliest-index rule needs no
+        other copy, and ties among thousands of copies would make every query slow. Rebuilds
+        are incremental: the rows since the last build are checked against the old tree.
+        """
+        old = self._tree_rows if self._tree is not None and n_tree >= self._n_tree else None
+        start = self._n_tree if old is not None else 0
+        new = np.arange(start, n_tree, dtype=np.int64)
+        if new.size and old is not None:
+            dist, i = self._tree.query(self._tasks[start:n_tree], k=1)
+            seen = (dist == 0) & np.all(self._tasks[old[i]] == self._tasks[start:n_tree], axis=1)
+            new = new[~seen]
+        if new.size:
+            _, first = np.unique(self._tasks[new], axis=0, return_index=True)
+            new = new[np.sort(first)]
+        rows = new if old is None else np.concatenate([old, new])
         self._n_tree = n_tree
-        self._tree = cKDTree(self._tasks[:n_tree].copy()) if n_tree else None
+        self._tree_rows = rows
+        self._tree = cKDTree(self._tasks[rows]) if rows.size else None
 
     def _nearest_in_tree(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Index and squared distance (numpy formula) of each query's nearest tree point."""
@@ -235,9 +254,9 @@ class NearestNeighbourALP:
         """
         assert self._tree is not None
         m = queries.shape[0]
-        k = min(2, self._n_tree)
+        k = min(2, self._tree_rows.size)
         dist, idx = self._tree.query(queries, k=k)
-        idx = np.asarray(idx, dtype=np.int64).reshape(m, k)[:, 0].copy()
+        idx = self._tree_rows[np.asarray(idx, dtype=np.int64).reshape(m, k)[:, 0]]
         diff = self._tasks[idx] - queries
         d2 = np.einsum("ij,ij->i", diff, diff)
         if k == 2:
@@ -249,7 +268,8 @@ class NearestNeighbourALP:
     def _resolve_tie(self, q: np.ndarray, dist: float) -> tuple[int, float]:
         """Earliest tree point at the smallest numpy squared distance within ``dist``."""
         assert self._tree is not None
-        cand = np.asarray(self._tree.query_ball_point(q, dist * (1 + 1e-9) + 1e-300), dtype=np.int64)
+        ball = np.asarray(self._tree.query_ball_point(q, dist * (1 + 1e-9) + 1e-300), dtype=np.int64)
+        cand = self._tree_rows[ball]
         dc = self._tasks[cand] - q
         dc2 = np.einsum("ij,ij->i", dc, dc)
         best = dc2.min()
@@ -258,13 +278,13 @@ class NearestNeighbourALP:
     def _tree_nearest_one(self, q: np.ndarray) -> tuple[int, float]:
         """:meth:`_tree_nearest` for one query ``q`` of shape ``(1, d)`` (fewer numpy calls)."""
         assert self._tree is not None
-        if self._n_tree < 2:
-            idx = 0
+        if self._tree_rows.size < 2:
+            idx = int(self._tree_rows[0])
         else:
             dist, t_idx = self._tree.query(q[0], k=2)
             if dist[1] <= dist[0] * (1 + 1e-12):
                 return self._resolve_tie(q[0], float(dist[0]))
-            idx = int(t_idx[0])
+            idx = int(self._tree_rows[t_idx[0]])
         diff = self._tasks[idx : idx + 1] - q
         return idx, float(np.einsum("ij,ij->i", diff, diff)[0])
 
@@ -387,7 +407,9 @@ class NearestNeighbourALP:
         self._aug = np.empty((self._tasks.shape[0] if self.method == "matmul" else 0, self.dim + 1))
         self._n = 0
         self._store(tasks, returns)
+        self._tree, self._n_tree = None, 0
+        self._tree_rows = np.empty(0, dtype=np.int64)
         if self.method == "matmul":
-            self._n_tree, self._tree = n_tree, None  # kept for the state; no tree is searched
+            self._n_tree = n_tree  # kept for the state; no tree is searched
         else:
             self._build_tree(n_tree)

@@ -109,3 +109,25 @@ def test_method_auto_and_bad_input():
         NearestNeighbourALP(3, method="ball-tree")
     with pytest.raises(ValueError, match="shape"):
         NearestNeighbourALP(22).nearest(np.zeros((2, 3)))
+
+
+def test_many_repeated_tasks_keep_the_earliest_copy():
+    """A teacher whose samples are clipped to a corner repeats that task thousands of times:
+    the tree holds each distinct task once (its first occurrence), and the values stay those
+    of the exhaustive method, one by one and in batches."""
+    rng = np.random.default_rng(7)
+    n = 4000
+    tasks = rng.random((n, 2)) * 0.05
+    corner = rng.random(n) < 0.4
+    tasks[corner] = 0.0
+    tasks[rng.random(n) < 0.1, 1] = 0.0  # on an edge
+    returns = rng.random(n)
+    tree = NearestNeighbourALP(2, method="kdtree")
+    batched = tree.add_many(tasks, returns)
+    one = NearestNeighbourALP(2, method="kdtree")
+    sequential = np.array([one.add(t, r) for t, r in zip(tasks, returns)])
+    exhaustive = NearestNeighbourALP(2, method="matmul").add_many(tasks, returns)
+    np.testing.assert_array_equal(batched, exhaustive)
+    np.testing.assert_array_equal(sequential, exhaustive)
+    distinct = len(np.unique(tasks[: tree.state_dict()["n_tree"]], axis=0))
+    assert tree._tree_rows.size == distinct < tree.state_dict()["n_tree"]
