@@ -79,7 +79,8 @@ def test_report_writes_pngs_and_tables_and_leaves_out_corrupt_runs(results):
     spec = next(s for s in load_results(results).runs if s.spec.config_id == "height-0-4"
             and s.spec.teacher == "alp-gmm").spec
     p = RunDir(results, spec).result_path
-    p.write_text(p.read_text()[:-20])
+    intact = p.read_text()
+    p.write_text(intact[:-20])
     report = make_report(results)
     for name in ("learning_curves.png", "final_boxplots.png", "snapshots_height-0-3.png",
                  "test_map_height-0-3.png"):
@@ -93,6 +94,10 @@ def test_report_writes_pngs_and_tables_and_leaves_out_corrupt_runs(results):
     assert left_out[0] in (results / "excluded_runs.md").read_text()
     assert report["n_runs"] == sum(len(v) for v in FINALS.values()) - 1
     assert (results / "final_performance.csv").exists() and (results / "welch_height-0-5.md").exists()
+    # once the run is whole again (redone), the next report leaves nothing out
+    p.write_text(intact)
+    assert make_report(results)["n_runs"] == report["n_runs"] + 1
+    assert not (results / "excluded_runs.md").exists() and not (results / "excluded_runs.csv").exists()
 
 
 def test_toy_report_draws_medians(tmp_path):

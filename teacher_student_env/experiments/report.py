@@ -52,6 +52,9 @@ def make_report(root: str | os.PathLike, *, figures: bool = True) -> dict[str, A
         rows = [{"run": r, "reason": why} for r, why in rs.invalid]
         write_table(rows, root / "excluded_runs", title="Runs left out of every table and figure")
         files.append(root / "excluded_runs.md")
+    else:  # a table from an earlier plot would name runs that have finished since
+        for suffix in (".md", ".csv"):
+            (root / f"excluded_runs{suffix}").unlink(missing_ok=True)
     if not rs.runs:
         parts.append("no finished runs yet")
         return {"text": "\n".join(parts), "files": files, "n_runs": 0, "excluded": rs.invalid}
