@@ -69,7 +69,7 @@ class NearestNeighbourALP:
             method = "kdtree" if self.dim <= self.KDTREE_MAX_DIM else "matmul"
         self.method = method
         self._tasks = np.empty((1024, self.dim))
-        self._sqnorms = np.empty(1024)  # |x|^2 of each stored task
+        self._sqnorms = np.empty(1024)  # |x|^2 of each stored task (matmul method)
         # matmul method: rows [-x, |x|^2 / 2], so that [q, 1] . row = |x - q|^2 / 2 - |q|^2 / 2
         self._aug = np.empty((1024 if self.method == "matmul" else 0, self.dim + 1))
         self._returns = np.empty(1024)
@@ -119,8 +119,8 @@ class NearestNeighbourALP:
         n, m = self._n, tasks.shape[0]
         self._tasks[n : n + m] = tasks
         self._returns[n : n + m] = returns
-        self._sqnorms[n : n + m] = np.einsum("ij,ij->i", tasks, tasks)
         if self.method == "matmul":
+            self._sqnorms[n : n + m] = np.einsum("ij,ij->i", tasks, tasks)
             self._aug[n : n + m, :-1] = -tasks
             self._aug[n : n + m, -1] = 0.5 * self._sqnorms[n : n + m]
         self._n = n + m
@@ -157,18 +157,19 @@ class NearestNeighbourALP:
         block = self._MATMUL_BLOCK
         first_hidden = int(visible.min())
 
-        def block_values(rows: np.ndarray, lo: int, hi: int) -> np.ndarray:
-            v = q_aug[rows] @ self._aug[lo:hi].T  # (len(rows), hi - lo)
+        def block_values(rows: np.ndarray | None, lo: int, hi: int) -> np.ndarray:
+            """v of the queries ``rows`` (None: all) against tasks ``lo:hi``; inf where hidden."""
+            qa, vis = (q_aug, visible) if rows is None else (q_aug[rows], visible[rows])
+            v = qa @ self._aug[lo:hi].T  # (len(rows), hi - lo)
             if hi > first_hidden:  # some queries may not see some of these tasks
-                v[visible[rows, None] <= np.arange(lo, hi)[None, :]] = np.inf
+                v[vis[:, None] <= np.arange(lo, hi)[None, :]] = np.inf
             return v
 
         # pass 1: each query's smallest value per block (one product and one min per block)
         starts = range(0, n, block)
-        all_rows = np.arange(m)
         block_min = np.empty((m, len(starts)))
         for b, lo in enumerate(starts):
-            block_min[:, b] = block_values(all_rows, lo, min(n, lo + block)).min(axis=1)
+            block_min[:, b] = block_values(None, lo, min(n, lo + block)).min(axis=1)
         best = block_min.min(axis=1)
         limit = np.where(np.isfinite(best), best + 2.0 * tol, -np.inf)
         # pass 2: only the (query, block) pairs that can hold a candidate, usually one a query
@@ -362,7 +363,6 @@ class NearestNeighbourALP:
         alp = abs(r - float(self._returns[best])) if best >= 0 else 0.0
         self._tasks[n] = q[0]
         self._returns[n] = r
-        self._sqnorms[n] = float(np.einsum("ij,ij->i", q, q)[0])
         self._n = n + 1
         if self._n - start >= self._buffer_limit():
             self._maybe_rebuild()
