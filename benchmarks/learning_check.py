@@ -1,15 +1,17 @@
 """Learning check: SACStudent with ALP-GMM on Stump Tracks; the learning curve must rise.
 
 The paper's setting (default walker, Box2D, Stump Tracks bounds, ALP-GMM with
-``reward_bounds=(-150, 350)``, SAC with the paper's hyperparameters, the 50-task uniform test
-set, mastery = return > 230), through :func:`teacher_student_env.run.train`, for a budget
-that fits about an hour on a 2-core CPU (500,000 steps, FACTS.md: ~0.5M steps per hour).
+``reward_bounds=(-150, 350)``, SAC with the paper's hyperparameters by default, the 50-task
+uniform test set, mastery = return > 230), through :func:`teacher_student_env.run.train`.
 The reference is the same student before training, on the same test set, in the same run
 (the step-0 evaluation); the check passes when the mean test return of the last evaluation
 beats it by ``--min-gain`` and the training returns of the last tenth of the budget beat
 those of the first tenth.
 
-    OMP_NUM_THREADS=1 python -m benchmarks.learning_check                 # about an hour
+    # the budget that fits about an hour here and passes (RESULTS.md, "Learning check"):
+    OMP_NUM_THREADS=1 python -m benchmarks.learning_check --steps 200000 --eval-every 25000 \\
+        --batch-size 256 --update-every 1 --precision bfloat16
+    OMP_NUM_THREADS=1 python -m benchmarks.learning_check                 # paper settings, 500k steps
     OMP_NUM_THREADS=1 python -m benchmarks.learning_check --steps 30000 --eval-every 10000 \\
         --test-tasks 10 --precision bfloat16                              # a few minutes
 
@@ -17,9 +19,9 @@ those of the first tenth.
 hyperparameters on ``CurriculumWrapper(env, ALP-GMM)`` (same seeds, same test set, same
 evaluation schedule and report), to tell a slow budget from a defect of the student. Run both
 (two processes, one a core) and compare the printed tables. ``--batch-size 256 --update-every
-1`` gives ten times the paper's updates per step (what an hour allows here; RESULTS.md,
-"Learning check", has the runs so far: on this 2-core CPU neither SACStudent nor the
-stable-baselines3 reference learns to walk within an hour).
+1`` gives ten times the paper's updates per step: at the paper's one update per 10 steps an
+hour here is 29,000 updates, and the curve does not rise. With it the curve rises (200k steps:
+-117 to -80) but the walker does not walk yet, and nothing is mastered.
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--learner", default="sac-student", choices=["sac-student", "sb3"],
                    help="the library's SACStudent, or stable-baselines3's SAC as the reference")
     args = p.parse_args(argv)
+    if args.learner == "sb3" and (args.resume or args.precision != "float32"):
+        p.error("--learner sb3 runs float32 from scratch: --resume and --precision are SACStudent's")
 
     import gymnasium as gym
 
