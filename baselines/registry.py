@@ -36,6 +36,7 @@ BUILTIN: dict[str, str] = {
     "covar-gmm": "baselines.covar_gmm:CovarGMM",
     "alp-gmm": "baselines.alp_gmm:ALPGMM",
     "rl-teacher": "baselines.rl_teacher:RLTeacher",
+    "rl-teacher-v1": "baselines.rl_teacher:RLTeacherV1",
     "adr": "baselines.adr:ADR",
     "spdl": "baselines.spdl:SPDL",
     "target": "baselines.target_teacher:TargetTeacher",

@@ -41,7 +41,9 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 
 __all__ = [
     "DEFAULT_CHECKPOINT",
+    "V1_CHECKPOINT",
     "RLTeacher",
+    "RLTeacherV1",
     "WindowPolicy",
     "WindowValue",
     "load_checkpoint",
@@ -52,6 +54,9 @@ __all__ = [
 
 #: The checkpoint shipped with the package (its config sits beside it as ``.json``).
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "rl_teacher_default.pt"
+#: The first shipped checkpoint (issue 16: trained on reference-shaped toy spaces only), kept
+#: byte-identical so that earlier results stay reproducible (teacher name ``rl-teacher-v1``).
+V1_CHECKPOINT = DEFAULT_CHECKPOINT.with_name("rl_teacher_v1.pt")
 
 CONFIG_FORMAT = 1
 
@@ -248,7 +253,8 @@ class RLTeacher(Teacher):
         Seed of the teacher's generator (used for the policy's sampling noise).
     checkpoint:
         Path of a ``.pt`` written by :func:`save_checkpoint` (its ``.json`` config beside it);
-        ``None``: the default checkpoint shipped in ``baselines/checkpoints``.
+        ``None``: the class's :attr:`default_checkpoint` (for ``rl-teacher`` the default
+        checkpoint shipped in ``baselines/checkpoints``).
     deterministic:
         Propose the policy's mean (clipped to the box) instead of sampling.
     budget:
@@ -261,6 +267,8 @@ class RLTeacher(Teacher):
     """
 
     name = "rl-teacher"
+    #: The checkpoint loaded when ``checkpoint`` is None.
+    default_checkpoint: Path = DEFAULT_CHECKPOINT
 
     def __init__(
         self,
@@ -278,7 +286,9 @@ class RLTeacher(Teacher):
             raise ValueError(f"checkpoint must be a path or None; got {checkpoint!r}")
         self.checkpoint = None if checkpoint is None else str(checkpoint)
         self.deterministic = bool(deterministic)
-        self.policy, self.config = load_checkpoint(self.checkpoint)
+        self.policy, self.config = load_checkpoint(
+            self.default_checkpoint if self.checkpoint is None else self.checkpoint
+        )
         if budget is None:
             budget = int(self.config.get("default_budget", 20000))
         if not isinstance(budget, (int, np.integer)) or isinstance(budget, bool) or budget < 1:
@@ -363,3 +373,13 @@ class RLTeacher(Teacher):
     def snapshot(self) -> dict[str, Any]:
         loc, scale = self._dist_params()
         return {"kind": self.name, "mode": self._to_task(loc).tolist(), "scale": scale.tolist()}
+
+
+class RLTeacherV1(RLTeacher):
+    """:class:`RLTeacher` with the first shipped checkpoint (:data:`V1_CHECKPOINT`) as its
+    default: trained on reference-shaped toy spaces (learning starts at the low corner), so
+    results recorded with ``rl-teacher`` before the profile-mixture checkpoint can be rerun
+    under the name ``rl-teacher-v1``."""
+
+    name = "rl-teacher-v1"
+    default_checkpoint = V1_CHECKPOINT

@@ -219,3 +219,27 @@ def test_mirrored_training_spaces_show_the_teacher_its_own_frame():
     # the student played the mirrored task: only sub-envs not mirrored on x0, x1 got reward
     plain = np.all(g.flip[:, :2] > 0, axis=1)
     np.testing.assert_array_equal(rew > 0, plain)
+
+
+def test_v1_checkpoint_is_kept_and_proposes_the_tasks_it_always_did():
+    """``rl-teacher-v1`` is the first shipped checkpoint, byte for byte (earlier results
+    stay reproducible): the same weights file, and the same first tasks as recorded before
+    the profile-mixture checkpoint replaced the default."""
+    import hashlib
+
+    from baselines.rl_teacher import V1_CHECKPOINT, RLTeacherV1
+
+    digest = hashlib.sha256(V1_CHECKPOINT.read_bytes()).hexdigest()
+    assert digest == "a1ceb6f77455c0883a2667305ce7704e55a6d461709934fb457a5b67ab98fcd3"
+    student = ToyStudent(2, 10)
+    teacher = baselines.make("rl-teacher-v1", student.task_space, seed=3, budget=1000)
+    assert isinstance(teacher, RLTeacherV1) and teacher.name == "rl-teacher-v1"
+    seen = []
+    for i in range(40):
+        task = teacher.sample_task()
+        teacher.update(task, student.run_episode(task))
+        if i in (0, 1, 39):
+            seen.append(task)
+    recorded = [[0.6105291834789124, 0.1527231592799866],
+                [0.5517941211700705, 0.0007151315232986066], [0.0, 0.0]]
+    np.testing.assert_allclose(seen, recorded, rtol=0, atol=1e-6)
