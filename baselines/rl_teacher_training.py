@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -40,15 +41,26 @@ from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from baselines.rl_teacher import WindowPolicy, WindowValue, parse_observation, save_checkpoint
+from baselines.rl_teacher import (
+    WindowPolicy,
+    WindowValue,
+    load_checkpoint,
+    parse_observation,
+    save_checkpoint,
+)
 from teacher_student_env.toy import MASTERED_COUNT, MAX_COUNT
+from teacher_student_env.toy_profiles import ProfileDistribution, SkillProfile
 
 __all__ = [
     "DEFAULT_GROUPS",
+    "HELD_OUT_PROFILE_SEED",
+    "TRAIN_PROFILE_SEED",
     "ToyTrainingGroup",
     "evaluate_policy",
     "make_actor",
     "make_critic",
+    "profile_mixture",
+    "random_profile",
     "train_rl_teacher",
 ]
 
@@ -68,6 +80,62 @@ DEFAULT_GROUPS: tuple[tuple[int, int, tuple[int, ...]], ...] = (
 )
 
 
+#: Seed of the pool of random profile combinations drawn for training (``profiles="mixture"``).
+TRAIN_PROFILE_SEED = 19
+#: Seed of the held-out pool (evaluation only; its combinations are continuous draws, so none
+#: equals a training one).
+HELD_OUT_PROFILE_SEED = 1019
+
+
+def random_profile(rng: np.random.Generator, name: str) -> SkillProfile:
+    """One random combination of the skill profiles' challenges, drawn with ``rng``.
+
+    Each challenge is present independently: learning starts at 1-3 random cubes (spreading
+    to all or only upper neighbours) with probability 0.5, else at the latent origin; mirrored
+    axes 0.5; permuted relevant dims 0.3; rugged (shuffled cubes) 0.2; an unfeasible share in
+    [0.3, 0.85] 0.3; a trivial share in [0.3, 0.85] (the two below 0.95) 0.15; forgetting every 1,500-8,000 episodes
+    0.2; return noise of sd 0.05-0.3 0.3; a learner speed of 20-200 counted tasks per cube
+    (log-uniform) 0.5, else the toy's 75; walker-like raw returns (a range of span 50-1,000
+    starting at -300..100) 0.2. So about 1 draw in 5 has the reference structure (origin start,
+    no mirror, not rugged).
+    """
+    kw: dict[str, Any] = {"name": name}
+    if rng.random() < 0.5:
+        kw.update(start="random", n_starts=int(rng.integers(1, 4)),
+                  spread="all" if rng.random() < 0.5 else "upper")
+    kw["mirror"] = bool(rng.random() < 0.5)
+    kw["permuted"] = bool(rng.random() < 0.3)
+    kw["rugged"] = bool(rng.random() < 0.2)
+    if rng.random() < 0.3:
+        kw["unfeasible_share"] = float(rng.uniform(0.3, 0.85))
+    if rng.random() < 0.15:  # with room left by the unfeasible share (total below 0.95)
+        hi = min(0.85, 0.95 - kw.get("unfeasible_share", 0.0))
+        if hi > 0.3:
+            kw["trivial_share"] = float(rng.uniform(0.3, hi))
+    if rng.random() < 0.2:
+        kw["forget_every"] = int(rng.integers(1500, 8001))
+    if rng.random() < 0.3:
+        kw["noise"] = float(rng.uniform(0.05, 0.3))
+    if rng.random() < 0.5:
+        kw["unlock_count"] = round(math.exp(rng.uniform(math.log(20), math.log(200))))
+    if rng.random() < 0.2:
+        lo = float(rng.uniform(-300.0, 100.0))
+        kw["return_range"] = (lo, lo + float(math.exp(rng.uniform(math.log(50), math.log(1000)))))
+    return SkillProfile(**kw)
+
+
+def profile_mixture(n: int = 512, seed: int = TRAIN_PROFILE_SEED,
+                    prefix: str = "mix") -> ProfileDistribution:
+    """A uniform :class:`~teacher_student_env.toy_profiles.ProfileDistribution` over ``n``
+    profiles of :func:`random_profile` (named ``f"{prefix}-{i}"``, unique), drawn from
+    ``np.random.default_rng(seed)``: the training mixture (``seed=TRAIN_PROFILE_SEED``) or a
+    held-out one (``seed=HELD_OUT_PROFILE_SEED``)."""
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be an int >= 1; got {n!r}")
+    rng = np.random.default_rng(seed)
+    return ProfileDistribution(tuple(random_profile(rng, f"{prefix}-{i}") for i in range(int(n))))
+
+
 class ToyTrainingGroup:
     """``num_students`` toy teacher envs of one task dimension, each on its own random toy space.
 
@@ -79,6 +147,14 @@ class ToyTrainingGroup:
     :meth:`obs` gives the policy's inputs parsed from the env's flat observation; :meth:`step`
     takes actions (clipped to [-1, 1]^d by the env), returns ``(reward, done)`` and restarts
     finished sub-envs on new spaces.
+
+    ``profiles`` (a :class:`~teacher_student_env.toy_profiles.ProfileDistribution`, or None
+    for the paper's toy): every sub-env also draws its student's skill profile at each reset
+    (the env's ``profiles=``). The policy then sees each sub-env's returns mapped from its
+    profile's ``return_range`` onto [0, 1] (what :class:`~baselines.rl_teacher.RLTeacher` gets
+    with ``reward_bounds``), and the ``"zpd"`` reward is read from the student's state
+    (``VectorToyStudent.evaluate`` before the step, no noise, any return range or learner
+    speed): 1 when the task is in an unlocked cube that still counts towards mastery.
     """
 
     def __init__(
@@ -94,6 +170,7 @@ class ToyTrainingGroup:
         rng: np.random.Generator,
         stagger: bool = True,
         mirror: bool = False,
+        profiles: ProfileDistribution | None = None,
     ) -> None:
         from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
 
@@ -109,8 +186,12 @@ class ToyTrainingGroup:
             self.B, n_dims=self.n, irrelevant_dims=self.irr,
             cubes_per_dim=(int(self.cubes_choices.min()), int(self.cubes_choices.max())),
             budget=self.budget_range, teacher_reward="return", history=self.window,
-            clip_actions=True, autoreset_mode="disabled",
+            clip_actions=True, autoreset_mode="disabled", profiles=profiles,
         )
+        self.profiles = profiles
+        self._by_name = {} if profiles is None else {p.name: p for p in profiles.profiles}
+        self.lo, self.span = np.zeros(self.B), np.ones(self.B)
+        self.zpd_high = np.full(self.B, ZPD_HIGH)
         self.mirror = bool(mirror)
         self.flip = np.ones((self.B, self.d))
         cubes, budgets = self._draw()
@@ -120,6 +201,7 @@ class ToyTrainingGroup:
             seed=int(self.rng.integers(2**31)), options={"cubes_per_dim": cubes, "budget": budgets}
         )
         self.mastered = np.asarray(info["percent_mastered"], dtype=np.float64).copy()
+        self._read_profiles(np.ones(self.B, dtype=bool))
         self.episode_return = np.zeros(self.B)
         self.finished: list[tuple[float, float, int]] = []  # (return, % mastered, budget)
 
@@ -139,18 +221,39 @@ class ToyTrainingGroup:
         budgets = np.exp(self.rng.uniform(math.log(lo), math.log(hi), self.B)).astype(np.int64)
         return self.rng.choice(self.cubes_choices, self.B), np.clip(budgets, lo, hi)
 
+    def _read_profiles(self, rows: np.ndarray) -> None:
+        """Return range and zpd threshold of the (re)started sub-envs' students."""
+        if self.profiles is None:
+            return
+        for i in np.flatnonzero(rows):
+            prof = self._by_name[self.env.profile_names[i]]
+            lo, hi = prof.return_range
+            self.lo[i], self.span[i] = lo, hi - lo
+            self.zpd_high[i] = (prof.unlock_count + 1) / prof.max_count
+
     def obs(self) -> dict[str, np.ndarray]:
         t, r, v, b = parse_observation(self._obs, self.d, self.window)
+        if self.profiles is not None:  # each student's returns onto [0, 1], as reward_bounds do
+            r = (v * (r - self.lo[:, None]) / self.span[:, None]).astype(np.float32)
         if self.mirror:
             t = (t * self.flip[:, None, :]).astype(np.float32)
         return {"tasks": t, "returns": r, "valid": v, "budget": b}
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a = np.asarray(actions, dtype=np.float64)
-        obs, _, _, trunc, info = self.env.step(a * self.flip if self.mirror else a)
+        a = a * self.flip if self.mirror else a
+        useful = None
+        if self.profiles is not None and self.reward == "zpd":
+            # the student's state before the step: would this task count towards mastery?
+            ev = self.env.students.evaluate(0.5 * (np.clip(a, -1.0, 1.0) + 1.0))
+            e = (ev - self.lo) / self.span
+            useful = (e > 0.0) & (e <= self.zpd_high + 1e-12)
+        obs, _, _, trunc, info = self.env.step(a)
         ret = np.asarray(info["episode_return"], dtype=np.float64)
         mastered = np.asarray(info["percent_mastered"], dtype=np.float64)
-        if self.reward == "zpd":
+        if useful is not None:
+            rew = useful.astype(np.float64)
+        elif self.reward == "zpd":
             rew = ((ret > 0.0) & (ret <= ZPD_HIGH)).astype(np.float64)
         elif self.reward == "competence":
             rew = mastered - self.mastered
@@ -169,6 +272,7 @@ class ToyTrainingGroup:
                                                 "budget": new_budgets})
             self.episode_return[done] = 0.0
             self.mastered[done] = np.asarray(info["percent_mastered"], dtype=np.float64)[done]
+            self._read_profiles(done)
         self._obs = obs
         return rew, done
 
@@ -206,6 +310,10 @@ def train_rl_teacher(
     max_scale: float | None = None,
     reward: str = "zpd",
     mirror: bool = False,
+    profiles: str | None = None,
+    profile_pool: int = 512,
+    profile_seed: int = TRAIN_PROFILE_SEED,
+    init_checkpoint: str | None = None,
     rollout_len: int = 32,
     epochs: int = 2,
     minibatch_size: int = 4096,
@@ -225,17 +333,36 @@ def train_rl_teacher(
     ``total_steps`` counts teacher steps (= student episodes) over all groups. Returns the
     policy and a plain-data summary (config, per-iteration mean reward of finished episodes);
     writes the checkpoint (``.pt`` + ``.json``) when ``checkpoint`` is a path.
+
+    ``profiles="mixture"``: every sub-env draws its student's skill profile at each reset
+    from :func:`profile_mixture` ``(profile_pool, profile_seed)`` (random combinations of all
+    the challenges, see :func:`random_profile`); None: the paper's toy only.
+    ``init_checkpoint``: start the policy from that checkpoint's weights (its window, hidden
+    size and scale bound replace ``window``, ``hidden`` and ``max_scale``); the value network
+    always starts fresh.
     """
     if reward not in ("zpd", "competence", "return"):
         raise ValueError(f"reward must be 'zpd', 'competence' or 'return'; got {reward!r}")
     if total_steps < 1 or num_students < 1 or rollout_len < 1:
         raise ValueError("total_steps, num_students and rollout_len must be >= 1")
+    if profiles not in (None, "mixture"):
+        raise ValueError(f"profiles must be None or 'mixture'; got {profiles!r}")
+    init_policy = None
+    if init_checkpoint is not None:
+        init_policy, init_cfg = load_checkpoint(init_checkpoint)
+        window, hidden = int(init_cfg["window"]), int(init_cfg["hidden"])
+        max_scale = init_cfg.get("max_scale")
+    mixture = None if profiles is None else profile_mixture(profile_pool, profile_seed)
     torch.set_num_threads(int(num_threads))
     config = {
         "seed": seed, "total_steps": total_steps, "num_students": num_students,
         "budget_range": list(budget_range), "window": window, "hidden": hidden,
         "max_scale": max_scale,
-        "reward": reward, "mirror": mirror, "rollout_len": rollout_len, "epochs": epochs,
+        "reward": reward, "mirror": mirror, "profiles": profiles,
+        "profile_pool": profile_pool if profiles else None,
+        "profile_seed": profile_seed if profiles else None,
+        "init_checkpoint": None if init_checkpoint is None else Path(init_checkpoint).name,
+        "rollout_len": rollout_len, "epochs": epochs,
         "minibatch_size": minibatch_size, "lr": lr, "gamma": gamma, "lmbda": lmbda,
         "clip_epsilon": clip_epsilon, "entropy_coeff": entropy_coeff,
         "groups": [[n, i, list(c)] for n, i, c in groups],
@@ -244,12 +371,14 @@ def train_rl_teacher(
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         policy = WindowPolicy(window=window, hidden=hidden, max_scale=max_scale)
+        if init_policy is not None:
+            policy.load_state_dict(init_policy.state_dict())
         value = WindowValue(window=window, hidden=hidden)
         actor, critic = make_actor(policy), make_critic(value)
         envs = [
             ToyTrainingGroup(num_students, n, irr, cubes, window=window, budget_range=budget_range,
                              reward=reward, rng=np.random.default_rng(rng.integers(2**63)),
-                             mirror=mirror)
+                             mirror=mirror, profiles=mixture)
             for n, irr, cubes in groups
         ]
         adv = GAE(gamma=gamma, lmbda=lmbda, value_network=critic, average_gae=False)
@@ -373,3 +502,60 @@ def evaluate_policy(
         "percent_mastered": float(np.mean(group.students.percent_mastered())),
         "percent_unlocked": float(np.mean(group.students.percent_unlocked())),
     }
+
+
+def build_parser() -> Any:
+    """Command line of ``python -m baselines.rl_teacher_training`` (see ``docs/rl_teacher.md``)."""
+    import argparse
+
+    p = argparse.ArgumentParser(
+        prog="python -m baselines.rl_teacher_training",
+        description="Train the RL teacher with torchrl PPO on the vectorised toy teacher env "
+                    "and write its checkpoint (.pt + .json).")
+    p.add_argument("--checkpoint", required=True, help="where to write the .pt (its .json beside)")
+    p.add_argument("--total-steps", type=int, default=20_000_000,
+                   help="teacher steps (student episodes) over all groups")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--profiles", choices=["none", "mixture"], default="mixture",
+                   help="students' skill profiles: a random mixture (default) or the paper's toy")
+    p.add_argument("--profile-pool", type=int, default=512,
+                   help="number of random profile combinations in the training mixture")
+    p.add_argument("--init-checkpoint", default=None,
+                   help="start the policy from this checkpoint's weights")
+    p.add_argument("--num-students", type=int, default=256, help="sub-envs per group")
+    p.add_argument("--entropy-coeff", type=float, default=1e-2)
+    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--window", type=int, default=16)
+    p.add_argument("--max-scale", type=float, default=None,
+                   help="bound of the policy's scale (default: unbounded softplus)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--log-every", type=int, default=50, help="iterations between log lines")
+    p.add_argument("--summary", default=None, help="write the training summary (JSON) here")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    """Run :func:`train_rl_teacher` from the command line; prints CPU and wall time."""
+    import json
+
+    args = build_parser().parse_args(argv)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    _, summary = train_rl_teacher(
+        seed=args.seed, total_steps=args.total_steps,
+        profiles=None if args.profiles == "none" else args.profiles,
+        profile_pool=args.profile_pool, init_checkpoint=args.init_checkpoint,
+        num_students=args.num_students, entropy_coeff=args.entropy_coeff, lr=args.lr,
+        window=args.window, max_scale=args.max_scale, num_threads=args.threads,
+        checkpoint=args.checkpoint, log=lambda s: print(s, flush=True), log_every=args.log_every,
+    )
+    summary["wall_seconds"] = time.perf_counter() - wall0
+    summary["cpu_seconds"] = time.process_time() - cpu0
+    print(f"trained {args.total_steps:,} teacher steps in {summary['wall_seconds']:.0f} s wall, "
+          f"{summary['cpu_seconds']:.0f} s CPU -> {args.checkpoint}", flush=True)
+    if args.summary is not None:
+        Path(args.summary).write_text(json.dumps(summary) + "\n")
+    return summary
+
+
+if __name__ == "__main__":
+    main()

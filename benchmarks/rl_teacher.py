@@ -19,6 +19,17 @@ Examples::
         --checkpoint baselines/checkpoints/rl_teacher_default.pt
     # evaluate an existing checkpoint only (the shipped default when --checkpoint is omitted)
     python -m benchmarks.rl_teacher --train-steps 0 --seeds 5 --workers 2
+    # issue 19: the skill profiles (every named profile, and held-out random combinations)
+    python -m benchmarks.rl_teacher --profiles --seeds 5 --workers 2 --out /tmp/rl_profiles \
+        --teachers rl-teacher,rl-teacher-v1,random,alp-gmm,covar-gmm
+
+``--profiles`` runs every teacher, one task per episode (``loop="episode"``, a
+:class:`~teacher_student_env.toy.ToyStudent`), on every named profile of the
+``skill_profiles`` experiment (its spaces and budgets) and on ``--held-out`` random profile
+combinations drawn from :data:`baselines.rl_teacher_training.HELD_OUT_PROFILE_SEED` (never
+drawn in training), with seeds 1000 + s, and prints the median final % mastered per profile,
+each teacher's count of profiles at or above Random's median and above ALP-GMM's, and writes
+the radar chart (ratio to Random, the skill-profile style) to ``OUT/radar.png``.
 """
 
 from __future__ import annotations
@@ -137,6 +148,167 @@ def mirrored_check(teachers: Sequence[str], seeds: Sequence[int], *, checkpoint:
     return "\n".join(lines)
 
 
+# ---------------------------------------------------------------------- skill profiles (issue 19)
+def named_profile_configs() -> list[tuple[str, ToyConfig]]:
+    """``(id, config)`` of every profile of the ``skill_profiles`` experiment (its toy space
+    and budget per profile)."""
+    import teacher_student_env.experiments as exps
+
+    exp = json.loads((Path(exps.__file__).parent / "files" / "skill_profiles.json").read_text())
+    toy0, budget0 = exp["defaults"]["toy"], exp["defaults"]["budget"]["episodes"]
+    out = []
+    for c in exp["configs"]:
+        toy = {**toy0, **c.get("toy", {})}
+        episodes = int(c.get("budget", {}).get("episodes", budget0))
+        out.append((c["id"], ToyConfig(n_dims=int(toy["n_dims"]),
+                                       cubes_per_dim=int(toy["cubes_per_dim"]),
+                                       irrelevant_dims=int(toy.get("irrelevant_dims", 0)),
+                                       episodes=episodes, profile=toy["profile"])))
+    return out
+
+
+def held_out_configs(n: int) -> list[tuple[str, ToyConfig]]:
+    """``n`` random profile combinations of the held-out pool (``HELD_OUT_PROFILE_SEED``),
+    each on a 2-D space of 5 or 7 cubes per dimension (2 irrelevant dims when permuted), with
+    a budget of 2.7 times the counted tasks that master every learnable cube (1,000-20,000)."""
+    from baselines.rl_teacher_training import HELD_OUT_PROFILE_SEED, profile_mixture
+
+    out = []
+    for i, prof in enumerate(profile_mixture(n, HELD_OUT_PROFILE_SEED, "held-out").profiles):
+        k = 5 if i % 2 == 0 else 7
+        learnable = k * k * (1.0 - prof.unfeasible_share - prof.trivial_share)
+        episodes = int(np.clip(round(2.7 * (prof.unlock_count + 1) * learnable, -2), 1000, 20000))
+        out.append((prof.name, ToyConfig(n_dims=2, cubes_per_dim=k,
+                                         irrelevant_dims=2 if prof.permuted else 0,
+                                         episodes=episodes, profile=prof.to_dict())))
+    return out
+
+
+def describe_profile(profile: Any) -> str:
+    """Short text of a profile's challenges (what differs from the reference)."""
+    from teacher_student_env.toy_profiles import SkillProfile
+
+    p = SkillProfile.coerce(profile)
+    parts = []
+    if p.start == "random":
+        parts.append(f"{p.n_starts} random start{'s' if p.n_starts > 1 else ''}"
+                     + (" (all nb)" if p.spread == "all" else ""))
+    parts += [name for name in ("mirror", "permuted", "rugged") if getattr(p, name)]
+    if p.unfeasible_share:
+        parts.append(f"unfeasible {p.unfeasible_share:.2f}")
+    if p.trivial_share:
+        parts.append(f"trivial {p.trivial_share:.2f}")
+    if p.forget_every:
+        parts.append(f"forget /{p.forget_every}")
+    if p.noise:
+        parts.append(f"noise {p.noise:.2f}")
+    if p.unlock_count != 75:
+        parts.append(f"{p.unlock_count}/cube")
+    if p.return_range != (0.0, 1.0):
+        parts.append(f"returns {p.return_range[0]:.0f}..{p.return_range[1]:.0f}")
+    return ", ".join(parts) or "reference"
+
+
+def profile_medians(records: Sequence[dict[str, Any]], teachers: Sequence[str],
+                    configs: Sequence[tuple[str, ToyConfig]]) -> dict[str, dict[str, list[float]]]:
+    """``{config id: {teacher: final % mastered per seed}}``."""
+    out: dict[str, dict[str, list[float]]] = {}
+    for cid, c in configs:
+        key = asdict(c)
+        last: dict[tuple[str, int], dict[str, Any]] = {}
+        for r in records:
+            if r["config"] == key and r["teacher"] in teachers:
+                k = (r["teacher"], r["seed"])
+                if r["episode"] >= last.get(k, {"episode": -1})["episode"]:
+                    last[k] = r
+        out[cid] = {t: [v["percent_mastered"] for (tt, _), v in sorted(last.items()) if tt == t]
+                    for t in teachers}
+    return out
+
+
+def profile_report(records: Sequence[dict[str, Any]], teachers: Sequence[str],
+                   configs: Sequence[tuple[str, ToyConfig]]) -> str:
+    """Markdown table of median final % mastered per profile (rows) and teacher (columns),
+    then per teacher the number of profiles at or above Random's median and above
+    ALP-GMM's."""
+    finals = profile_medians(records, teachers, configs)
+    head = "| profile | episodes | " + " | ".join(teachers) + " |"
+    lines = [head, "|" + "---|" * (len(teachers) + 2)]
+    wins = {t: [0, 0, 0] for t in teachers}  # >= random, > alp-gmm, profiles
+    for cid, c in configs:
+        med = {t: float(np.median(v)) if v else float("nan") for t, v in finals[cid].items()}
+        best = max((m for m in med.values() if np.isfinite(m)), default=float("nan"))
+        cells = [f"**{m:.1f}**" if m == best else f"{m:.1f}" for m in med.values()]
+        label = cid if isinstance(c.profile, str) else f"{cid} ({describe_profile(c.profile)})"
+        lines.append(f"| {label} | {c.episodes:,} | " + " | ".join(cells) + " |")
+        for t in teachers:
+            if not np.isfinite(med[t]):
+                continue
+            wins[t][2] += 1
+            if "random" in med and med[t] >= med["random"]:
+                wins[t][0] += 1
+            if "alp-gmm" in med and med[t] > med["alp-gmm"]:
+                wins[t][1] += 1
+    lines.append("")
+    for t in teachers:
+        lines.append(f"{t}: >= Random on {wins[t][0]}/{wins[t][2]}, > ALP-GMM on "
+                     f"{wins[t][1]}/{wins[t][2]}")
+    return "\n".join(lines)
+
+
+class _Finals:
+    """The few ResultSet attributes :func:`plot_profile_radars` reads, over records."""
+
+    metric = "percent_mastered"
+
+    def __init__(self, finals: dict[str, dict[str, list[float]]], teachers: Sequence[str]):
+        self._finals, self.teachers, self.config_ids = finals, list(teachers), list(finals)
+
+    def select(self, config_id: str, teacher: str) -> list[Any]:
+        from types import SimpleNamespace
+
+        return [SimpleNamespace(final=v) for v in self._finals[config_id].get(teacher, [])]
+
+
+def profile_radar(records: Sequence[dict[str, Any]], teachers: Sequence[str],
+                  configs: Sequence[tuple[str, ToyConfig]], path: Path) -> Path:
+    """The skill-profile radar (ratio to Random per profile, one chart per teacher)."""
+    from teacher_student_env.experiments.profile_report import plot_profile_radars
+
+    return plot_profile_radars(_Finals(profile_medians(records, teachers, configs), teachers),
+                               path)
+
+
+def run_profiles(teachers: Sequence[str], seeds: Sequence[int], *, checkpoint: str | None,
+                 held_out: int, workers: int, out: Path | None) -> str:
+    """The ``--profiles`` evaluation: records, table and (with ``out``) the radar."""
+    from benchmarks.toy_space import run_all
+
+    named = named_profile_configs()
+    drawn = held_out_configs(held_out) if held_out else []
+    per_teacher = {"rl-teacher": {"checkpoint": checkpoint}} if checkpoint else {}
+    records: list[dict[str, Any]] = []
+    for _, c in named + drawn:
+        records += run_all(teachers, seeds, [c], workers=workers, record_every=c.episodes,
+                           per_teacher_kwargs=per_teacher)
+    parts = ["Named profiles (skill_profiles experiment, one task per episode):",
+             profile_report(records, teachers, named)]
+    if drawn:
+        parts += ["", f"Held-out profile draws (seed {drawn and 1019}):",
+                  profile_report(records, teachers, drawn)]
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        with open(out / "profile_records.jsonl", "w") as fh:
+            fh.writelines(json.dumps(r) + "\n" for r in records)
+        try:
+            profile_radar(records, teachers, named, out / "radar.png")
+            if drawn:
+                profile_radar(records, teachers, drawn, out / "radar_held_out.png")
+        except ImportError as exc:  # matplotlib missing: the table still stands
+            parts.append(f"(no radar: {exc})")
+    return "\n".join(parts)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--train-steps", type=int, default=10_000_000,
@@ -158,6 +330,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="write records.jsonl and train.json here")
     p.add_argument("--mirrored-check", action="store_true",
                    help="only compare the teachers on the 2-D/10-cube space and its mirror image")
+    p.add_argument("--profiles", action="store_true",
+                   help="only evaluate on the skill profiles (named and held-out draws)")
+    p.add_argument("--held-out", type=int, default=8,
+                   help="held-out random profile combinations for --profiles")
     p.add_argument("--from-records", type=Path, default=None,
                    help="only print the table of a records.jsonl written by an earlier run")
     return p
@@ -168,6 +344,12 @@ def main(argv: Sequence[str] | None = None) -> str:
     teachers = [t.strip() for t in args.teachers.split(",") if t.strip()]
     if args.mirrored_check:
         text = mirrored_check(teachers, list(range(3)), checkpoint=args.checkpoint)
+        print(text)
+        return text
+    if args.profiles:
+        seeds = [EVAL_SEED_OFFSET + s for s in range(args.seeds)]
+        text = run_profiles(teachers, seeds, checkpoint=args.checkpoint, held_out=args.held_out,
+                            workers=args.workers, out=args.out)
         print(text)
         return text
     if args.from_records is not None:
