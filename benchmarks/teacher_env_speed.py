@@ -8,11 +8,13 @@ reward, budget and actions). Each row's ratio is against that reference and agai
 1,000,000 steps/s target.
 
 A second table times ALP's nearest neighbour at budget 1,000 in the same run: the exhaustive
-method of the first vectorised loop (``alp_method="brute"``, the old one) against the grid
-(``"grid"``, the default), with fresh uniform actions at every step (``fresh``) and with the
+method of the first vectorised loop (``alp_method="brute"``, the reference) against the numpy
+grid (``"grid"``, the default without numba) and the compiled grid (``"numba"``, the default
+with the ``fast`` extra), with fresh uniform actions at every step (``fresh``) and with the
 first table's 64 actions repeated (``cyclic``: every task repeats, many exact ties), and a
 skill-profile mixture (every profile of ``toy_profiles.PROFILES`` but ``permuted``, which
-needs irrelevant dimensions) against the reference student (target: at most 20% slower).
+needs irrelevant dimensions) against the reference student, both with the compiled search
+(target: at most 20% slower).
 
 Usage::
 
@@ -135,7 +137,8 @@ def main(argv: Sequence[str] | None = None) -> str:
             )
     table = "\n".join(lines)
     print(table, flush=True)
-    # ALP at budget 1,000: old (brute) vs new (grid), fresh and cyclic actions; profiles.
+    # ALP at budget 1,000: brute vs numpy grid vs compiled grid, fresh and cyclic actions;
+    # profiles.
     # The envs of one comparison are stepped alternately (same machine state for all).
     B, budget = args.num_envs, 1000
     fresh = np.random.default_rng(1).uniform(-1, 1, (budget, B, 2)).astype(np.float32)
@@ -149,15 +152,19 @@ def main(argv: Sequence[str] | None = None) -> str:
     steps = args.alp_episodes * budget
     load0 = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     for acts_name, acts in (("fresh", fresh), ("cyclic", cyclic)):
-        cfgs = {"brute": ("brute", None), "grid": ("grid", None)}
+        cfgs = {"brute": ("brute", None), "grid": ("grid", None), "numba": ("numba", None)}
         if acts_name == "fresh":
-            cfgs["mix"] = ("grid", mix)
+            cfgs["mix"] = ("numba", mix)
         rates, cpu = interleaved_rates(B, budget, steps, acts, cfgs)
         brute = rates["brute"]
         for key, (method, prof) in cfgs.items():
             who = "reference" if prof is None else f"profile mix ({len(mix.profiles)})"
-            extra = "" if prof is None else f" (profile mix / reference: {rates[key] / rates['grid']:.2f})"
-            lines2.append(f"| {method}{' (old)' if method == 'brute' else ' (new)'} | {acts_name} | "
+            extra = "" if prof is None else (
+                f" (profile mix / reference: {rates[key] / rates['numba']:.2f} wall, "
+                f"{cpu[key] / cpu['numba']:.2f} CPU)")
+            label = {"brute": "brute (first loop)", "grid": "grid (numpy)",
+                     "numba": "numba (compiled, default)"}[method]
+            lines2.append(f"| {label} | {acts_name} | "
                           f"{who} | {rates[key]:,.0f} | {rates[key] / brute:.2f} | "
                           f"{rates[key] / TARGET:.2f}{extra} | {cpu[key]:,.0f} | "
                           f"{cpu[key] / cpu['brute']:.2f} | {cpu[key] / TARGET:.2f} | "

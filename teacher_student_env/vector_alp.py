@@ -6,7 +6,7 @@ to this new one" with exactly the answer of
 ``sum_k (stored_k - query_k) ** 2`` in dimension order, and the same tie rule: the earliest
 task among equal distances), and then stores the new task.
 
-Two methods give the same indices:
+Three methods give the same indices:
 
 ``"brute"``
     every stored task of every history, ``O(B n d)`` a step (the method of the first
@@ -22,15 +22,39 @@ Two methods give the same indices:
     margin of ``1e-12`` absorbs the rounding of cell edges), that history alone is searched
     exhaustively. Ties are resolved over the exact squared distances of all candidates, so
     the answer is the brute-force answer.
+``"numba"`` (default for every ``d`` when numba is installed: the ``fast`` extra)
+    the same grid idea compiled (:mod:`teacher_student_env._vector_alp_numba`): per-history
+    cell lists updated in place at each insertion (no rebuilds, no buffer), exhaustive search
+    where the block of cells around the query cannot certify the nearest task; for ``d > 3``
+    a compiled exhaustive search.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
 __all__ = ["VectorNearestALP"]
 
 _MARGIN = 1e-12
+
+
+def numba_available() -> bool:
+    """Whether the compiled method (``method="numba"``) can be used (numba imports).
+
+    A numba that is installed but fails to import is reported with a warning (the numpy
+    methods, with the same values, are used instead)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    except Exception as exc:  # a broken install: say so, then use numpy
+        warnings.warn(f"numba is installed but does not import ({exc!r}); the ALP nearest "
+                      "neighbour uses the numpy grid instead (same values, slower)",
+                      RuntimeWarning, stacklevel=2)
+        return False
+    return True
 
 
 class VectorNearestALP:
@@ -45,8 +69,9 @@ class VectorNearestALP:
     capacity:
         Tasks a history can hold (>= 1).
     method:
-        ``"grid"``, ``"brute"`` or ``"auto"`` (grid for ``d <= 3`` and a capacity of at
-        least :attr:`GRID_MIN_CAPACITY`). Speed only.
+        ``"numba"``, ``"grid"``, ``"brute"`` or ``"auto"`` (``"numba"`` when numba can be
+        imported; otherwise the grid for ``d <= 3`` and a capacity of at least
+        :attr:`GRID_MIN_CAPACITY`, else brute). Speed only: all give the same indices.
     rebuild_every:
         Insertions between grid rebuilds (speed only).
     """
@@ -67,15 +92,26 @@ class VectorNearestALP:
         method: str = "auto",
         rebuild_every: int = 64,
     ) -> None:
-        if method not in ("auto", "grid", "brute"):
-            raise ValueError(f"method must be 'auto', 'grid' or 'brute'; got {method!r}")
+        if method not in ("auto", "numba", "grid", "brute"):
+            raise ValueError(
+                f"method must be 'auto', 'numba', 'grid' or 'brute'; got {method!r}")
         if num_rows < 1 or dim < 1 or capacity < 1 or rebuild_every < 1:
             raise ValueError("num_rows, dim, capacity and rebuild_every must be >= 1")
         self.B, self.d, self.capacity = int(num_rows), int(dim), int(capacity)
         if method == "auto":
-            grid = self.d <= self.GRID_MAX_DIM and self.capacity >= self.GRID_MIN_CAPACITY
-            method = "grid" if grid else "brute"
+            if numba_available():
+                method = "numba"
+            else:
+                grid = self.d <= self.GRID_MAX_DIM and self.capacity >= self.GRID_MIN_CAPACITY
+                method = "grid" if grid else "brute"
         self.method = method
+        if method == "numba":
+            from ._vector_alp_numba import CompiledNearest
+
+            res = self._grid_resolution() if self.d <= self.GRID_MAX_DIM else None
+            self._compiled = CompiledNearest(self.B, self.d, self.capacity, res)
+            self.n = self._compiled.n  # (B,) tasks stored per history, updated in place
+            return
         self.rebuild_every = int(rebuild_every)
         self._rows = np.arange(self.B)
         self.n = np.zeros(self.B, dtype=np.int64)
@@ -85,10 +121,14 @@ class VectorNearestALP:
         if method == "grid":
             self._init_grid()
 
+    def _grid_resolution(self) -> int:
+        """Cells per dimension: about :attr:`CELL_LOAD` tasks per cell in a full history."""
+        g = round((self.capacity / self.CELL_LOAD) ** (1.0 / self.d))
+        return max(1, min(g, 64))
+
     def _init_grid(self) -> None:
         d, B = self.d, self.B
-        g = round((self.capacity / self.CELL_LOAD) ** (1.0 / d))
-        self.G = G = max(1, min(g, 64))
+        self.G = G = self._grid_resolution()
         self.n_cells = nc = G**d
         self._cell_strides = G ** np.arange(d, dtype=np.int64)
         # sort key of each stored task, (cell << shift) | index, int64 max where unused
@@ -133,6 +173,9 @@ class VectorNearestALP:
         """Empty the histories ``idx`` (int indices)."""
         if idx.size == 0:
             return
+        if self.method == "numba":
+            self._compiled.reset(idx)
+            return
         used = int(self.n[idx].max())
         if used:
             self._hist[:, idx, :used] = np.inf
@@ -176,6 +219,8 @@ class VectorNearestALP:
     def add(self, norm: np.ndarray) -> np.ndarray:
         """The nearest earlier task of each history (as :meth:`nearest`), then store ``norm``
         ``(B, d)`` in every history (none may be full)."""
+        if self.method == "numba":
+            return self._compiled.search(norm, insert=True)
         n = self.n
         if self.method == "brute":
             j = self.nearest(norm)
@@ -241,6 +286,8 @@ class VectorNearestALP:
     def nearest(self, norm: np.ndarray) -> np.ndarray:
         """Index of each history's nearest stored task to ``norm[b]`` (earliest on ties);
         ``-1`` for an empty history. ``norm``: ``(B, d)`` normalised tasks."""
+        if self.method == "numba":
+            return self._compiled.search(norm, insert=False)
         if self.method == "brute":
             j = self._brute(norm)
             return np.where(self.n > 0, j, -1)

@@ -174,20 +174,24 @@ def _alp_streams(kind, rng, B, n, d):
     return 0.3 + 1e-9 * rng.integers(0, 3, (n, B, d))
 
 
-@pytest.mark.parametrize("d", [1, 2, 3])
+@pytest.mark.parametrize("method,d", [("grid", 1), ("grid", 2), ("grid", 3), ("numba", 1),
+                                      ("numba", 2), ("numba", 3), ("numba", 5)])
 @pytest.mark.parametrize("kind", ["uniform", "lattice", "corners", "cluster"])
-def test_grid_alp_rewards_equal_nearest_neighbour_alp(kind, d):
-    # The grid nearest neighbour (with its rebuilds, buffer and exhaustive fallbacks) gives
+def test_grid_alp_rewards_equal_nearest_neighbour_alp(kind, d, method):
+    # The grid nearest neighbour (numpy: with its rebuilds, buffer and exhaustive fallbacks;
+    # compiled: cell lists, exhaustive fallbacks, and for d > 3 exhaustive search) gives
     # exactly the rewards of CTSLoop (NearestNeighbourALP), ties included, and resets rows
     # cleanly.
     from teacher_student_env.spaces import make_task_space as mts
     from teacher_student_env.vector_alp import VectorNearestALP
 
+    if method == "numba":
+        pytest.importorskip("numba")
     rng = np.random.default_rng([d, len(kind)])
     B, n = 5, 330
     space = mts(-np.ones(d), np.ones(d))
-    vec = VectorCTSLoop(B, space, capacity=n, alp_method="grid")
-    assert isinstance(vec._nn, VectorNearestALP) and vec._nn.method == "grid"
+    vec = VectorCTSLoop(B, space, capacity=n, alp_method=method)
+    assert isinstance(vec._nn, VectorNearestALP) and vec._nn.method == method
     refs = [CTSLoop(space) for _ in range(B)]
     tasks = _alp_streams(kind, rng, B, n, d)
     returns = rng.integers(0, 4, (n, B)) / 4.0  # few values: a wrong neighbour shows
@@ -201,12 +205,15 @@ def test_grid_alp_rewards_equal_nearest_neighbour_alp(kind, d):
         np.testing.assert_array_equal(r_vec, r_ref)
 
 
-def test_grid_and_brute_nearest_indices_agree_on_a_full_budget():
+@pytest.mark.parametrize("method", ["grid", "numba"])
+def test_grid_and_brute_nearest_indices_agree_on_a_full_budget(method):
     from teacher_student_env.vector_alp import VectorNearestALP
 
+    if method == "numba":
+        pytest.importorskip("numba")
     rng = np.random.default_rng(3)
     B, n = 16, 1000
-    grid = VectorNearestALP(B, 2, n, method="grid")
+    grid = VectorNearestALP(B, 2, n, method=method)
     brute = VectorNearestALP(B, 2, n, method="brute")
     tasks = np.concatenate([rng.uniform(-1, 1, (n // 2, B, 2)),
                             np.round(rng.uniform(-1, 1, (n // 2, B, 2)), 1)])
@@ -216,3 +223,75 @@ def test_grid_and_brute_nearest_indices_agree_on_a_full_budget():
             grid.reset(idx)
             brute.reset(idx)
         np.testing.assert_array_equal(grid.add(tasks[t]), brute.add(tasks[t]))
+
+
+def test_auto_alp_method_is_compiled_when_numba_imports_and_numpy_otherwise(monkeypatch):
+    # "auto" takes the compiled search when numba is installed (the `fast` extra, in `all`);
+    # without it the numpy methods, which give the same indices, are used and nothing fails.
+    from teacher_student_env import vector_alp
+    from teacher_student_env.vector_alp import VectorNearestALP
+
+    pytest.importorskip("numba")
+    assert VectorNearestALP(4, 2, 1000).method == "numba"
+    assert VectorNearestALP(4, 7, 1000).method == "numba"  # compiled exhaustive for d > 3
+    monkeypatch.setattr(vector_alp, "numba_available", lambda: False)
+    assert VectorNearestALP(4, 2, 1000).method == "grid"
+    assert VectorNearestALP(4, 2, 100).method == "brute"
+    assert VectorNearestALP(4, 7, 1000).method == "brute"
+    with pytest.raises(ValueError, match="method must be"):
+        VectorNearestALP(4, 2, 100, method="kdtree")
+
+
+def test_compiled_nearest_without_insertion_leaves_the_histories_unchanged():
+    from teacher_student_env.vector_alp import VectorNearestALP
+
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(5)
+    a = VectorNearestALP(8, 2, 600, method="numba")
+    b = VectorNearestALP(8, 2, 600, method="brute")
+    for t in range(600):
+        q = rng.uniform(-1, 1, (8, 2))
+        if t % 7 == 0:  # a query alone neither stores the task nor changes later answers
+            np.testing.assert_array_equal(a.nearest(q), b.nearest(q))
+            np.testing.assert_array_equal(a.n, b.n)
+        np.testing.assert_array_equal(a.add(q), b.add(q))
+
+
+def test_vector_alp_env_runs_without_numba_and_gives_the_same_rewards():
+    # The toy space needs numpy, scipy and scikit-learn only: with numba unimportable the
+    # vectorised ALP env falls back to the numpy grid, with rewards identical to the compiled
+    # search's.
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "class Block:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name.split('.')[0] in ('numba', 'torch'):\n"
+        "            raise ImportError('blocked: ' + name)\n"
+        "sys.meta_path.insert(0, Block())\n"
+        "from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv\n"
+        "env = VectorToyTeacherEnv(16, budget=600, teacher_reward='alp', seed=0)\n"
+        "env.reset(seed=0)\n"
+        "rng = np.random.default_rng(0)\n"
+        "rs = [env.step(rng.uniform(-1, 1, (16, 2)).astype(np.float32))[1] for _ in range(600)]\n"
+        "print(env.loop._nn.method, 'numba' in sys.modules)\n"
+        "np.save(sys.argv[1], np.array(rs))\n"
+    )
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = subprocess.run([sys.executable, "-c", code, f"{tmp}/r.npy"], capture_output=True,
+                             text=True, check=True)
+        assert out.stdout.split() == ["grid", "False"]
+        without = np.load(f"{tmp}/r.npy")
+    pytest.importorskip("numba")
+    from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
+
+    env = VectorToyTeacherEnv(16, budget=600, teacher_reward="alp", seed=0)
+    assert env.loop._nn.method == "numba"
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    with_numba = [env.step(rng.uniform(-1, 1, (16, 2)).astype(np.float32))[1] for _ in range(600)]
+    np.testing.assert_array_equal(np.array(with_numba), without)

@@ -17,7 +17,7 @@ APPLICATION = ("teacher_student_env.experiments", "teacher_student_env.commands"
                "teacher_student_env.cli", "teacher_student_env.run")
 #: Optional extras: a module whose import fails only for one of these is skipped, not failed.
 OPTIONAL = {"torch", "torchrl", "tensordict", "Box2D", "pymunk", "pygame", "ray", "matplotlib",
-            "tensorboard", "tqdm", "PIL", "imageio", "stable_baselines3"}
+            "tensorboard", "tqdm", "PIL", "imageio", "stable_baselines3", "numba"}
 #: Import cycles tolerated for now (none: keep it that way).
 KNOWN_CYCLES: list[list[str]] = []
 
