@@ -314,6 +314,8 @@ def train_rl_teacher(
     profile_pool: int = 512,
     profile_seed: int = TRAIN_PROFILE_SEED,
     init_checkpoint: str | None = None,
+    critic_warmup: int = 0,
+    save_every: int = 0,
     rollout_len: int = 32,
     epochs: int = 2,
     minibatch_size: int = 4096,
@@ -339,7 +341,10 @@ def train_rl_teacher(
     the challenges, see :func:`random_profile`); None: the paper's toy only.
     ``init_checkpoint``: start the policy from that checkpoint's weights (its window, hidden
     size and scale bound replace ``window``, ``hidden`` and ``max_scale``); the value network
-    always starts fresh.
+    always starts fresh; ``critic_warmup`` teacher steps at the start update the value
+    network only (so that a loaded policy is not moved by the fresh critic's noise).
+    ``save_every`` (iterations, 0: never): also write the checkpoint during training (its
+    config's ``steps_done`` says how far), so that a run cut short leaves its latest policy.
     """
     if reward not in ("zpd", "competence", "return"):
         raise ValueError(f"reward must be 'zpd', 'competence' or 'return'; got {reward!r}")
@@ -362,7 +367,7 @@ def train_rl_teacher(
         "profile_pool": profile_pool if profiles else None,
         "profile_seed": profile_seed if profiles else None,
         "init_checkpoint": None if init_checkpoint is None else Path(init_checkpoint).name,
-        "rollout_len": rollout_len, "epochs": epochs,
+        "critic_warmup": critic_warmup, "rollout_len": rollout_len, "epochs": epochs,
         "minibatch_size": minibatch_size, "lr": lr, "gamma": gamma, "lmbda": lmbda,
         "clip_epsilon": clip_epsilon, "entropy_coeff": entropy_coeff,
         "groups": [[n, i, list(c)] for n, i, c in groups],
@@ -426,13 +431,19 @@ def train_rl_teacher(
                 for s in range(0, n, minibatch_size):
                     mb = flat[perm[s : s + minibatch_size]]
                     losses = loss_fn(mb)
-                    loss = losses["loss_objective"] + losses["loss_critic"] + losses["loss_entropy"]
+                    loss = losses["loss_critic"]
+                    if steps >= critic_warmup:
+                        loss = loss + losses["loss_objective"] + losses["loss_entropy"]
                     opt.zero_grad()
                     loss.backward()
                     torch.nn.utils.clip_grad_norm_(params, max_grad_norm)
                     opt.step()
             steps += env.B * rollout_len
             it += 1
+            if checkpoint is not None and save_every and it % save_every == 0:
+                save_checkpoint(checkpoint, policy, {
+                    "training": config, "default_budget": int(budget_range[1]),
+                    "steps_done": steps, "train_seconds": time.perf_counter() - t0})
             if it % log_every == 0 or steps >= total_steps:
                 fin = [f for e in envs for f in e.finished]
                 for e in envs:
@@ -449,7 +460,8 @@ def train_rl_teacher(
     summary = {"config": config, "curve": curve, "seconds": time.perf_counter() - t0}
     if checkpoint is not None:
         save_checkpoint(checkpoint, policy, {"training": config,
-                                             "default_budget": int(budget_range[1])})
+                                             "default_budget": int(budget_range[1]),
+                                             "steps_done": steps})
     return policy, summary
 
 
@@ -465,6 +477,7 @@ def evaluate_policy(
     deterministic: bool = False,
     hide_budget: bool = False,
     window_used: int | None = None,
+    profile: Any = None,
 ) -> dict[str, float]:
     """Play ``budget`` steps of ``num_students`` toy students (one space) with ``policy``.
 
@@ -472,13 +485,18 @@ def evaluate_policy(
     brought a cube closer to mastered) and the mean final % mastered / % unlocked. Sampling
     noise comes from ``np.random.default_rng(seed)``. Ablations: ``hide_budget`` shows the
     policy a budget fraction of 0 throughout; ``window_used=k`` marks all but the newest ``k``
-    window entries as missing.
+    window entries as missing. ``profile``: the students' skill profile (a name, dict,
+    profile or distribution; None: the paper's toy), each student with its own layout; the
+    policy sees returns normalised per profile, as in training. Also returns
+    ``"median_mastered"`` over the students.
     """
     rng = np.random.default_rng(seed)
+    dist = None if profile is None else ProfileDistribution.coerce(profile)
     # budget + 1: no reset inside the evaluation (the last step is not the budget's end)
     group = ToyTrainingGroup(num_students, n_dims, irrelevant_dims, (cubes_per_dim,),
                              window=policy.window, budget_range=(budget + 1, budget + 1),
-                             reward="zpd", rng=np.random.default_rng(seed), stagger=False)
+                             reward="zpd", rng=np.random.default_rng(seed), stagger=False,
+                             profiles=dist)
     total = 0.0
     for _ in range(budget):
         raw = group.obs()
@@ -500,6 +518,7 @@ def evaluate_policy(
     return {
         "reward_per_step": total / budget,
         "percent_mastered": float(np.mean(group.students.percent_mastered())),
+        "median_mastered": float(np.median(group.students.percent_mastered())),
         "percent_unlocked": float(np.mean(group.students.percent_unlocked())),
     }
 
@@ -522,7 +541,13 @@ def build_parser() -> Any:
                    help="number of random profile combinations in the training mixture")
     p.add_argument("--init-checkpoint", default=None,
                    help="start the policy from this checkpoint's weights")
+    p.add_argument("--critic-warmup", type=int, default=0,
+                   help="teacher steps at the start that train the value network only")
+    p.add_argument("--save-every", type=int, default=0,
+                   help="also write the checkpoint every this many iterations (0: at the end)")
     p.add_argument("--num-students", type=int, default=256, help="sub-envs per group")
+    p.add_argument("--budget-range", type=int, nargs=2, default=(1000, 20000),
+                   metavar=("LO", "HI"), help="teacher-episode budgets, log-uniform")
     p.add_argument("--entropy-coeff", type=float, default=1e-2)
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--window", type=int, default=16)
@@ -544,7 +569,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         seed=args.seed, total_steps=args.total_steps,
         profiles=None if args.profiles == "none" else args.profiles,
         profile_pool=args.profile_pool, init_checkpoint=args.init_checkpoint,
-        num_students=args.num_students, entropy_coeff=args.entropy_coeff, lr=args.lr,
+        critic_warmup=args.critic_warmup, save_every=args.save_every,
+        num_students=args.num_students, budget_range=tuple(args.budget_range),
+        entropy_coeff=args.entropy_coeff, lr=args.lr,
         window=args.window, max_scale=args.max_scale, num_threads=args.threads,
         checkpoint=args.checkpoint, log=lambda s: print(s, flush=True), log_every=args.log_every,
     )

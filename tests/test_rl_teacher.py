@@ -243,3 +243,47 @@ def test_v1_checkpoint_is_kept_and_proposes_the_tasks_it_always_did():
     recorded = [[0.6105291834789124, 0.1527231592799866],
                 [0.5517941211700705, 0.0007151315232986066], [0.0, 0.0]]
     np.testing.assert_allclose(seen, recorded, rtol=0, atol=1e-6)
+
+
+def test_profile_training_group_normalises_returns_and_reads_zpd_from_the_student():
+    """Under a profile mixture the policy sees [0, 1] returns whatever the return range,
+    and the zpd reward follows the student's counts (noise and raw scale do not matter)."""
+    from baselines.rl_teacher_training import ToyTrainingGroup
+    from teacher_student_env.toy_profiles import ProfileDistribution, SkillProfile
+
+    prof = SkillProfile(name="w", return_range=(-150.0, 350.0), noise=0.1, unlock_count=5)
+    g = ToyTrainingGroup(4, 2, 0, (3,), window=8, budget_range=(40, 40), reward="zpd",
+                         rng=np.random.default_rng(0), stagger=False,
+                         profiles=ProfileDistribution((prof,)))
+    corner = np.full((4, 2), -0.99)  # the origin cube: open from the start
+    rewards = [g.step(corner)[0] for _ in range(8)]
+    # 6 counted tasks bring the cube to mastery (unlock_count + 1), then it stops counting
+    np.testing.assert_array_equal(np.stack(rewards)[:, 0], [1, 1, 1, 1, 1, 1, 0, 0])
+    obs = g.obs()
+    r = obs["returns"][0]
+    # normalised: (count / max_count) + noise, not -150..350
+    assert np.all(np.abs(r) < 2.0) and r[-1] > 0.5
+    far = np.full((4, 2), 0.99)  # a locked cube (3 x 3 grid, only the origin's row is open)
+    rew, _ = g.step(far)
+    assert np.all(rew == 0)
+
+
+@pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no shipped checkpoint yet")
+def test_default_checkpoint_saved_and_loaded_proposes_the_same_tasks(tmp_path):
+    policy, cfg = load_checkpoint(None)
+    path = tmp_path / "copy.pt"
+    save_checkpoint(path, policy, {k: v for k, v in cfg.items()
+                                   if k not in ("format", "window", "hidden", "min_scale",
+                                                "max_scale")})
+    space = make_task_space([0, 0, 0], [1, 2, 3])
+    rng = np.random.default_rng(0)
+    runs = []
+    for ck in (None, str(path)):
+        teacher = RLTeacher(space, seed=11, checkpoint=ck, budget=500)
+        tasks = []
+        for _ in range(30):
+            tasks.append(teacher.sample_task())
+            teacher.update(tasks[-1], float(rng.uniform()))
+        rng = np.random.default_rng(0)
+        runs.append(np.asarray(tasks))
+    np.testing.assert_array_equal(runs[0], runs[1])
