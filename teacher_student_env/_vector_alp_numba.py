@@ -117,9 +117,7 @@ def _nearest_rows(hist, head, link, n, queries, G, use_grid, insert, out):  # pr
                         k += 1
                     if k == d:
                         break
-                bound = bound * (2.0 / G) - _MARGIN
-                if bound < 0.0:
-                    bound = 0.0
+                bound = max(bound * (2.0 / G) - _MARGIN, 0.0)
                 if not best < bound * bound:  # something outside the block may be as near
                     best_j = _exhaustive(hist, b, m, q)
         elif m > 0:

@@ -49,7 +49,7 @@ def numba_available() -> bool:
         import numba  # noqa: F401
     except ImportError:
         return False
-    except Exception as exc:  # a broken install: say so, then use numpy
+    except Exception as exc:  # noqa: BLE001 - a broken install: say so, then use numpy
         warnings.warn(f"numba is installed but does not import ({exc!r}); the ALP nearest "
                       "neighbour uses the numpy grid instead (same values, slower)",
                       RuntimeWarning, stacklevel=2)
