@@ -66,12 +66,16 @@ def vector_rate(num_envs: int, steps: int, reward: str, budget: int, repeats: in
     return float(np.median(rates))
 
 
-def interleaved_rates(num_envs: int, budget: int, steps: int, actions: np.ndarray,
+def alternating_rates(num_envs: int, budget: int, episodes: int, actions: np.ndarray,
                       configs: dict[str, tuple[str, object]]) -> dict[str, float]:
     """Teacher steps per second of several ALP vector envs (``configs``: name -> (ALP method,
-    profiles)) stepped alternately, ``steps`` steps each (after 20 warm-up steps), with the
-    cycled ``actions``: each env meets the same machine state. Returns the rates by wall
-    clock and by CPU time (``time.process_time``, less affected by a shared machine)."""
+    profiles)), each stepped through one whole teacher episode (``budget`` steps) at a time,
+    the envs taking turns for ``episodes`` rounds, with the cycled ``actions``: every env meets
+    the same machine state over time, yet runs alone while it is timed (its history stays in
+    the caches, as in use; stepping the envs step by step in turn made them evict each
+    other's arrays). After 20 warm-up steps each (the compiled search compiles or loads from
+    its cache). Returns the rates by wall clock and by CPU time (``time.process_time``, less
+    affected by a shared machine)."""
     envs = {}
     for key, (method, profiles) in configs.items():
         env = VectorToyTeacherEnv(num_envs, budget=budget, teacher_reward="alp",
@@ -79,18 +83,22 @@ def interleaved_rates(num_envs: int, budget: int, steps: int, actions: np.ndarra
         env.loop = VectorCTSLoop(num_envs, env.task_space, capacity=budget, teacher_reward="alp",
                                  history=env.history, alp_method=method)
         env.reset(seed=0)
+        for i in range(20):
+            env.step(actions[i % actions.shape[0]])
+        env.reset(seed=0)
         envs[key] = env
     m = actions.shape[0]
     spent = dict.fromkeys(envs, 0.0)
     cpu = dict.fromkeys(envs, 0.0)
-    for i in range(20 + steps):
+    for r in range(episodes):
         for key, env in envs.items():
             c0 = time.process_time()
             t0 = time.perf_counter()
-            env.step(actions[i % m])
-            if i >= 20:
-                spent[key] += time.perf_counter() - t0
-                cpu[key] += time.process_time() - c0
+            for i in range(r * budget, (r + 1) * budget):
+                env.step(actions[i % m])
+            spent[key] += time.perf_counter() - t0
+            cpu[key] += time.process_time() - c0
+    steps = episodes * budget
     return ({k: num_envs * steps / v for k, v in spent.items()},
             {k: num_envs * steps / v for k, v in cpu.items()})
 
@@ -139,7 +147,7 @@ def main(argv: Sequence[str] | None = None) -> str:
     print(table, flush=True)
     # ALP at budget 1,000: brute vs numpy grid vs compiled grid, fresh and cyclic actions;
     # profiles.
-    # The envs of one comparison are stepped alternately (same machine state for all).
+    # The envs of one comparison take turns, a whole teacher episode each.
     B, budget = args.num_envs, 1000
     fresh = np.random.default_rng(1).uniform(-1, 1, (budget, B, 2)).astype(np.float32)
     cyclic = np.random.default_rng(0).uniform(-1, 1, (64, B, 2)).astype(np.float32)
@@ -149,13 +157,12 @@ def main(argv: Sequence[str] | None = None) -> str:
          "| steps/s of CPU time | / brute | / target | CPU us per vector step |"),
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    steps = args.alp_episodes * budget
     load0 = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     for acts_name, acts in (("fresh", fresh), ("cyclic", cyclic)):
         cfgs = {"brute": ("brute", None), "grid": ("grid", None), "numba": ("numba", None)}
         if acts_name == "fresh":
             cfgs["mix"] = ("numba", mix)
-        rates, cpu = interleaved_rates(B, budget, steps, acts, cfgs)
+        rates, cpu = alternating_rates(B, budget, args.alp_episodes, acts, cfgs)
         brute = rates["brute"]
         for key, (method, prof) in cfgs.items():
             who = "reference" if prof is None else f"profile mix ({len(mix.profiles)})"
