@@ -108,3 +108,15 @@ def test_toy_report_draws_medians(tmp_path):
     assert "median@1000" in (tmp_path / "toy_medians.md").read_text()
     assert json.loads((tmp_path / "experiment.json").read_text())["kind"] == "toy"
     assert report["n_runs"] == 4
+
+
+def test_every_registered_teacher_has_its_own_colour():
+    # A figure of all registered teachers (the point-mass study draws 13) never gives two
+    # teachers one colour.
+    import baselines
+    from teacher_student_env.experiments.figures import COLOURS, _colour
+
+    names = baselines.names()
+    assert set(names) <= set(COLOURS)
+    colours = [_colour(t, i) for i, t in enumerate(names)]
+    assert len(set(colours)) == len(colours)

@@ -39,15 +39,30 @@ __all__ = [
     "representative_run",
 ]
 
-#: Teacher colours (the paper's: Random grey, Oracle black, RIAC orange, Covar-GMM green,
-#: ALP-GMM blue); other teachers get the default cycle.
+#: Teacher colours: the paper's (Random grey, Oracle black, RIAC orange, Covar-GMM green,
+#: ALP-GMM blue), then one distinct colour for each other registered teacher, so a figure of
+#: all of them never repeats a colour; other (user) teachers get the light half of tab20.
 COLOURS = {
     "random": "grey",
     "oracle": "black",
     "riac": "tab:orange",
     "covar-gmm": "tab:green",
     "alp-gmm": "tab:blue",
+    "target": "tab:brown",
+    "spdl": "tab:red",
+    "currot": "tab:purple",
+    "adr": "tab:pink",
+    "goal-gan": "tab:olive",
+    "setter-solver": "tab:cyan",
+    "robust-plr": "gold",
+    "accel": "navy",
+    "sfl": "magenta",
+    "rl-teacher": "teal",
+    "rl-teacher-v1": "darkslategrey",
 }
+
+_LIGHT_TAB20 = [f"#{c}" for c in ("aec7e8", "ffbb78", "98df8a", "ff9896", "c5b0d5", "c49c94",
+                                   "f7b6d2", "c7c7c7", "dbdb8d", "9edae5")]
 
 
 def _plt():
@@ -64,7 +79,8 @@ def _plt():
 
 
 def _colour(teacher: str, i: int) -> str:
-    return COLOURS.get(teacher, f"C{(i + 4) % 10}")
+    """The teacher's colour (:data:`COLOURS`); the ``i``-th unknown teacher's otherwise."""
+    return COLOURS.get(teacher, _LIGHT_TAB20[i % len(_LIGHT_TAB20)])
 
 
 def _grid(n: int, max_cols: int = 3) -> tuple[int, int]:
