@@ -221,6 +221,7 @@ class Evaluation:
             out["mean_discounted_return"] = self.mean_discounted_return
         if self.successes is not None:
             out["success_rate"] = self.success_rate
+            out["successes"] = [bool(x) for x in self.successes]
         return out
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 pytest.importorskip("torch")
@@ -37,3 +38,25 @@ def test_a_tiny_study_runs_and_reports(tmp_path):
     table = tmp_path / "out" / "vs_baselines.md"
     assert "p vs target (discounted_return)" in table.read_text()
     assert (tmp_path / "out" / "learning_curves.png").exists()
+    # the figures' axes are the task space, and the test map shows the env's own success (a
+    # mastery threshold on returns means nothing on the target distribution)
+    assert payload["task_bounds"] == [[-4.0, 0.5], [4.0, 8.0]]
+    tm = payload["test_map"]
+    assert len(tm["successes"]) == len(tm["tasks"]) == 100
+    assert all(isinstance(s, bool) for s in tm["successes"])
+    assert (tmp_path / "out" / "snapshots_gate.png").exists()
+
+
+def test_figures_read_the_task_space_of_older_results_from_the_env():
+    from types import SimpleNamespace
+
+    from teacher_student_env.experiments.figures import _bounds
+
+    old = SimpleNamespace(payload={}, spec=SimpleNamespace(config={
+        "env": {"id": "teacher_student_env/PointMassGate-v0", "kwargs": {}},
+        "test_set": {"kind": "target", "n_tasks": 100}}))
+    low, high = _bounds(old)
+    np.testing.assert_array_equal(low, [-4.0, 0.5])
+    np.testing.assert_array_equal(high, [4.0, 8.0])
+    unknown = SimpleNamespace(payload={}, spec=SimpleNamespace(config={"env": {"id": "Nope-v9"}}))
+    assert _bounds(unknown) is None

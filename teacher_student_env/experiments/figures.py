@@ -211,8 +211,13 @@ def representative_run(rs: ResultSet, config_id: str, teacher: str):
 
 
 def _bounds(run) -> tuple[np.ndarray, np.ndarray] | None:
-    """The task space of a run: the env's ``task_bounds``, else the toy space, else the
-    test set's bounds."""
+    """The task space of a run: as recorded in its result (``task_bounds``), else the env's
+    ``task_bounds`` argument, else the toy space, else the test set's bounds, else the task
+    space of the env its config names (built once to read it)."""
+    rec = getattr(run, "payload", {}).get("task_bounds")
+    if rec is not None:
+        arr = np.asarray(rec, dtype=np.float64)
+        return arr[0], arr[1]
     cfg = run.spec.config
     b = cfg.get("env", {}).get("kwargs", {}).get("task_bounds")
     toy = cfg.get("toy")
@@ -224,9 +229,32 @@ def _bounds(run) -> tuple[np.ndarray, np.ndarray] | None:
     if b is None:
         b = cfg.get("test_set", {}).get("bounds")
     if b is None:
-        return None
+        return _env_task_bounds(cfg.get("env"))
     arr = np.asarray(b, dtype=np.float64)
     return arr[:, 0], arr[:, 1]
+
+
+def _env_task_bounds(env_cfg: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(low, high)`` of the task space of the env ``{"id", "kwargs"}`` (None if it cannot be
+    built here: results written before ``task_bounds`` was recorded)."""
+    if not isinstance(env_cfg, dict) or not env_cfg.get("id"):
+        return None
+    import gymnasium as gym
+
+    import teacher_student_env  # noqa: F401  (registers the library's ids)
+    from teacher_student_env.envs.parametric import get_task_space
+
+    try:
+        env = gym.make(env_cfg["id"], **(env_cfg.get("kwargs") or {}))
+    except (gym.error.Error, ImportError, TypeError, ValueError):
+        return None
+    try:
+        space = get_task_space(env)
+        return (np.asarray(space.low, dtype=np.float64), np.asarray(space.high, dtype=np.float64))
+    except (TypeError, ValueError, AttributeError):
+        return None
+    finally:
+        env.close()
 
 
 def dim_names_of(config: dict[str, Any], d: int = 2) -> list[str]:
@@ -373,24 +401,36 @@ def plot_test_map(rs: ResultSet, path: str | Path, config_id: str, teachers: Seq
     rows = []
     for t in teachers or rs.teachers:
         run = representative_run(rs, config_id, t)
-        if run is not None and run.payload.get("test_map"):
-            rows.append((t, run))
+        tm = run.payload.get("test_map") if run is not None else None
+        if not tm:
+            continue
+        if run.spec.config.get("test_set", {}).get("kind") == "target" and "successes" not in tm:
+            continue  # returns on a target distribution against a mastery threshold: no meaning
+        rows.append((t, run))
     if not rows:
         return None
     fig, axes = plt.subplots(1, len(rows), figsize=(3.6 * len(rows), 3.3), squeeze=False)
     for ax, (t, run) in zip(axes[0], rows):
         tm = run.payload["test_map"]
         tasks = np.asarray(tm["tasks"], dtype=np.float64)
-        returns = np.asarray(tm["returns"], dtype=np.float64)
-        ok = returns > float(tm.get("threshold", 230.0))
-        ax.scatter(tasks[~ok, 0], tasks[~ok, 1], c="tab:red", s=18, label="not mastered")
-        ax.scatter(tasks[ok, 0], tasks[ok, 1], c="tab:green", s=18, label="mastered")
-        ax.set_title(f"{t}, seed {run.spec.seed}: {100 * ok.mean():.0f}% mastered", fontsize=8)
+        if "successes" in tm:  # the env's own success (the point mass's gate passed)
+            ok = np.asarray(tm["successes"], dtype=bool)
+            yes, no, what = "success", "failure", "success"
+        else:
+            returns = np.asarray(tm["returns"], dtype=np.float64)
+            ok = returns > float(tm.get("threshold", 230.0))
+            yes, no, what = "mastered", "not mastered", "mastered"
+        ax.scatter(tasks[~ok, 0], tasks[~ok, 1], c="tab:red", s=18, label=no)
+        ax.scatter(tasks[ok, 0], tasks[ok, 1], c="tab:green", s=18, label=yes)
+        ax.set_title(f"{t}, seed {run.spec.seed}: {100 * ok.mean():.0f}% {what}", fontsize=8)
         b = tm.get("bounds")
         if b is not None:
             b = np.asarray(b, dtype=np.float64)
             ax.set_xlim(b[0][0], b[0][1])
             ax.set_ylim(b[1][0], b[1][1])
+        elif (tb := _bounds(run)) is not None:
+            ax.set_xlim(tb[0][0], tb[1][0])
+            ax.set_ylim(tb[0][1], tb[1][1])
         names = tm.get("dim_names") or dim_names_of(run.spec.config)
         ax.set_xlabel(names[0])
         ax.set_ylabel(names[1])

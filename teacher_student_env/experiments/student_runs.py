@@ -173,7 +173,12 @@ def run_student(spec: BenchRun, rd: RunDir) -> tuple[dict[str, Any], int]:
             "returns": [float(r) for r in evals[-1]["returns"]],
             "threshold": float(run.threshold),
             "bounds": spec.config["test_set"].get("bounds"),
+            # per-task success where the env reports it (the point mass): what the map shows
+            **({"successes": evals[-1]["successes"]} if "successes" in evals[-1] else {}),
         },
+        # the task space (low, high), for the figures' axes
+        "task_bounds": [np.asarray(run.student.task_space.low, dtype=np.float64).tolist(),
+                        np.asarray(run.student.task_space.high, dtype=np.float64).tolist()],
         "snapshots": _snapshot_windows(snaps.snapshots, rd.train_dir / "episodes.jsonl"),
     }
     return payload, resumed_from
