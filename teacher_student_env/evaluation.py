@@ -170,7 +170,9 @@ class Evaluation:
     returns:
         Each task's episodic return, shape ``(n,)``.
     threshold:
-        A task is mastered when its return is strictly above this.
+        A task is mastered when its return is strictly above this: its discounted return
+        where the evaluation has them (a target-distribution evaluation with ``gamma``, as on
+        the point mass, whose threshold is a discounted return), else its episodic return.
     """
 
     tasks: np.ndarray
@@ -194,8 +196,10 @@ class Evaluation:
 
     @property
     def mastered(self) -> np.ndarray:
-        """Boolean mask of the mastered tasks, shape ``(n,)``."""
-        return self.returns > self.threshold
+        """Boolean mask of the mastered tasks, shape ``(n,)`` (discounted returns above the
+        threshold where reported, else returns)."""
+        scores = self.returns if self.discounted_returns is None else self.discounted_returns
+        return scores > self.threshold
 
     @property
     def percent_mastered(self) -> float:

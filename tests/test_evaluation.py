@@ -138,3 +138,19 @@ def test_sac_evaluation_leaves_student_unchanged():
     assert before["rng"] == after["rng"] and torch.equal(before["torch_rng"], after["torch_rng"])
     assert before["counters"] == after["counters"]
     assert before["buffer"]["size"] == after["buffer"]["size"] == 100
+
+
+def test_a_discounted_evaluation_masters_on_discounted_returns_and_logs_successes():
+    # On the point mass the threshold (4.0, SPDL's delta) is a discounted return: an episode
+    # whose undiscounted return is 15 but discounted return 2.6 (the policy that waits above
+    # the wall) is not mastered.
+    tasks = np.zeros((3, 2))
+    ev = Evaluation(tasks=tasks, returns=np.array([15.0, 15.0, 40.0]), threshold=4.0,
+                    discounted_returns=np.array([2.6, 4.5, 9.0]),
+                    successes=np.array([False, True, True]), gamma=0.95)
+    np.testing.assert_array_equal(ev.mastered, [False, True, True])
+    assert ev.percent_mastered == pytest.approx(200 / 3)
+    d = ev.to_dict()
+    assert d["successes"] == [False, True, True] and d["success_rate"] == pytest.approx(2 / 3)
+    plain = Evaluation(tasks=tasks, returns=np.array([15.0, 3.0, 40.0]), threshold=4.0)
+    np.testing.assert_array_equal(plain.mastered, [True, False, True])
