@@ -339,8 +339,9 @@ def train_rl_teacher(
     ``profiles="mixture"``: every sub-env draws its student's skill profile at each reset
     from :func:`profile_mixture` ``(profile_pool, profile_seed)`` (random combinations of all
     the challenges, see :func:`random_profile`); None: the paper's toy only.
-    ``init_checkpoint``: start the policy from that checkpoint's weights (its window, hidden
-    size and scale bound replace ``window``, ``hidden`` and ``max_scale``); the value network
+    ``init_checkpoint``: start the policy from that checkpoint's weights (its window and
+    hidden size replace ``window`` and ``hidden``; its scale bound is used unless
+    ``max_scale`` is given, which bounds a loaded unbounded policy); the value network
     always starts fresh; ``critic_warmup`` teacher steps at the start update the value
     network only (so that a loaded policy is not moved by the fresh critic's noise).
     ``save_every`` (iterations, 0: never): also write the checkpoint during training (its
@@ -356,7 +357,8 @@ def train_rl_teacher(
     if init_checkpoint is not None:
         init_policy, init_cfg = load_checkpoint(init_checkpoint)
         window, hidden = int(init_cfg["window"]), int(init_cfg["hidden"])
-        max_scale = init_cfg.get("max_scale")
+        if max_scale is None:  # the checkpoint's scale bound, unless one is asked for
+            max_scale = init_cfg.get("max_scale")
     mixture = None if profiles is None else profile_mixture(profile_pool, profile_seed)
     torch.set_num_threads(int(num_threads))
     config = {

@@ -280,21 +280,32 @@ def profile_radar(records: Sequence[dict[str, Any]], teachers: Sequence[str],
 
 
 def run_profiles(teachers: Sequence[str], seeds: Sequence[int], *, checkpoint: str | None,
-                 held_out: int, workers: int, out: Path | None) -> str:
-    """The ``--profiles`` evaluation: records, table and (with ``out``) the radar."""
+                 held_out: int, workers: int, out: Path | None,
+                 from_records: Sequence[Path] = ()) -> str:
+    """The ``--profiles`` evaluation: records, table and (with ``out``) the radar.
+
+    ``from_records``: records.jsonl files of earlier ``--profiles`` runs (e.g. the baselines
+    run once, the RL teacher after training): only the table and radar are made from them.
+    """
     from benchmarks.toy_space import run_all
 
     named = named_profile_configs()
     drawn = held_out_configs(held_out) if held_out else []
     per_teacher = {"rl-teacher": {"checkpoint": checkpoint}} if checkpoint else {}
     records: list[dict[str, Any]] = []
-    for _, c in named + drawn:
-        records += run_all(teachers, seeds, [c], workers=workers, record_every=c.episodes,
-                           per_teacher_kwargs=per_teacher)
+    for path in from_records:
+        with open(path) as fh:
+            records += [json.loads(line) for line in fh if line.strip()]
+    if not from_records:
+        for _, c in named + drawn:
+            records += run_all(teachers, seeds, [c], workers=workers, record_every=c.episodes,
+                               per_teacher_kwargs=per_teacher)
     parts = ["Named profiles (skill_profiles experiment, one task per episode):",
              profile_report(records, teachers, named)]
     if drawn:
-        parts += ["", f"Held-out profile draws (seed {drawn and 1019}):",
+        from baselines.rl_teacher_training import HELD_OUT_PROFILE_SEED
+
+        parts += ["", f"Held-out profile draws (pool seed {HELD_OUT_PROFILE_SEED}):",
                   profile_report(records, teachers, drawn)]
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -334,8 +345,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only evaluate on the skill profiles (named and held-out draws)")
     p.add_argument("--held-out", type=int, default=8,
                    help="held-out random profile combinations for --profiles")
-    p.add_argument("--from-records", type=Path, default=None,
-                   help="only print the table of a records.jsonl written by an earlier run")
+    p.add_argument("--from-records", type=Path, default=None, nargs="+",
+                   help="only print the table of records.jsonl files written by earlier runs "
+                        "(several with --profiles)")
     return p
 
 
@@ -349,11 +361,12 @@ def main(argv: Sequence[str] | None = None) -> str:
     if args.profiles:
         seeds = [EVAL_SEED_OFFSET + s for s in range(args.seeds)]
         text = run_profiles(teachers, seeds, checkpoint=args.checkpoint, held_out=args.held_out,
-                            workers=args.workers, out=args.out)
+                            workers=args.workers, out=args.out,
+                            from_records=args.from_records or ())
         print(text)
         return text
     if args.from_records is not None:
-        with open(args.from_records) as fh:
+        with open(args.from_records[0]) as fh:
             text = table([json.loads(line) for line in fh], teachers, HELD_OUT)
         print(text)
         return text
