@@ -2,7 +2,8 @@
 self-paced update of psclklnk/currot (``deep_sprl/teachers/spl/self_paced_teacher_v2.py``).
 
 The teacher samples tasks from a Gaussian ``p = N(mu, L L^T)`` (restricted to the task space by
-rejection, up to 100 redraws, then clipping). Every ``update_interval`` episodes it takes the
+rejection, up to 100 redraws, then, as in the reference, uniform in the space when the
+mean is inside it, else clipping). Every ``update_interval`` episodes it takes the
 tasks ``c_i`` it proposed since the last update and their values ``v_i`` and solves, with
 importance weights ``w_i(p) = p(c_i) / p_old(c_i)`` and ``J(p) = mean_i w_i(p) v_i``:
 
@@ -14,25 +15,29 @@ importance weights ``w_i(p) = p(c_i) / p_old(c_i)`` and ``J(p) = mean_i w_i(p) v
 
 As in the reference, a solution is kept only if it improves the objective, respects the
 bounds on the standard deviations and (in the second phase) does not lose the performance
-(both old and new ``J`` below ``0.95 delta`` keeps the old distribution). When
-``kl_threshold`` is set and ``KL(p || target) > kl_threshold``, the log-diagonal of ``L`` is
-bounded below by ``log(std_lower_bound)``.
+(both old and new ``J`` below ``0.95 delta`` keeps the old distribution); here it must also
+respect the trust region (to 0.1%). :attr:`SPDL.rejections` counts the kept-old updates by
+reason. When ``kl_threshold`` is set and ``KL(p || target) > kl_threshold``, the
+log-diagonal of ``L`` is bounded below by ``log(std_lower_bound)`` (the start point clipped
+to it; which phase runs is decided at that start point, as in the reference).
 
 **Values.** With a value function (``teacher.value_fn = student.value``, or
 :meth:`SPDL.set_value_fn`, called on the buffered tasks at update time: a critic's estimate
 at each task's initial observation, as in TeachMyAgent's and spdl's value estimator), the
-values are the student's estimates; without one, the episodic returns observed on those
-tasks (a one-sample Monte-Carlo estimate, what currot's ``SelfPacedWrapper`` passes).
+values are the student's estimates; without one, or with ``use_value_fn=False``, the
+episodic returns observed on those tasks (a one-sample Monte-Carlo estimate, what currot's
+``SelfPacedWrapper`` passes: each episode's discounted return).
 :attr:`SPDL.value_source` (also in the state and the snapshot) says which was used by the last
 update, ``n_value_fn_updates`` / ``n_monte_carlo_updates`` how often each.
 
 **Differences from the reference** (see docs/teachers.md): the optimiser is scipy's SLSQP
-with analytic gradients (the reference: trust-constr with torch autograd; same problem and
-constraints, about 100x cheaper, which is what makes >= 300 episodes per CPU second
-possible); ``KL(p || target)`` is exact for a Gaussian target (the reference always estimates
-it from 1000 samples each of ``p_old`` and the target, as here for mixture targets); a
-sample-set target is replaced by its moment-matched Gaussian. Defaults: ``max_kl=0.25`` and
-``update_interval=40`` (``KL_EPS`` and ``EP_PER_UPDATE`` of
+with analytic gradients, on the objective divided by ``max(|f(x0)|, 1)`` (the reference:
+trust-constr with torch autograd; same problem and constraints, about 10x cheaper; unscaled,
+SLSQP failed on most updates against a narrow target, where the KL is of order 1e5);
+``KL(p || target)`` is exact for a Gaussian target (the reference always estimates it from
+1000 samples each of ``p_old`` and the target, as here for mixture targets, also in
+:meth:`SPDL.target_kl`); a sample-set target is replaced by its moment-matched Gaussian.
+Defaults: ``max_kl=0.25`` and ``update_interval=20`` (``KL_EPS`` and ``EP_PER_UPDATE`` of
 ``deep_sprl/experiments/point_mass_2d_experiment.py``); ``std_lower_bound`` and
 ``kl_threshold`` unset (the class defaults of ``self_paced_teacher_v2.py``).
 
@@ -64,6 +69,9 @@ __all__ = ["SPDL"]
 
 _LOG_2PI = math.log(2.0 * math.pi)
 _KL_SAMPLES = 1000
+#: why an update kept the old distribution (:attr:`SPDL.rejections`)
+_REJECTIONS = ("optimiser_error", "trust_region", "std_bound", "performance_loss",
+               "no_improvement")
 
 
 class _Gauss:
@@ -149,11 +157,13 @@ class SPDL(ValueFnMixin, Teacher):
     success_threshold: delta, the expected raw return (or value) the student must reach under
         the task distribution before it moves to the target (currot's ``perf_lb``, ``DELTA``).
         Required.
-    update_interval: episodes between updates, >= 2 (40).
+    update_interval: episodes between updates, >= 2 (20, currot's ``EP_PER_UPDATE``).
     max_kl: trust region ``KL(p_old || p) <= max_kl``, > 0 (0.25).
     std_lower_bound: optional per-dimension lower bound (> 0, task units) on the standard
         deviations, active while ``KL(p || target) > kl_threshold``; give both or neither.
     kl_threshold: see ``std_lower_bound``.
+    use_value_fn: use ``value_fn`` when one is set (True), or always the observed returns
+        (False: currot's ``SelfPacedWrapper``).
     """
 
     name = "spdl"
@@ -167,10 +177,11 @@ class SPDL(ValueFnMixin, Teacher):
         initial_distribution: Any = None,
         target_distribution: Any = None,
         success_threshold: float | None = None,
-        update_interval: int = 40,
+        update_interval: int = 20,
         max_kl: float = 0.25,
         std_lower_bound: Any = None,
         kl_threshold: float | None = None,
+        use_value_fn: bool = True,
         **hyperparameters: Any,
     ) -> None:
         super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
@@ -187,6 +198,9 @@ class SPDL(ValueFnMixin, Teacher):
         self.success_threshold = check_float("success_threshold", success_threshold)
         self.update_interval = check_int("update_interval", update_interval, 2)
         self.max_kl = check_float("max_kl", max_kl, 0.0, lo_open=True)
+        if not isinstance(use_value_fn, (bool, np.bool_)):
+            raise TypeError(f"use_value_fn must be a bool; got {type(use_value_fn).__name__}")
+        self.use_value_fn = bool(use_value_fn)
         if (std_lower_bound is None) != (kl_threshold is None):
             raise ValueError("std_lower_bound and kl_threshold must be given together (or neither)")
         if std_lower_bound is not None:
@@ -217,6 +231,11 @@ class SPDL(ValueFnMixin, Teacher):
             self.target_distribution = target.to_dict()
         self._target_dist = target
         self._target_gauss = None
+        self._kl_std_normals = np.random.default_rng(0).standard_normal((_KL_SAMPLES, d))
+        self._kl_target_samples: tuple[np.ndarray, np.ndarray] | None = None
+        if isinstance(target, GaussianMixture) and target.n_components > 1:
+            s2 = target.sample_unrestricted(_KL_SAMPLES, np.random.default_rng(1))
+            self._kl_target_samples = (s2, target.log_density_unrestricted(s2))
         if not isinstance(target, GaussianMixture) or target.n_components == 1:
             mu_t, cov_t = target.mean(), _floor_cov(target.covariance(), self.task_space)
             L_t = np.linalg.cholesky(cov_t)
@@ -231,6 +250,8 @@ class SPDL(ValueFnMixin, Teacher):
         self._perf_reached = False
         self._n_iterations = 0
         self._n_accepted = 0
+        self._rejections = dict.fromkeys(_REJECTIONS, 0)
+        self._last_outcome = "none"
         self._n_vf = 0
         self._n_mc = 0
         self._value_source = "none"
@@ -256,14 +277,22 @@ class SPDL(ValueFnMixin, Teacher):
         return self._gauss().cov()
 
     def target_kl(self) -> float:
-        """``KL(p || target)`` now (exact for a Gaussian target, else a 1000-sample estimate
-        from a fixed-seed generator)."""
+        """``KL(p || target)`` now: exact for a Gaussian target; for a mixture target the
+        reference's estimate ``0.5 (KL_1 + KL_2)`` (``target_context_kl`` of
+        ``self_paced_teacher_v2.py``) with ``KL_1 = mean log(p / t)`` over 1000 draws of ``p``
+        and ``KL_2 = mean (p / t) log(p / t)`` over 1000 draws of the target, both from
+        fixed-seed generators (a deterministic function of ``p``). This is the value
+        ``kl_threshold`` is compared with."""
         g = self._gauss()
         if self._target_gauss is not None:
             return g.kl_to(*self._target_gauss)[0]
-        c = g.mu + np.random.default_rng(0).standard_normal((_KL_SAMPLES, g.d)) @ g.L.T
-        assert isinstance(self._target_dist, GaussianMixture)
-        return float(np.mean(g.logpdf(c) - self._target_dist.log_density_unrestricted(c)))
+        assert isinstance(self._target_dist, GaussianMixture) and self._kl_target_samples is not None
+        c = g.mu + self._kl_std_normals @ g.L.T
+        kl1 = float(np.mean(g.logpdf(c) - self._target_dist.log_density_unrestricted(c)))
+        s2, lt2 = self._kl_target_samples
+        r2 = g.logpdf(s2) - lt2
+        kl2 = float(np.mean(np.exp(np.minimum(r2, 50.0)) * r2))
+        return 0.5 * (kl1 + kl2)
 
     # ------------------------------------------------------------------ sampling
     def _draw(self, n: int) -> np.ndarray:
@@ -277,7 +306,12 @@ class SPDL(ValueFnMixin, Teacher):
             bad = bad[np.any((out[bad] < low) | (out[bad] > high), axis=1)]
             rounds += 1
         if bad.size:
-            out[bad] = np.clip(out[bad], low, high)
+            # the reference's fallback after 100 failed draws: uniform in the space when the
+            # mean lies inside it, else the last draw clipped to the bounds
+            if np.all((g.mu >= low) & (g.mu <= high)):
+                out[bad] = self.rng.uniform(low, high, (bad.size, g.d))
+            else:
+                out[bad] = np.clip(out[bad], low, high)
         return out
 
     def _sample(self) -> np.ndarray:
@@ -310,7 +344,7 @@ class SPDL(ValueFnMixin, Teacher):
                 self._self_paced_update()
 
     def _values(self, tasks: np.ndarray) -> np.ndarray:
-        if self.value_fn is None:
+        if self.value_fn is None or not self.use_value_fn:
             self._n_mc += 1
             self._value_source = "monte_carlo"
             return self._returns.copy()
@@ -360,7 +394,8 @@ class SPDL(ValueFnMixin, Teacher):
         perf_old = perf(x_old)[0]
         self._last_perf = perf_old
         cons = [{"type": "ineq", "fun": lambda x: trust(x)[0], "jac": lambda x: trust(x)[1]}]
-        if self._perf_reached or perf_old >= delta:
+        # the reference decides the phase on the (possibly std-clipped) start point x0
+        if self._perf_reached or perf(x0)[0] >= delta:
             self._perf_reached = True
             objective = self._target_objective(old)
             cons.append({"type": "ineq", "fun": lambda x: perf(x)[0] - delta,
@@ -370,27 +405,57 @@ class SPDL(ValueFnMixin, Teacher):
                 j, g = perf(x)
                 return -j, -g
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            # SLSQP sees the objective divided by max(|f(x0)|, 1): the same minimiser, but a
+            # KL to a narrow target is of order 1e4-1e5, and unscaled SLSQP then fails (singular
+            # LSQ subproblem, positive directional derivative) on most updates
+            f0 = objective(x0)[0]
+            scale = 1.0 / max(abs(f0), 1.0) if np.isfinite(f0) else 1.0
+
+            def scaled(x: np.ndarray) -> tuple[float, np.ndarray]:
+                f, g = objective(x)
+                return f * scale, g * scale
             try:
-                res = minimize(objective, x0, jac=True, method="SLSQP", bounds=bounds,
+                res = minimize(scaled, x0, jac=True, method="SLSQP", bounds=bounds,
                                constraints=cons, options={"maxiter": 100, "ftol": 1e-8})
                 x_new = np.asarray(res.x, dtype=np.float64)
             except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+                self._reject("optimiser_error")
                 return
             if not np.all(np.isfinite(x_new)):
+                self._reject("optimiser_error")
                 return
-            ok = trust(x_new)[0] >= -1e-3 * max_kl
-            if bounds is not None:
-                ok = ok and bool(np.all(x_new[d : 2 * d] >= self._log_std_lb - 1e-9))
-            if self._perf_reached:
-                new_perf = perf(x_new)[0]
-                if perf_old < 0.95 * delta and new_perf < 0.95 * delta:
-                    ok = False
+            if self._perf_reached and perf_old < 0.95 * delta and perf(x_new)[0] < 0.95 * delta:
+                self._reject("performance_loss")
+                return
+            if trust(x_new)[0] < -1e-3 * max_kl:
+                self._reject("trust_region")
+                return
+            if bounds is not None and not bool(np.all(x_new[d : 2 * d] >= self._log_std_lb - 1e-9)):
+                self._reject("std_bound")
+                return
             f_new, f_old = objective(x_new)[0], objective(x_old)[0]
-        if ok and np.isfinite(f_new) and f_new <= f_old:
-            if bounds is not None:
-                x_new[d : 2 * d] = np.maximum(x_new[d : 2 * d], self._log_std_lb)
-            self._x = x_new
-            self._n_accepted += 1
+        if not (np.isfinite(f_new) and f_new <= f_old):
+            self._reject("no_improvement")
+            return
+        if bounds is not None:
+            x_new[d : 2 * d] = np.maximum(x_new[d : 2 * d], self._log_std_lb)
+        self._x = x_new
+        self._n_accepted += 1
+        self._last_outcome = "accepted"
+
+    def _reject(self, reason: str) -> None:
+        """Keep the old distribution; count why (see :attr:`rejections`)."""
+        self._rejections[reason] += 1
+        self._last_outcome = reason
+
+    @property
+    def rejections(self) -> dict[str, int]:
+        """How many updates kept the old distribution, by reason: ``optimiser_error`` (an
+        exception or non-finite result), ``trust_region`` (``KL(p_old || p)`` above
+        ``1.001 max_kl``), ``std_bound`` (a std below ``std_lower_bound`` while it is
+        active), ``performance_loss`` (old and new ``J`` below ``0.95 delta``) and
+        ``no_improvement`` (the objective did not improve)."""
+        return dict(self._rejections)
 
     def _target_objective(self, old: _Gauss) -> Callable[[np.ndarray], tuple[float, np.ndarray]]:
         d = self.task_space.shape[0]
@@ -427,7 +492,8 @@ class SPDL(ValueFnMixin, Teacher):
         """``{"kind": "spdl", "mean": (d,), "covariance": (d, d), "target_kl": float,
         "performance_reached": bool, "last_performance": float (scaled; NaN before the
         first update), "value_source": str, "n_iterations": int, "n_accepted": int,
-        "n_updates": int}``."""
+        "rejections": {reason: int} (see :attr:`rejections`), "last_outcome": "none" (no
+        update yet), "accepted" or a rejection reason, "n_updates": int}``."""
         return {
             "kind": self.name,
             "mean": self.mean(),
@@ -438,13 +504,15 @@ class SPDL(ValueFnMixin, Teacher):
             "value_source": self._value_source,
             "n_iterations": int(self._n_iterations),
             "n_accepted": int(self._n_accepted),
+            "rejections": self.rejections,
+            "last_outcome": self._last_outcome,
             "n_updates": int(self.n_updates),
         }
 
     # ------------------------------------------------------------------ state
     _STATE_KEYS = frozenset({"params", "tasks", "returns", "performance_reached", "n_iterations",
                              "n_accepted", "n_value_fn_updates", "n_monte_carlo_updates",
-                             "value_source", "last_performance"})
+                             "value_source", "last_performance", "rejections", "last_outcome"})
 
     def _get_state(self) -> dict[str, Any]:
         return {
@@ -458,6 +526,8 @@ class SPDL(ValueFnMixin, Teacher):
             "n_monte_carlo_updates": int(self._n_mc),
             "value_source": self._value_source,
             "last_performance": None if math.isnan(self._last_perf) else float(self._last_perf),
+            "rejections": self.rejections,
+            "last_outcome": self._last_outcome,
         }
 
     def _set_state(self, state: dict[str, Any]) -> None:
@@ -485,6 +555,14 @@ class SPDL(ValueFnMixin, Teacher):
         if min(counts) < 0:
             raise ValueError("counters must be >= 0")
         last = state["last_performance"]
+        rej = state["rejections"]
+        if not isinstance(rej, dict) or set(rej) != set(_REJECTIONS) \
+                or any(int(v) != v or v < 0 for v in rej.values()):
+            raise ValueError(f"rejections must map each of {list(_REJECTIONS)} to a count >= 0")
+        outcome = state["last_outcome"]
+        if outcome not in ("none", "accepted", *_REJECTIONS):
+            raise ValueError(f"last_outcome must be none, accepted or one of {list(_REJECTIONS)}; "
+                             f"got {outcome!r}")
         self._x = x.copy()
         self._tasks = np.empty((self.update_interval, d))
         self._returns = np.empty(self.update_interval)
@@ -495,6 +573,8 @@ class SPDL(ValueFnMixin, Teacher):
         self._n_iterations, self._n_accepted, self._n_vf, self._n_mc = counts
         self._value_source = source
         self._last_perf = float("nan") if last is None else float(last)
+        self._rejections = {k: int(rej[k]) for k in _REJECTIONS}
+        self._last_outcome = outcome
 
 
 def _last_call_cache(fn: Callable[[np.ndarray], Any]) -> Callable[[np.ndarray], Any]:

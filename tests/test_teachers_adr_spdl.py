@@ -245,3 +245,116 @@ def test_spdl_gradients_match_finite_differences():
     s = g.mu + rng.standard_normal((100000, d)) @ g.L.T
     mc = np.mean(g.logpdf(s) - multivariate_normal(mu_o, cov_o).logpdf(s))
     assert g.kl_to(mu_o, P, ld)[0] == pytest.approx(mc, rel=0.02)
+
+
+# ----------------------------------------------- SPDL against the reference (issue 17)
+def _point_mass_spdl(seed=0, **kw):
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv, gate_task_space
+
+    space = gate_task_space(None)
+    defaults = PointMassGateEnv.teacher_defaults(space)
+    params = {**defaults["*"], **defaults["spdl"], **kw}
+    return SPDL(space, seed=seed, **params)
+
+
+def test_spdl_moves_towards_a_narrow_mixture_target_at_every_update():
+    """currot's point mass: a KL to the 1e-4-variance target of order 1e5. With returns above
+    delta everywhere every update is a feasible step towards the target; the unscaled SLSQP
+    failed on most of them (the stall of issue 17)."""
+    t = _point_mass_spdl()
+    kls = [t.target_kl()]
+    for _ in range(6):
+        x = t.sample_tasks(t.sampling_horizon())
+        t.update_many(x, np.full(len(x), 10.0))  # discounted returns above delta = 4
+        kls.append(t.target_kl())
+    snap = t.snapshot()
+    assert snap["performance_reached"] and snap["n_accepted"] == 6, snap.get("rejections")
+    assert kls[-1] < 0.3 * kls[0]  # (the sample estimates of the mixture KL are noisy)
+
+
+def test_spdl_mixture_target_kl_is_the_references_two_sided_estimate():
+    from scipy.stats import multivariate_normal
+
+    space = make_task_space([0.0, 0.0], [1.0, 1.0])
+    target = GaussianMixture(space, [[0.2, 0.8], [0.8, 0.8]], stds=0.05)
+    t = SPDL(space, seed=0, initial_distribution=GaussianMixture.gaussian(space, [0.5, 0.3], std=0.1),
+             target_distribution=target, success_threshold=0.0)
+    p = multivariate_normal(t.mean(), t.covariance())
+    rng = np.random.default_rng(123)
+
+    def log_t(c):
+        return np.logaddexp(multivariate_normal([0.2, 0.8], 0.05**2).logpdf(c),
+                            multivariate_normal([0.8, 0.8], 0.05**2).logpdf(c)) + np.log(0.5)
+
+    c1 = p.rvs(200000, random_state=rng)
+    kl1 = np.mean(p.logpdf(c1) - log_t(c1))
+    comp = rng.integers(0, 2, 200000)
+    c2 = np.array([[0.2, 0.8], [0.8, 0.8]])[comp] + 0.05 * rng.standard_normal((200000, 2))
+    r2 = p.logpdf(c2) - log_t(c2)
+    kl2 = np.mean(np.exp(r2) * r2)
+    # 0.5 (KL_1 + KL_2), as currot's target_context_kl (and what kl_threshold is compared with)
+    assert t.target_kl() == pytest.approx(0.5 * (kl1 + kl2), rel=0.05)
+    assert t.target_kl() == t.target_kl()  # a deterministic function of p
+
+
+def test_spdl_phase_is_decided_on_the_std_clipped_start_point():
+    """The reference checks J >= delta at x0, the start point with the std lower bound applied
+    (not at the old parameters)."""
+    space = make_task_space([0.0], [1.0])
+    t = SPDL(space, seed=0, initial_distribution=GaussianMixture.gaussian(space, [0.5], std=0.01),
+             target_distribution=GaussianMixture.gaussian(space, [0.9], std=0.01),
+             success_threshold=0.9, update_interval=20, std_lower_bound=0.1, kl_threshold=0.0)
+    # ten tasks at the mean score 0, ten five old stds away score 1: J(p_old) = 0.5 < 0.9, but
+    # under the clipped start (std 0.1) the far tasks weigh ~1e4 times more: J(x0) >> 0.9
+    tasks = np.array([[0.5]] * 10 + [[0.55]] * 10)
+    t.update_many(tasks, np.array([0.0] * 10 + [1.0] * 10))
+    assert t.snapshot()["performance_reached"]
+
+
+def test_spdl_sampling_falls_back_to_uniform_when_the_mean_is_inside():
+    space = make_task_space([0.0, 0.0], [1.0, 1.0])
+    wide = {"initial_distribution": GaussianMixture.gaussian(space, [0.5, 0.5], std=1e-3),
+            "target_distribution": "wide", "success_threshold": 0.5}
+    t = SPDL(space, seed=0, **wide)
+    state = t.state_dict()
+    d = 2
+    x = np.zeros(2 * d + 1)
+    x[:d] = 0.5
+    x[d : 2 * d] = np.log(1e9)  # P(inside) ~ 1e-18: every draw fails 100 times
+    state["algorithm"]["params"] = x.tolist()
+    t.load_state_dict(state)
+    s = t.sample_tasks(50)
+    assert np.all((s > 0.0) & (s < 1.0))  # uniform in the space, not clipped to its faces
+    assert len(np.unique(s[:, 0])) == 50
+    x[:d] = [5.0, 0.5]  # mean outside: the last draw clipped to the bounds
+    state["algorithm"]["params"] = x.tolist()
+    t.load_state_dict(state)
+    s = t.sample_tasks(50)
+    assert np.all((s == 0.0) | (s == 1.0))
+
+
+def test_spdl_use_value_fn_false_keeps_the_returns_and_rejections_are_counted():
+    t = _point_mass_spdl(seed=1)
+    assert not t.use_value_fn  # the point mass declares currot's Monte-Carlo returns
+    assert SPDL(make_task_space([0.0], [1.0]), initial_distribution="random", target_distribution="wide",
+                success_threshold=0.5).update_interval == 20  # currot's EP_PER_UPDATE
+    t.set_value_fn(lambda tasks: np.zeros(len(tasks)))  # a critic that would say "fail"
+    x = t.sample_tasks(20)
+    t.update_many(x, np.full(20, 10.0))
+    assert t.value_source == "monte_carlo" and t.snapshot()["performance_reached"]
+    t2 = _point_mass_spdl(seed=1, use_value_fn=True)
+    t2.set_value_fn(lambda tasks: np.zeros(len(tasks)))
+    t2.update_many(t2.sample_tasks(20), np.full(20, 10.0))
+    assert t2.value_source == "value_fn" and not t2.snapshot()["performance_reached"]
+    with pytest.raises(TypeError, match="use_value_fn"):
+        _point_mass_spdl(use_value_fn="no")
+    # in the KL phase, returns far below delta keep the old distribution: counted, with why
+    mu = t.mean()
+    t.update_many(t.sample_tasks(20), np.zeros(20))
+    snap = t.snapshot()
+    assert snap["last_outcome"] == "performance_loss" and snap["rejections"]["performance_loss"] == 1
+    np.testing.assert_array_equal(t.mean(), mu)
+    state = from_json(to_json(t.state_dict()))
+    t3 = _point_mass_spdl(seed=5)
+    t3.load_state_dict(state)
+    assert t3.rejections == t.rejections and t3.snapshot()["last_outcome"] == "performance_loss"

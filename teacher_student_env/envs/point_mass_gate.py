@@ -180,7 +180,8 @@ class PointMassGateEnv(ParametricEnv):
         ``"*"``: returns scaled by :attr:`teacher_reward_bounds` (discounted returns),
         ``success_threshold`` 4.0, the initial and target distributions. SPDL: KL bound 0.25,
         20 episodes per update, the std lower bound (0.2, 0.1875) and KL threshold 8000 of the
-        reference. ALP-GMM: currot's PPO settings, 10% random tasks and a fit every 100 tasks on
+        reference, and the episodes' discounted returns as values (``use_value_fn=False``:
+        currot's ``SelfPacedWrapper``, not the critic). ALP-GMM: currot's PPO settings, 10% random tasks and a fit every 100 tasks on
         the last 100 (currot fits on the last ``fit_rate`` pairs; its ``max_size=500`` bounds
         the nearest-neighbour history, which this library's ALP-GMM keeps whole). ADR: narrows at a discounted return of 0.5 (the mass
         stays far from the goal: 0.5 is about the return of a policy that never moves). CURROT:
@@ -195,7 +196,10 @@ class PointMassGateEnv(ParametricEnv):
             },
             "spdl": {"max_kl": SPDL_MAX_KL, "update_interval": SPDL_EPISODES_PER_UPDATE,
                      "std_lower_bound": list(SPDL_STD_LOWER_BOUND),
-                     "kl_threshold": SPDL_KL_THRESHOLD},
+                     "kl_threshold": SPDL_KL_THRESHOLD,
+                     # currot's SelfPacedWrapper passes each episode's discounted return,
+                     # not a critic's estimate
+                     "use_value_fn": False},
             "alp-gmm": {"random_task_ratio": 0.1, "fit_rate": 100, "window": 100},
             "adr": {"failure_threshold": 0.5},
             # CURROT (currot's experiment): 100 uniform initial samples, metric epsilon 0.5,
