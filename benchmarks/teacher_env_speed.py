@@ -8,11 +8,13 @@ reward, budget and actions). Each row's ratio is against that reference and agai
 1,000,000 steps/s target.
 
 A second table times ALP's nearest neighbour at budget 1,000 in the same run: the exhaustive
-method of the first vectorised loop (``alp_method="brute"``, the old one) against the grid
-(``"grid"``, the default), with fresh uniform actions at every step (``fresh``) and with the
+method of the first vectorised loop (``alp_method="brute"``, the reference) against the numpy
+grid (``"grid"``, the default without numba) and the compiled grid (``"numba"``, the default
+with the ``fast`` extra), with fresh uniform actions at every step (``fresh``) and with the
 first table's 64 actions repeated (``cyclic``: every task repeats, many exact ties), and a
 skill-profile mixture (every profile of ``toy_profiles.PROFILES`` but ``permuted``, which
-needs irrelevant dimensions) against the reference student (target: at most 20% slower).
+needs irrelevant dimensions) against the reference student, both with the compiled search
+(target: at most 20% slower).
 
 Usage::
 
@@ -64,12 +66,16 @@ def vector_rate(num_envs: int, steps: int, reward: str, budget: int, repeats: in
     return float(np.median(rates))
 
 
-def interleaved_rates(num_envs: int, budget: int, steps: int, actions: np.ndarray,
+def alternating_rates(num_envs: int, budget: int, episodes: int, actions: np.ndarray,
                       configs: dict[str, tuple[str, object]]) -> dict[str, float]:
     """Teacher steps per second of several ALP vector envs (``configs``: name -> (ALP method,
-    profiles)) stepped alternately, ``steps`` steps each (after 20 warm-up steps), with the
-    cycled ``actions``: each env meets the same machine state. Returns the rates by wall
-    clock and by CPU time (``time.process_time``, less affected by a shared machine)."""
+    profiles)), each stepped through one whole teacher episode (``budget`` steps) at a time,
+    the envs taking turns for ``episodes`` rounds, with the cycled ``actions``: every env meets
+    the same machine state over time, yet runs alone while it is timed (its history stays in
+    the caches, as in use; stepping the envs step by step in turn made them evict each
+    other's arrays). After 20 warm-up steps each (the compiled search compiles or loads from
+    its cache). Returns the rates by wall clock and by CPU time (``time.process_time``, less
+    affected by a shared machine)."""
     envs = {}
     for key, (method, profiles) in configs.items():
         env = VectorToyTeacherEnv(num_envs, budget=budget, teacher_reward="alp",
@@ -77,18 +83,22 @@ def interleaved_rates(num_envs: int, budget: int, steps: int, actions: np.ndarra
         env.loop = VectorCTSLoop(num_envs, env.task_space, capacity=budget, teacher_reward="alp",
                                  history=env.history, alp_method=method)
         env.reset(seed=0)
+        for i in range(20):
+            env.step(actions[i % actions.shape[0]])
+        env.reset(seed=0)
         envs[key] = env
     m = actions.shape[0]
     spent = dict.fromkeys(envs, 0.0)
     cpu = dict.fromkeys(envs, 0.0)
-    for i in range(20 + steps):
+    for r in range(episodes):
         for key, env in envs.items():
             c0 = time.process_time()
             t0 = time.perf_counter()
-            env.step(actions[i % m])
-            if i >= 20:
-                spent[key] += time.perf_counter() - t0
-                cpu[key] += time.process_time() - c0
+            for i in range(r * budget, (r + 1) * budget):
+                env.step(actions[i % m])
+            spent[key] += time.perf_counter() - t0
+            cpu[key] += time.process_time() - c0
+    steps = episodes * budget
     return ({k: num_envs * steps / v for k, v in spent.items()},
             {k: num_envs * steps / v for k, v in cpu.items()})
 
@@ -135,8 +145,9 @@ def main(argv: Sequence[str] | None = None) -> str:
             )
     table = "\n".join(lines)
     print(table, flush=True)
-    # ALP at budget 1,000: old (brute) vs new (grid), fresh and cyclic actions; profiles.
-    # The envs of one comparison are stepped alternately (same machine state for all).
+    # ALP at budget 1,000: brute vs numpy grid vs compiled grid, fresh and cyclic actions;
+    # profiles.
+    # The envs of one comparison take turns, a whole teacher episode each.
     B, budget = args.num_envs, 1000
     fresh = np.random.default_rng(1).uniform(-1, 1, (budget, B, 2)).astype(np.float32)
     cyclic = np.random.default_rng(0).uniform(-1, 1, (64, B, 2)).astype(np.float32)
@@ -146,18 +157,21 @@ def main(argv: Sequence[str] | None = None) -> str:
          "| steps/s of CPU time | / brute | / target | CPU us per vector step |"),
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    steps = args.alp_episodes * budget
     load0 = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     for acts_name, acts in (("fresh", fresh), ("cyclic", cyclic)):
-        cfgs = {"brute": ("brute", None), "grid": ("grid", None)}
+        cfgs = {"brute": ("brute", None), "grid": ("grid", None), "numba": ("numba", None)}
         if acts_name == "fresh":
-            cfgs["mix"] = ("grid", mix)
-        rates, cpu = interleaved_rates(B, budget, steps, acts, cfgs)
+            cfgs["mix"] = ("numba", mix)
+        rates, cpu = alternating_rates(B, budget, args.alp_episodes, acts, cfgs)
         brute = rates["brute"]
         for key, (method, prof) in cfgs.items():
             who = "reference" if prof is None else f"profile mix ({len(mix.profiles)})"
-            extra = "" if prof is None else f" (profile mix / reference: {rates[key] / rates['grid']:.2f})"
-            lines2.append(f"| {method}{' (old)' if method == 'brute' else ' (new)'} | {acts_name} | "
+            extra = "" if prof is None else (
+                f" (profile mix / reference: {rates[key] / rates['numba']:.2f} wall, "
+                f"{cpu[key] / cpu['numba']:.2f} CPU)")
+            label = {"brute": "brute (first loop)", "grid": "grid (numpy)",
+                     "numba": "numba (compiled, default)"}[method]
+            lines2.append(f"| {label} | {acts_name} | "
                           f"{who} | {rates[key]:,.0f} | {rates[key] / brute:.2f} | "
                           f"{rates[key] / TARGET:.2f}{extra} | {cpu[key]:,.0f} | "
                           f"{cpu[key] / cpu['brute']:.2f} | {cpu[key] / TARGET:.2f} | "
