@@ -31,9 +31,9 @@ episodic returns observed on those tasks (a one-sample Monte-Carlo estimate, wha
 update, ``n_value_fn_updates`` / ``n_monte_carlo_updates`` how often each.
 
 **Differences from the reference** (see docs/teachers.md): the optimiser is scipy's SLSQP
-with analytic gradients, on the objective divided by ``max(|f(x0)|, 1)`` (the reference:
-trust-constr with torch autograd; same problem and constraints, about 10x cheaper; unscaled,
-SLSQP failed on most updates against a narrow target, where the KL is of order 1e5);
+with analytic gradients, in rescaled coordinates (see :func:`_slsqp`; the reference:
+trust-constr with torch autograd; same problem and constraints, 10-100x cheaper; in the raw
+parameters SLSQP failed on most updates against a narrow target: issue 17's stall);
 ``KL(p || target)`` is exact for a Gaussian target (the reference always estimates it from
 1000 samples each of ``p_old`` and the target, as here for mixture targets, also in
 :meth:`SPDL.target_kl`); a sample-set target is replaced by its moment-matched Gaussian.
@@ -405,19 +405,8 @@ class SPDL(ValueFnMixin, Teacher):
                 j, g = perf(x)
                 return -j, -g
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            # SLSQP sees the objective divided by max(|f(x0)|, 1): the same minimiser, but a
-            # KL to a narrow target is of order 1e4-1e5, and unscaled SLSQP then fails (singular
-            # LSQ subproblem, positive directional derivative) on most updates
-            f0 = objective(x0)[0]
-            scale = 1.0 / max(abs(f0), 1.0) if np.isfinite(f0) else 1.0
-
-            def scaled(x: np.ndarray) -> tuple[float, np.ndarray]:
-                f, g = objective(x)
-                return f * scale, g * scale
             try:
-                res = minimize(scaled, x0, jac=True, method="SLSQP", bounds=bounds,
-                               constraints=cons, options={"maxiter": 100, "ftol": 1e-8})
-                x_new = np.asarray(res.x, dtype=np.float64)
+                x_new = _slsqp(objective, cons, x0, bounds, np.sqrt(np.diag(cov_old)), max_kl)
             except (ValueError, np.linalg.LinAlgError, FloatingPointError):
                 self._reject("optimiser_error")
                 return
@@ -575,6 +564,46 @@ class SPDL(ValueFnMixin, Teacher):
         self._last_perf = float("nan") if last is None else float(last)
         self._rejections = {k: int(rej[k]) for k in _REJECTIONS}
         self._last_outcome = outcome
+
+
+def _slsqp(objective: Callable[[np.ndarray], tuple[float, np.ndarray]], cons: list[dict[str, Any]],
+           x0: np.ndarray, bounds: list[tuple[float, float]] | None, std_old: np.ndarray,
+           max_kl: float) -> np.ndarray:
+    """Minimise ``objective`` under the ``"ineq"`` constraints ``cons`` from ``x0`` with SLSQP,
+    in rescaled coordinates ``x = x0 + D y`` (the same problem and minimiser).
+
+    ``D`` holds the old standard deviation of each task dimension for the mean and for the
+    off-diagonal entries of ``L`` (of that row), and 1 for the log-diagonal, so that the
+    trust region ``KL(p_old || p) <= max_kl`` is about a ball of radius ``sqrt(2 max_kl)`` in
+    ``y``; the objective is scaled so that its gradient at ``y = 0`` has that norm. SLSQP's
+    first step is the (scaled) negative gradient, and the trust-region constraint has zero
+    gradient at ``p_old``, so unscaled (a KL of order 1e5 to a narrow target, or a mean in task
+    units with a std of 0.04) it stepped far outside the trust region and failed on most
+    updates (issue 17)."""
+    d = std_old.shape[0]
+    D = np.ones_like(x0)
+    D[:d] = std_old
+    rows, _ = np.tril_indices(d, -1)
+    D[2 * d :] = std_old[rows]
+    g0 = objective(x0)[1] * D
+    norm = float(np.linalg.norm(g0))
+    scale = math.sqrt(2.0 * max_kl) / norm if np.isfinite(norm) and norm > 1e-12 else 1.0
+
+    def fun(y: np.ndarray) -> tuple[float, np.ndarray]:
+        f, g = objective(x0 + D * y)
+        return f * scale, g * D * scale
+
+    def wrap(c: dict[str, Any]) -> dict[str, Any]:
+        return {"type": "ineq", "fun": lambda y: c["fun"](x0 + D * y),
+                "jac": lambda y: c["jac"](x0 + D * y) * D}
+
+    ybounds = None
+    if bounds is not None:
+        ybounds = [((lo - x) / s if np.isfinite(lo) else lo, (hi - x) / s if np.isfinite(hi) else hi)
+                   for (lo, hi), x, s in zip(bounds, x0, D)]
+    res = minimize(fun, np.zeros_like(x0), jac=True, method="SLSQP", bounds=ybounds,
+                   constraints=[wrap(c) for c in cons], options={"maxiter": 100, "ftol": 1e-8})
+    return x0 + D * np.asarray(res.x, dtype=np.float64)
 
 
 def _last_call_cache(fn: Callable[[np.ndarray], Any]) -> Callable[[np.ndarray], Any]:

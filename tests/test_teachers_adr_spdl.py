@@ -358,3 +358,22 @@ def test_spdl_use_value_fn_false_keeps_the_returns_and_rejections_are_counted():
     t3 = _point_mass_spdl(seed=5)
     t3.load_state_dict(state)
     assert t3.rejections == t.rejections and t3.snapshot()["last_outcome"] == "performance_loss"
+
+
+def test_spdl_keeps_moving_when_already_close_to_the_narrow_target():
+    """Near currot's target (std 0.04 against 0.01) the update is a small, feasible step;
+    SLSQP in the raw parameters (mean in task units) stepped out of the trust region and
+    failed on every update there."""
+    t = _point_mass_spdl(seed=2)
+    state = t.state_dict()
+    state["algorithm"]["params"] = [3.0, 0.51, float(np.log(0.038)), float(np.log(0.04)), 0.0]
+    state["algorithm"]["performance_reached"] = True
+    t.load_state_dict(state)
+    kls = [t.target_kl()]
+    for _ in range(3):
+        x = t.sample_tasks(20)
+        t.update_many(x, np.full(20, 10.0))
+        kls.append(t.target_kl())
+    assert t.snapshot()["n_accepted"] == 3, t.rejections
+    assert kls[-1] < 0.5 * kls[0]
+    assert np.all(np.sqrt(np.diag(t.covariance())) < 0.038)
