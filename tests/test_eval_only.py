@@ -160,3 +160,36 @@ def test_sac_student_plays_an_eval_only_episode_without_learning():
     s.run_episode(task, learn=False)
     assert s.last_episode_length >= 1
     assert (s.n_stored(), s.total_steps, s.n_updates, s.n_episodes) == (stored, steps, updates, eps)
+
+
+def test_a_run_whose_student_never_trains_says_so(tmp_path):
+    # SFL with its JaxNav defaults probes 50,000 evaluation-only episodes before training: on
+    # a budget smaller than that the student never learns, and the driver must say so.
+    import warnings
+
+    import pytest
+
+    from baselines import SFL
+
+    student = ToyStudent(2, 10, seed=0)
+    teacher = SFL(student.task_space, seed=0, success_threshold=0.5)
+    with pytest.warns(RuntimeWarning, match="never trained"):
+        train(Run.from_objects(teacher, student, total_steps=200), tmp_path / "sfl",
+              progress=False)
+    assert student.n_episodes == 0
+    # a teacher that trains says nothing
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        train(Run.from_objects(plr(student.task_space), ToyStudent(2, 10, seed=0),
+                               total_steps=200), tmp_path / "plr", progress=False)
+
+
+def test_the_point_mass_declares_an_sfl_probing_that_fits_its_budget():
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
+
+    env = PointMassGateEnv()
+    sfl = PointMassGateEnv.teacher_defaults(env.task_space)["sfl"]
+    round_episodes = sfl["n_candidates"] * sfl["n_rollouts"] + sfl["update_interval"]
+    # about 9,000 episodes in a run of 819,200 steps (at most 100 steps each): several rounds
+    assert 5 * round_episodes < 819_200 // 100
+    assert sfl["update_interval"] >= sfl["n_candidates"] * sfl["n_rollouts"]

@@ -185,7 +185,9 @@ class PointMassGateEnv(ParametricEnv):
         the last 100 (currot fits on the last ``fit_rate`` pairs; its ``max_size=500`` bounds
         the nearest-neighbour history, which this library's ALP-GMM keeps whole). ADR: narrows at a discounted return of 0.5 (the mass
         stays far from the goal: 0.5 is about the return of a policy that never moves). CURROT:
-        currot's 100 uniform initial samples, epsilon 0.5, 20 episodes per update.
+        currot's 100 uniform initial samples, epsilon 0.5, 20 episodes per update. SFL: its
+        probing scaled to the budget (100 candidates x 4 rollouts, 10 saved, 520 training
+        episodes per round; its defaults would spend the whole run probing).
         """
         entries: dict[str, dict[str, Any]] = {
             "*": {
@@ -201,6 +203,14 @@ class PointMassGateEnv(ParametricEnv):
                      # not a critic's estimate
                      "use_value_fn": False},
             "alp-gmm": {"random_task_ratio": 0.1, "fit_rate": 100, "window": 100},
+            # SFL: its JaxNav defaults probe 5,000 candidates x 10 rollouts (50,000
+            # evaluation-only episodes) before training, more than the whole budget here
+            # (about 9,000 episodes): the student never trained. Scaled to this budget: 100
+            # candidates x 4 rollouts per round, the 10 most learnable saved (the original
+            # keeps 2 %, which would leave a buffer of 2), and the original's 1.3 training
+            # episodes per probing episode: rounds of 920 episodes, about 10 in a run.
+            "sfl": {"n_candidates": 100, "n_rollouts": 4, "n_to_save": 10,
+                    "update_interval": 520},
             "adr": {"failure_threshold": 0.5},
             # CURROT (currot's experiment): 100 uniform initial samples, metric epsilon 0.5,
             # 20 episodes per update, wait until the threshold is reached

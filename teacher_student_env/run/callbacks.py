@@ -227,7 +227,7 @@ class Checkpointer(Callback):
 
     def write(self, ctx: RunContext) -> Path:
         state = {"steps": ctx.steps, "episodes": ctx.episodes, "elapsed": ctx.elapsed(),
-                 "callbacks": ctx.callback_states()}
+                 "training_episodes": ctx.training_episodes, "callbacks": ctx.callback_states()}
         path = write_checkpoint(ctx.out_dir, ctx.run_id, ctx.teacher, ctx.student, state,
                                 save_buffer=self.save_buffer, keep=self.keep)
         ctx.emit("on_checkpoint", path)

@@ -85,6 +85,7 @@ class RunContext:
         self.total_steps = run.spec.total_steps
         self.steps = 0
         self.episodes = 0
+        self.training_episodes = 0  # episodes the student learned from (not eval-only)
         self.last_evaluation: dict[str, Any] | None = None
         self._elapsed0 = 0.0
         self._t0 = time.perf_counter()
@@ -113,6 +114,8 @@ class RunContext:
     def restore(self, loop_state: dict[str, Any]) -> None:
         self.steps = int(loop_state["steps"])
         self.episodes = int(loop_state["episodes"])
+        # older checkpoints lack the count: assume training happened (no false warning)
+        self.training_episodes = int(loop_state.get("training_episodes", self.episodes))
         self._elapsed0 = float(loop_state.get("elapsed", 0.0))
         self._t0 = time.perf_counter()
         states = loop_state.get("callbacks", {})
@@ -133,5 +136,6 @@ class RunContext:
         self.teacher.update(task, ret)
         self.steps += length
         self.episodes += 1
+        self.training_episodes += not eval_only
         return EpisodeRecord(self.episodes, self.steps, np.asarray(task, dtype=np.float64), ret,
                              length, time.perf_counter() - t_ep, self.elapsed(), eval_only)

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import os
 import uuid
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -255,5 +256,11 @@ def train(
     finally:
         for cb in reversed(cbs):
             cb.close(ctx)
+    if ctx.episodes and not ctx.training_episodes:
+        warnings.warn(
+            f"{out}: the teacher marked all {ctx.episodes} episodes of the run evaluation-only "
+            f"(last_task_eval_only): the student never trained. A teacher that probes before it "
+            f"trains (SFL's n_candidates x n_rollouts, say) may need settings that fit the "
+            f"budget of {ctx.total_steps} steps", RuntimeWarning, stacklevel=2)
     return RunResult(out_dir=out, steps=ctx.steps, episodes=ctx.episodes,
                      last_evaluation=ctx.last_evaluation)
