@@ -193,3 +193,14 @@ def test_the_point_mass_declares_an_sfl_probing_that_fits_its_budget():
     # about 9,000 episodes in a run of 819,200 steps (at most 100 steps each): several rounds
     assert 5 * round_episodes < 819_200 // 100
     assert sfl["update_interval"] >= sfl["n_candidates"] * sfl["n_rollouts"]
+
+
+def test_sfl_built_for_the_toy_trains_within_a_toy_budget(tmp_path):
+    # the toy declares SFL's probing scaled to its budgets: a 2,000-episode run trains
+    from teacher_student_env.run import RunSpec, build_run
+
+    run = build_run(RunSpec(env="toy", teacher="sfl", student="toy", seed=0, total_steps=2000,
+                            eval_every=1000))
+    assert run.teacher.n_candidates * run.teacher.n_rollouts < 2000
+    train(run, tmp_path / "run", progress=False)
+    assert 0 < run.student.n_episodes < 2000
