@@ -111,7 +111,9 @@ def plot_learning_curves(rs: ResultSet, path: str | Path) -> Path:
     k = float(rs.experiment.get("extra", {}).get("band_sems", 1))
     cids = rs.config_ids
     rows, cols = _grid(len(cids))
-    fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 3.8 * rows), squeeze=False)
+    many = len(rs.teachers) > 6  # bands lighter, a larger panel, the legend beside it
+    w, h = (7.2, 4.8) if many else (4.8, 3.8)
+    fig, axes = plt.subplots(rows, cols, figsize=(w * cols, h * rows), squeeze=False)
     for ax, cid in zip(axes.flat, cids):
         for i, t in enumerate(rs.teachers):
             runs = rs.select(cid, t)
@@ -121,7 +123,8 @@ def plot_learning_curves(rs: ResultSet, path: str | Path) -> Path:
             m, se = mean_sem(Y)
             c = _colour(t, i)
             ax.plot(x, m, color=c, linewidth=2, label=f"{t} (n={len(runs)})")
-            ax.fill_between(x, m - k * se, m + k * se, color=c, alpha=0.25, linewidth=0)
+            ax.fill_between(x, m - k * se, m + k * se, color=c, alpha=0.12 if many else 0.25,
+                            linewidth=0)
         ax.set_title(cid)
         ax.set_xlabel(_xlabel(rs))
         _eng(ax)
@@ -129,7 +132,10 @@ def plot_learning_curves(rs: ResultSet, path: str | Path) -> Path:
         ax.set_ylabel(f"{_metric_label(rs)} (mean ± {band})")
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        if many:
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        else:
+            ax.legend(fontsize=7)
     for ax in list(axes.flat)[len(cids):]:
         ax.set_visible(False)
     fig.suptitle(f"{rs.experiment.get('name', '')}: learning curves")
