@@ -155,13 +155,13 @@ def test_bad_arguments_are_rejected(trained, tmp_path):
 
 @pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no shipped checkpoint yet")
 def test_default_checkpoint_through_the_registry():
-    student = ToyStudent(2, 10)
-    teacher = baselines.make("rl-teacher", student.task_space, seed=0, budget=2000)
+    student = ToyStudent(2, 5)
+    teacher = baselines.make("rl-teacher", student.task_space, seed=0, budget=5000)
     assert isinstance(teacher, RLTeacher)
-    _play(teacher, student, 2000)
-    # the shipped teacher masters cubes on the reference space within 2,000 episodes
-    # (Random masters none: it puts about 1% of its tasks in the origin cube)
-    assert student.percent_mastered() > 1.0
+    _play(teacher, student, 5000)
+    # the shipped teacher masters most of the 5 x 5 reference space within 5,000 episodes
+    # (Random's median: 16%, benchmarks/RESULTS.md, issue 19)
+    assert student.percent_mastered() > 40.0
 
 
 @pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no shipped checkpoint yet")
@@ -287,3 +287,23 @@ def test_default_checkpoint_saved_and_loaded_proposes_the_same_tasks(tmp_path):
         rng = np.random.default_rng(0)
         runs.append(np.asarray(tasks))
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+@pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no shipped checkpoint yet")
+def test_default_teacher_leaves_the_low_corner_on_a_mirrored_space():
+    """Trained over skill profiles, the default searches when the low corner gives nothing:
+    on mirrored students (learning starts at another corner) its tasks 200-400 are away from
+    the low-corner cube and some of them count. rl-teacher-v1 stays in that cube (share 1.0,
+    no task counted)."""
+    for seed in range(4):
+        student = ToyStudent(2, 5, profile="mirrored", seed=seed)
+        teacher = baselines.make("rl-teacher", student.task_space, seed=seed, budget=5000)
+        tasks, returns = [], []
+        for _ in range(400):
+            task = teacher.sample_task()
+            returns.append(student.run_episode(task))
+            teacher.update(task, returns[-1])
+            tasks.append(task)
+        low = np.all(np.asarray(tasks)[200:] < 0.2, axis=1)  # the low-corner cube (5 per dim)
+        assert low.mean() < 0.5, (seed, low.mean())
+        assert np.count_nonzero(returns) > 0, seed
