@@ -116,7 +116,9 @@ def test_every_registered_teacher_has_its_own_colour():
     import baselines
     from teacher_student_env.experiments.figures import COLOURS, _colour
 
-    names = baselines.names()
-    assert set(names) <= set(COLOURS)
+    # the library's own teachers (other tests register user teachers in the same process)
+    names = [n for n in baselines.names()
+             if baselines.teacher_class(n).__module__.startswith("baselines.")]
+    assert len(names) >= 15 and set(names) <= set(COLOURS)
     colours = [_colour(t, i) for i, t in enumerate(names)]
     assert len(set(colours)) == len(colours)
