@@ -82,3 +82,20 @@ def test_entry_point_module():
     proc = subprocess.run([sys.executable, "-m", "teacher_student_env.cli", "--help"],
                           capture_output=True, text=True, timeout=60, check=False)
     assert proc.returncode == 0 and "train" in proc.stdout
+
+
+def test_output_into_a_closed_pipe_ends_quietly():
+    # `tse bench --list | head -1`: once the reader has gone, tse stops without a traceback
+    import os
+    import subprocess
+    import sys
+
+    r, w = os.pipe()
+    os.close(r)  # nobody reads: the first write fails with EPIPE
+    try:
+        proc = subprocess.run([sys.executable, "-m", "teacher_student_env.cli", "bench", "--list"],
+                              stdout=w, stderr=subprocess.PIPE, text=True, timeout=120, check=False)
+    finally:
+        os.close(w)
+    assert proc.returncode == 0
+    assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr
