@@ -155,13 +155,13 @@ def test_bad_arguments_are_rejected(trained, tmp_path):
 
 @pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no shipped checkpoint yet")
 def test_default_checkpoint_through_the_registry():
-    student = ToyStudent(2, 10)
-    teacher = baselines.make("rl-teacher", student.task_space, seed=0, budget=2000)
+    student = ToyStudent(2, 5)
+    teacher = baselines.make("rl-teacher", student.task_space, seed=0, budget=5000)
     assert isinstance(teacher, RLTeacher)
-    _play(teacher, student, 2000)
-    # the shipped teacher masters cubes on the reference space within 2,000 episodes
-    # (Random masters none: it puts about 1% of its tasks in the origin cube)
-    assert student.percent_mastered() > 1.0
+    _play(teacher, student, 5000)
+    # the shipped teacher masters most of the 5 x 5 reference space within 5,000 episodes
+    # (Random's median: 16%, benchmarks/RESULTS.md, issue 19)
+    assert student.percent_mastered() > 40.0
 
 
 @pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no shipped checkpoint yet")
@@ -219,3 +219,91 @@ def test_mirrored_training_spaces_show_the_teacher_its_own_frame():
     # the student played the mirrored task: only sub-envs not mirrored on x0, x1 got reward
     plain = np.all(g.flip[:, :2] > 0, axis=1)
     np.testing.assert_array_equal(rew > 0, plain)
+
+
+def test_v1_checkpoint_is_kept_and_proposes_the_tasks_it_always_did():
+    """``rl-teacher-v1`` is the first shipped checkpoint, byte for byte (earlier results
+    stay reproducible): the same weights file, and the same first tasks as recorded before
+    the profile-mixture checkpoint replaced the default."""
+    import hashlib
+
+    from baselines.rl_teacher import V1_CHECKPOINT, RLTeacherV1
+
+    digest = hashlib.sha256(V1_CHECKPOINT.read_bytes()).hexdigest()
+    assert digest == "a1ceb6f77455c0883a2667305ce7704e55a6d461709934fb457a5b67ab98fcd3"
+    student = ToyStudent(2, 10)
+    teacher = baselines.make("rl-teacher-v1", student.task_space, seed=3, budget=1000)
+    assert isinstance(teacher, RLTeacherV1) and teacher.name == "rl-teacher-v1"
+    seen = []
+    for i in range(40):
+        task = teacher.sample_task()
+        teacher.update(task, student.run_episode(task))
+        if i in (0, 1, 39):
+            seen.append(task)
+    recorded = [[0.6105291834789124, 0.1527231592799866],
+                [0.5517941211700705, 0.0007151315232986066], [0.0, 0.0]]
+    np.testing.assert_allclose(seen, recorded, rtol=0, atol=1e-6)
+
+
+def test_profile_training_group_normalises_returns_and_reads_zpd_from_the_student():
+    """Under a profile mixture the policy sees [0, 1] returns whatever the return range,
+    and the zpd reward follows the student's counts (noise and raw scale do not matter)."""
+    from baselines.rl_teacher_training import ToyTrainingGroup
+    from teacher_student_env.toy_profiles import ProfileDistribution, SkillProfile
+
+    prof = SkillProfile(name="w", return_range=(-150.0, 350.0), noise=0.1, unlock_count=5)
+    g = ToyTrainingGroup(4, 2, 0, (3,), window=8, budget_range=(40, 40), reward="zpd",
+                         rng=np.random.default_rng(0), stagger=False,
+                         profiles=ProfileDistribution((prof,)))
+    corner = np.full((4, 2), -0.99)  # the origin cube: open from the start
+    rewards = [g.step(corner)[0] for _ in range(8)]
+    # 6 counted tasks bring the cube to mastery (unlock_count + 1), then it stops counting
+    np.testing.assert_array_equal(np.stack(rewards)[:, 0], [1, 1, 1, 1, 1, 1, 0, 0])
+    obs = g.obs()
+    r = obs["returns"][0]
+    # normalised: (count / max_count) + noise, not -150..350
+    assert np.all(np.abs(r) < 2.0) and r[-1] > 0.5
+    far = np.full((4, 2), 0.99)  # a locked cube (3 x 3 grid, only the origin's row is open)
+    rew, _ = g.step(far)
+    assert np.all(rew == 0)
+
+
+@pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no shipped checkpoint yet")
+def test_default_checkpoint_saved_and_loaded_proposes_the_same_tasks(tmp_path):
+    policy, cfg = load_checkpoint(None)
+    path = tmp_path / "copy.pt"
+    save_checkpoint(path, policy, {k: v for k, v in cfg.items()
+                                   if k not in ("format", "window", "hidden", "min_scale",
+                                                "max_scale")})
+    space = make_task_space([0, 0, 0], [1, 2, 3])
+    rng = np.random.default_rng(0)
+    runs = []
+    for ck in (None, str(path)):
+        teacher = RLTeacher(space, seed=11, checkpoint=ck, budget=500)
+        tasks = []
+        for _ in range(30):
+            tasks.append(teacher.sample_task())
+            teacher.update(tasks[-1], float(rng.uniform()))
+        rng = np.random.default_rng(0)
+        runs.append(np.asarray(tasks))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+@pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no shipped checkpoint yet")
+def test_default_teacher_leaves_the_low_corner_on_a_mirrored_space():
+    """Trained over skill profiles, the default searches when the low corner gives nothing:
+    on mirrored students (learning starts at another corner) its tasks 200-400 are away from
+    the low-corner cube and some of them count. rl-teacher-v1 stays in that cube (share 1.0,
+    no task counted)."""
+    for seed in range(4):
+        student = ToyStudent(2, 5, profile="mirrored", seed=seed)
+        teacher = baselines.make("rl-teacher", student.task_space, seed=seed, budget=5000)
+        tasks, returns = [], []
+        for _ in range(400):
+            task = teacher.sample_task()
+            returns.append(student.run_episode(task))
+            teacher.update(task, returns[-1])
+            tasks.append(task)
+        low = np.all(np.asarray(tasks)[200:] < 0.2, axis=1)  # the low-corner cube (5 per dim)
+        assert low.mean() < 0.5, (seed, low.mean())
+        assert np.count_nonzero(returns) > 0, seed
