@@ -36,6 +36,7 @@ from .distributions import GaussianMixture
 from .spaces import as_task_space, dim_names
 
 __all__ = [
+    "SFL_SMALL_BUDGET",
     "easy_corner_distribution",
     "knowledge",
     "merge_declared",
@@ -46,6 +47,15 @@ __all__ = [
 ]
 
 _UNIFORM_STD = 1.0 / math.sqrt(12.0)
+
+#: SFL's probing for budgets of thousands of episodes, declared by the toy students and the
+#: point mass with a gate. Its JaxNav defaults probe 5,000 candidates x 10 rollouts (50,000
+#: evaluation-only episodes) before training, more than such a whole run: the student would
+#: never train. Here: 100 candidates x 4 rollouts per round, the 10 most learnable saved (the
+#: original keeps 2 %, which would leave a buffer of 2), and the original's 1.3 training
+#: episodes per probing episode (520): rounds of 920 episodes.
+SFL_SMALL_BUDGET: dict[str, int] = {"n_candidates": 100, "n_rollouts": 4, "n_to_save": 10,
+                                    "update_interval": 520}
 
 
 def uniform_target(task_space: spaces.Box) -> GaussianMixture:

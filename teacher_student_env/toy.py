@@ -54,11 +54,6 @@ from .toy_profiles import SkillProfile, Structure, draw_structure, hash_normal_k
 
 __all__ = ["MASTERED_COUNT", "MAX_COUNT", "UNLOCK_COUNT", "ToyStudent", "VectorToyStudent"]
 
-#: SFL's probing for budgets of thousands of episodes (declared by the toy students and the
-#: point mass): 100 candidates x 4 rollouts per round, the 10 most learnable saved, then the
-#: original's 1.3 training episodes per probing episode (520): rounds of 920 episodes.
-SFL_SMALL_BUDGET = {"n_candidates": 100, "n_rollouts": 4, "n_to_save": 10, "update_interval": 520}
-
 #: A cube unlocks its upper neighbours once it holds this many counted tasks (``>=``).
 UNLOCK_COUNT = 75
 #: A cube is "mastered" when it holds more than this many counted tasks (``>``).
@@ -172,7 +167,7 @@ class ToyStudent:
         about -150..350), what the walkers declare: every teacher's ``reward_bounds`` is the
         profile's ``return_range``, and the Oracle compares raw returns
         (``reward_bounds=None``) with the profile's ``success_threshold`` (230 there)."""
-        from .knowledge import merge_declared, toy_knowledge
+        from .knowledge import SFL_SMALL_BUDGET, merge_declared, toy_knowledge
 
         profile = getattr(who, "profile", None)
         rr = (0.0, 1.0) if profile is None else tuple(float(x) for x in profile.return_range)
@@ -181,8 +176,7 @@ class ToyStudent:
         else:
             own = {"*": {"reward_bounds": rr},
                    "oracle": {"reward_bounds": None, "threshold": float(profile.success_threshold)}}
-        # SFL's JaxNav defaults probe 50,000 evaluation-only episodes before training, more
-        # than any toy budget here (1,000-20,000): probing scaled as on the point mass
+        # SFL's probing fitted to toy budgets (1,000-20,000 episodes)
         own["sfl"] = dict(SFL_SMALL_BUDGET)
         declared = merge_declared(own, toy_knowledge(task_space, float(who.mastered_threshold),
                                                      failure_threshold=rr[0]))

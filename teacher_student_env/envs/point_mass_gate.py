@@ -52,6 +52,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..checks import check_int, check_vector
+from ..knowledge import SFL_SMALL_BUDGET
 from ..spaces import make_task_space
 from .parametric import ParametricEnv
 
@@ -203,14 +204,9 @@ class PointMassGateEnv(ParametricEnv):
                      # not a critic's estimate
                      "use_value_fn": False},
             "alp-gmm": {"random_task_ratio": 0.1, "fit_rate": 100, "window": 100},
-            # SFL: its JaxNav defaults probe 5,000 candidates x 10 rollouts (50,000
-            # evaluation-only episodes) before training, more than the whole budget here
-            # (about 9,000 episodes): the student never trained. Scaled to this budget: 100
-            # candidates x 4 rollouts per round, the 10 most learnable saved (the original
-            # keeps 2 %, which would leave a buffer of 2), and the original's 1.3 training
-            # episodes per probing episode: rounds of 920 episodes, about 10 in a run.
-            "sfl": {"n_candidates": 100, "n_rollouts": 4, "n_to_save": 10,
-                    "update_interval": 520},
+            # SFL: its probing fitted to this budget (about 9,000 episodes; its defaults
+            # probe 50,000): rounds of 920 episodes, about 10 in a run
+            "sfl": dict(SFL_SMALL_BUDGET),
             "adr": {"failure_threshold": 0.5},
             # CURROT (currot's experiment): 100 uniform initial samples, metric epsilon 0.5,
             # 20 episodes per update, wait until the threshold is reached
