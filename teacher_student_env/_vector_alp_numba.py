@@ -56,7 +56,6 @@ def _nearest_rows(hist, head, link, n, queries, G, use_grid, insert, out):  # pr
     B = queries.shape[0]
     d = queries.shape[1]
     scale = 0.5 * G
-    cells = np.empty(d, np.int64)
     lo = np.empty(d, np.int64)
     hi = np.empty(d, np.int64)
     idx = np.empty(d, np.int64)
@@ -83,7 +82,6 @@ def _nearest_rows(hist, head, link, n, queries, G, use_grid, insert, out):  # pr
                     bound = frac + 1.0
                 if c <= G - 3 and 2.0 - frac < bound:
                     bound = 2.0 - frac
-                cells[k] = c
                 lo[k] = max(c - 1, 0)
                 hi[k] = min(c + 1, G - 1)
                 cell += c * stride
