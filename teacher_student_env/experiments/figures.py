@@ -421,14 +421,14 @@ def plot_test_map(rs: ResultSet, path: str | Path, config_id: str, teachers: Seq
         tasks = np.asarray(tm["tasks"], dtype=np.float64)
         if "successes" in tm:  # the env's own success (the point mass's gate passed)
             ok = np.asarray(tm["successes"], dtype=bool)
-            yes, no, what = "success", "failure", "success"
+            yes, no = "success", "failure"
         else:
             returns = np.asarray(tm["returns"], dtype=np.float64)
             ok = returns > float(tm.get("threshold", 230.0))
-            yes, no, what = "mastered", "not mastered", "mastered"
+            yes, no = "mastered", "not mastered"
         ax.scatter(tasks[~ok, 0], tasks[~ok, 1], c="tab:red", s=18, label=no)
         ax.scatter(tasks[ok, 0], tasks[ok, 1], c="tab:green", s=18, label=yes)
-        ax.set_title(f"{t}, seed {run.spec.seed}: {100 * ok.mean():.0f}% {what}", fontsize=8)
+        ax.set_title(f"{t}, seed {run.spec.seed}: {100 * ok.mean():.0f}% {yes}", fontsize=8)
         b = tm.get("bounds")
         if b is not None:
             b = np.asarray(b, dtype=np.float64)
