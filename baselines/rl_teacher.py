@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from teacher_student_env.checks import check_float
 from teacher_student_env.spaces import denormalise_task, normalise_task
 from teacher_student_env.teacher import MAX_ABS_RETURN, Teacher
 
@@ -264,6 +265,11 @@ class RLTeacher(Teacher):
     reward_bounds:
         As for every teacher: returns are mapped onto [0, 1] before the policy sees them
         (the toy space's returns already are).
+    random_task_ratio:
+        Probability, in [0, 1], of proposing a uniform task instead of the policy's (as
+        ALP-GMM's ``random_task_ratio``); the uniform task enters the history like any other,
+        so the policy sees what it found. ``None``: the value the checkpoint was trained with
+        (its config's ``random_task_ratio``; 0 for checkpoints trained without it, v1's).
     """
 
     name = "rl-teacher"
@@ -279,6 +285,7 @@ class RLTeacher(Teacher):
         deterministic: bool = False,
         budget: int | None = None,
         reward_bounds: tuple[float, float] | None = None,
+        random_task_ratio: float | None = None,
         **hyperparameters: Any,
     ) -> None:
         super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
@@ -294,6 +301,9 @@ class RLTeacher(Teacher):
         if not isinstance(budget, (int, np.integer)) or isinstance(budget, bool) or budget < 1:
             raise ValueError(f"budget must be an int >= 1 (number of student episodes); got {budget!r}")
         self.budget = int(budget)
+        if random_task_ratio is None:
+            random_task_ratio = float(self.config.get("random_task_ratio", 0.0))
+        self.random_task_ratio = check_float("random_task_ratio", random_task_ratio, 0.0, 1.0)
         self.window = int(self.config["window"])
         d = self.task_space.shape[0]
         self._hist_tasks = np.zeros((0, d))  # normalised, the last `window` ones
@@ -327,6 +337,9 @@ class RLTeacher(Teacher):
         return denormalise_task(np.clip(action, -1.0, 1.0), self.task_space)
 
     def _sample(self) -> np.ndarray:
+        # (no draw at all when the ratio is 0, so that v1's streams are unchanged)
+        if self.random_task_ratio > 0.0 and self.rng.random() < self.random_task_ratio:
+            return self._to_task(self.rng.uniform(-1.0, 1.0, self.task_space.shape[0]))
         loc, scale = self._dist_params()
         if self.deterministic:
             return self._to_task(loc)
@@ -334,9 +347,15 @@ class RLTeacher(Teacher):
 
     def _sample_many(self, n: int) -> np.ndarray:
         loc, scale = self._dist_params()
+        d = loc.shape[0]
         if self.deterministic:
-            return np.repeat(self._to_task(loc)[None], n, axis=0)
-        return self._to_task(loc + scale * self.rng.standard_normal((n, loc.shape[0])))
+            out = np.repeat(loc[None], n, axis=0)
+        else:
+            out = loc + scale * self.rng.standard_normal((n, d))
+        if self.random_task_ratio > 0.0:
+            uniform = self.rng.random(n) < self.random_task_ratio
+            out[uniform] = self.rng.uniform(-1.0, 1.0, (int(uniform.sum()), d))
+        return self._to_task(out)
 
     # ------------------------------------------------------------------ learning (history only)
     def _update(self, task: np.ndarray, episodic_return: float) -> None:
@@ -372,7 +391,8 @@ class RLTeacher(Teacher):
 
     def snapshot(self) -> dict[str, Any]:
         loc, scale = self._dist_params()
-        return {"kind": self.name, "mode": self._to_task(loc).tolist(), "scale": scale.tolist()}
+        return {"kind": self.name, "mode": self._to_task(loc).tolist(), "scale": scale.tolist(),
+                "random_task_ratio": self.random_task_ratio}
 
 
 class RLTeacherV1(RLTeacher):

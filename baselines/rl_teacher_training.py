@@ -48,6 +48,7 @@ from baselines.rl_teacher import (
     parse_observation,
     save_checkpoint,
 )
+from teacher_student_env.checks import check_float
 from teacher_student_env.toy import MASTERED_COUNT, MAX_COUNT
 from teacher_student_env.toy_profiles import ProfileDistribution, SkillProfile
 
@@ -171,6 +172,7 @@ class ToyTrainingGroup:
         stagger: bool = True,
         mirror: bool = False,
         profiles: ProfileDistribution | None = None,
+        random_task_ratio: float = 0.0,
     ) -> None:
         from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
 
@@ -194,6 +196,9 @@ class ToyTrainingGroup:
         self.zpd_high = np.full(self.B, ZPD_HIGH)
         self.mirror = bool(mirror)
         self.flip = np.ones((self.B, self.d))
+        self.random_task_ratio = float(random_task_ratio)
+        #: rows whose last action was replaced by a uniform task (see :meth:`step`)
+        self.explored = np.zeros(self.B, dtype=bool)
         cubes, budgets = self._draw()
         if stagger:
             budgets = np.maximum(1, (budgets * self.rng.uniform(0.1, 1.0, self.B)).astype(np.int64))
@@ -241,6 +246,10 @@ class ToyTrainingGroup:
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a = np.asarray(actions, dtype=np.float64)
+        if self.random_task_ratio > 0.0:  # as RLTeacher does: some tasks are uniform instead
+            self.explored = self.rng.random(self.B) < self.random_task_ratio
+            a = a.copy()
+            a[self.explored] = self.rng.uniform(-1.0, 1.0, (int(self.explored.sum()), self.d))
         a = a * self.flip if self.mirror else a
         useful = None
         if self.profiles is not None and self.reward == "zpd":
@@ -315,6 +324,7 @@ def train_rl_teacher(
     profile_seed: int = TRAIN_PROFILE_SEED,
     init_checkpoint: str | None = None,
     critic_warmup: int = 0,
+    random_task_ratio: float = 0.0,
     save_every: int = 0,
     rollout_len: int = 32,
     epochs: int = 2,
@@ -346,11 +356,16 @@ def train_rl_teacher(
     network only (so that a loaded policy is not moved by the fresh critic's noise).
     ``save_every`` (iterations, 0: never): also write the checkpoint during training (its
     config's ``steps_done`` says how far), so that a run cut short leaves its latest policy.
+    ``random_task_ratio``: probability that a sub-env plays a uniform task instead of the
+    policy's (what :class:`~baselines.rl_teacher.RLTeacher` does with the same ratio, which
+    the checkpoint records); those steps are left out of the PPO loss (the policy did not
+    choose them) but stay in the window and in GAE's returns.
     """
     if reward not in ("zpd", "competence", "return"):
         raise ValueError(f"reward must be 'zpd', 'competence' or 'return'; got {reward!r}")
     if total_steps < 1 or num_students < 1 or rollout_len < 1:
         raise ValueError("total_steps, num_students and rollout_len must be >= 1")
+    random_task_ratio = check_float("random_task_ratio", random_task_ratio, 0.0, 1.0, hi_open=True)
     if profiles not in (None, "mixture"):
         raise ValueError(f"profiles must be None or 'mixture'; got {profiles!r}")
     init_policy = None
@@ -369,7 +384,8 @@ def train_rl_teacher(
         "profile_pool": profile_pool if profiles else None,
         "profile_seed": profile_seed if profiles else None,
         "init_checkpoint": None if init_checkpoint is None else Path(init_checkpoint).name,
-        "critic_warmup": critic_warmup, "rollout_len": rollout_len, "epochs": epochs,
+        "critic_warmup": critic_warmup, "random_task_ratio": random_task_ratio,
+        "rollout_len": rollout_len, "epochs": epochs,
         "minibatch_size": minibatch_size, "lr": lr, "gamma": gamma, "lmbda": lmbda,
         "clip_epsilon": clip_epsilon, "entropy_coeff": entropy_coeff,
         "groups": [[n, i, list(c)] for n, i, c in groups],
@@ -385,7 +401,8 @@ def train_rl_teacher(
         envs = [
             ToyTrainingGroup(num_students, n, irr, cubes, window=window, budget_range=budget_range,
                              reward=reward, rng=np.random.default_rng(rng.integers(2**63)),
-                             mirror=mirror, profiles=mixture)
+                             mirror=mirror, profiles=mixture,
+                             random_task_ratio=random_task_ratio)
             for n, irr, cubes in groups
         ]
         adv = GAE(gamma=gamma, lmbda=lmbda, value_network=critic, average_gae=False)
@@ -419,6 +436,7 @@ def train_rl_teacher(
                     nxt["done"] = torch.from_numpy(done)[:, None]
                     nxt["terminated"] = torch.from_numpy(done)[:, None]
                     td["next"] = nxt
+                    td["explored"] = torch.from_numpy(env.explored.copy())
                     tds.append(td.exclude("loc", "scale"))
                     rewards.append(rew.mean())
                     scales.append(float(td["scale"].mean()))
@@ -427,6 +445,8 @@ def train_rl_teacher(
             group_reward[it % len(envs)] = float(np.mean(rewards))
             group_scale[it % len(envs)] = float(np.mean(scales))
             flat = batch.reshape(-1)
+            if random_task_ratio > 0.0:  # the policy's own choices only
+                flat = flat[~flat["explored"]]
             n = flat.shape[0]
             for _ in range(epochs):
                 perm = torch.randperm(n, generator=gen)
@@ -445,6 +465,7 @@ def train_rl_teacher(
             if checkpoint is not None and save_every and it % save_every == 0:
                 save_checkpoint(checkpoint, policy, {
                     "training": config, "default_budget": int(budget_range[1]),
+                    "random_task_ratio": random_task_ratio,
                     "steps_done": steps, "train_seconds": time.perf_counter() - t0})
             if it % log_every == 0 or steps >= total_steps:
                 fin = [f for e in envs for f in e.finished]
@@ -463,7 +484,9 @@ def train_rl_teacher(
     if checkpoint is not None:
         save_checkpoint(checkpoint, policy, {"training": config,
                                              "default_budget": int(budget_range[1]),
-                                             "steps_done": steps})
+                                             "random_task_ratio": random_task_ratio,
+                                             "steps_done": steps,
+                                             "train_seconds": time.perf_counter() - t0})
     return policy, summary
 
 
@@ -480,6 +503,7 @@ def evaluate_policy(
     hide_budget: bool = False,
     window_used: int | None = None,
     profile: Any = None,
+    random_task_ratio: float = 0.0,
 ) -> dict[str, float]:
     """Play ``budget`` steps of ``num_students`` toy students (one space) with ``policy``.
 
@@ -489,8 +513,9 @@ def evaluate_policy(
     policy a budget fraction of 0 throughout; ``window_used=k`` marks all but the newest ``k``
     window entries as missing. ``profile``: the students' skill profile (a name, dict,
     profile or distribution; None: the paper's toy), each student with its own layout; the
-    policy sees returns normalised per profile, as in training. Also returns
-    ``"median_mastered"`` over the students.
+    policy sees returns normalised per profile, as in training. ``random_task_ratio``: that
+    share of the tasks is uniform instead (as :class:`~baselines.rl_teacher.RLTeacher` does).
+    Also returns ``"median_mastered"`` over the students.
     """
     rng = np.random.default_rng(seed)
     dist = None if profile is None else ProfileDistribution.coerce(profile)
@@ -498,7 +523,7 @@ def evaluate_policy(
     group = ToyTrainingGroup(num_students, n_dims, irrelevant_dims, (cubes_per_dim,),
                              window=policy.window, budget_range=(budget + 1, budget + 1),
                              reward="zpd", rng=np.random.default_rng(seed), stagger=False,
-                             profiles=dist)
+                             profiles=dist, random_task_ratio=random_task_ratio)
     total = 0.0
     for _ in range(budget):
         raw = group.obs()
@@ -545,6 +570,10 @@ def build_parser() -> Any:
                    help="start the policy from this checkpoint's weights")
     p.add_argument("--critic-warmup", type=int, default=0,
                    help="teacher steps at the start that train the value network only")
+    p.add_argument("--random-task-ratio", type=float, default=0.0,
+                   help="share of uniform tasks, played instead of the policy's (as ALP-GMM's)")
+    p.add_argument("--reward", choices=["zpd", "competence", "return"], default="zpd",
+                   help="the teacher's reward (see the module docstring)")
     p.add_argument("--save-every", type=int, default=0,
                    help="also write the checkpoint every this many iterations (0: at the end)")
     p.add_argument("--num-students", type=int, default=256, help="sub-envs per group")
@@ -572,6 +601,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         profiles=None if args.profiles == "none" else args.profiles,
         profile_pool=args.profile_pool, init_checkpoint=args.init_checkpoint,
         critic_warmup=args.critic_warmup, save_every=args.save_every,
+        random_task_ratio=args.random_task_ratio, reward=args.reward,
         num_students=args.num_students, budget_range=tuple(args.budget_range),
         entropy_coeff=args.entropy_coeff, lr=args.lr,
         window=args.window, max_scale=args.max_scale, num_threads=args.threads,
