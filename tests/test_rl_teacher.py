@@ -14,6 +14,7 @@ import baselines
 from baselines.rl_teacher import (
     DEFAULT_CHECKPOINT,
     RLTeacher,
+    RLTeacherV1,
     WindowPolicy,
     load_checkpoint,
     save_checkpoint,
@@ -307,3 +308,42 @@ def test_default_teacher_leaves_the_low_corner_on_a_mirrored_space():
         low = np.all(np.asarray(tasks)[200:] < 0.2, axis=1)  # the low-corner cube (5 per dim)
         assert low.mean() < 0.5, (seed, low.mean())
         assert np.count_nonzero(returns) > 0, seed
+
+
+def test_random_task_ratio_comes_from_the_checkpoint_and_plays_uniform_tasks(tmp_path):
+    """The ratio a checkpoint was trained with is the teacher's default; the share of uniform
+    tasks follows it; a bad ratio is refused; training records it and skips those steps."""
+    policy, summary = train_rl_teacher(seed=2, total_steps=2_048, log=None,
+                                       random_task_ratio=0.5, checkpoint=str(tmp_path / "r.pt"),
+                                       **{**SMALL, "num_students": 32})
+    assert summary["config"]["random_task_ratio"] == 0.5
+    space = make_task_space([0, 0], [1, 1])
+    teacher = RLTeacher(space, seed=0, checkpoint=str(tmp_path / "r.pt"), budget=100)
+    assert teacher.random_task_ratio == 0.5
+    assert RLTeacher(space, checkpoint=str(tmp_path / "r.pt"), random_task_ratio=0.0
+                     ).random_task_ratio == 0.0
+    assert RLTeacherV1(space).random_task_ratio == 0.0  # trained without it
+    with pytest.raises(ValueError, match="random_task_ratio"):
+        RLTeacher(space, checkpoint=str(tmp_path / "r.pt"), random_task_ratio=1.5)
+    # a deterministic policy proposes one point; with the ratio, half the tasks are elsewhere
+    det = RLTeacher(space, seed=0, checkpoint=str(tmp_path / "r.pt"), deterministic=True)
+    mode = RLTeacher(space, seed=0, checkpoint=str(tmp_path / "r.pt"), deterministic=True,
+                     random_task_ratio=0.0).sample_task()
+    one = np.array([det.sample_task() for _ in range(400)])
+    away = np.any(one != mode, axis=1).mean()
+    many = det.sample_tasks(400)
+    assert 0.4 < away < 0.6 and 0.4 < np.any(many != mode, axis=1).mean() < 0.6
+    assert np.all(one >= 0) and np.all(one <= 1)
+
+
+def test_training_group_plays_uniform_tasks_at_the_ratio():
+    from baselines.rl_teacher_training import ToyTrainingGroup
+
+    g = ToyTrainingGroup(256, 2, 0, (5,), window=4, budget_range=(50, 50), reward="zpd",
+                         rng=np.random.default_rng(0), stagger=False, random_task_ratio=0.25)
+    action = np.full((256, 2), -0.9)
+    g.step(action)
+    last = g.obs()["tasks"][:, -1]  # the task each sub-env played, normalised
+    moved = np.any(np.abs(last - action) > 1e-6, axis=1)
+    np.testing.assert_array_equal(moved, g.explored)
+    assert 0.15 < g.explored.mean() < 0.35
