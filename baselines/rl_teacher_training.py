@@ -18,7 +18,7 @@ The end of the budget is treated as terminal (the policy observes the budget fra
 The teacher's reward (``reward="zpd"``, the default) is 1 when the proposed task fell in the
 student's zone of proximal development, i.e. in an unlocked cube that is not mastered yet
 (toy return in ``(0, 0.76]``), else 0; ``reward="competence"`` is the change of the student's
-% mastered after each step; ``reward="return"`` the toy return. See ``docs/rl_teacher.md``.
+% mastered after each step; ``reward="return"`` the toy return (mapped onto [0, 1] from its profile's return range). See ``docs/rl_teacher.md``.
 
 The recipe is deterministic given ``seed`` (numpy generators and a forked torch generator;
 one torch thread by default).
@@ -266,8 +266,8 @@ class ToyTrainingGroup:
             rew = ((ret > 0.0) & (ret <= ZPD_HIGH)).astype(np.float64)
         elif self.reward == "competence":
             rew = mastered - self.mastered
-        else:  # "return"
-            rew = ret
+        else:  # "return": on [0, 1] whatever the profile's raw return range
+            rew = (ret - self.lo) / self.span
         self.mastered = mastered.copy()
         self.episode_return += rew
         done = np.asarray(trunc, dtype=bool)
