@@ -18,7 +18,8 @@ The end of the budget is treated as terminal (the policy observes the budget fra
 The teacher's reward (``reward="zpd"``, the default) is 1 when the proposed task fell in the
 student's zone of proximal development, i.e. in an unlocked cube that is not mastered yet
 (toy return in ``(0, 0.76]``), else 0; ``reward="competence"`` is the change of the student's
-% mastered after each step; ``reward="return"`` the toy return (mapped onto [0, 1] from its profile's return range). See ``docs/rl_teacher.md``.
+% mastered after each step; ``reward="return"`` the toy return (mapped onto [0, 1] from its
+profile's return range). See ``docs/rl_teacher.md``.
 
 The recipe is deterministic given ``seed`` (numpy generators and a forked torch generator;
 one torch thread by default).

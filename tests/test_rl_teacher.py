@@ -312,8 +312,8 @@ def test_default_teacher_leaves_the_low_corner_on_a_mirrored_space():
 
 def test_random_task_ratio_comes_from_the_checkpoint_and_plays_uniform_tasks(tmp_path):
     """The ratio a checkpoint was trained with is the teacher's default; the share of uniform
-    tasks follows it; a bad ratio is refused; training records it and skips those steps."""
-    policy, summary = train_rl_teacher(seed=2, total_steps=2_048, log=None,
+    tasks follows it; a bad ratio is refused; training records it."""
+    _, summary = train_rl_teacher(seed=2, total_steps=2_048, log=None,
                                        random_task_ratio=0.5, checkpoint=str(tmp_path / "r.pt"),
                                        **{**SMALL, "num_students": 32})
     assert summary["config"]["random_task_ratio"] == 0.5
