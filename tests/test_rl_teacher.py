@@ -314,8 +314,8 @@ def test_random_task_ratio_comes_from_the_checkpoint_and_plays_uniform_tasks(tmp
     """The ratio a checkpoint was trained with is the teacher's default; the share of uniform
     tasks follows it; a bad ratio is refused; training records it."""
     _, summary = train_rl_teacher(seed=2, total_steps=2_048, log=None,
-                                       random_task_ratio=0.5, checkpoint=str(tmp_path / "r.pt"),
-                                       **{**SMALL, "num_students": 32})
+                                  random_task_ratio=0.5, checkpoint=str(tmp_path / "r.pt"),
+                                  **{**SMALL, "num_students": 32})
     assert summary["config"]["random_task_ratio"] == 0.5
     space = make_task_space([0, 0], [1, 1])
     teacher = RLTeacher(space, seed=0, checkpoint=str(tmp_path / "r.pt"), budget=100)
