@@ -22,6 +22,7 @@ torch is imported by this module only; ``import baselines`` does not import torc
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -42,14 +43,17 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 
 __all__ = [
     "DEFAULT_CHECKPOINT",
+    "RETURN_FEATURES",
     "V1_CHECKPOINT",
     "RLTeacher",
     "RLTeacherV1",
     "WindowPolicy",
     "WindowValue",
+    "amplified_returns",
     "load_checkpoint",
     "parse_observation",
     "save_checkpoint",
+    "widen_return_features",
     "window_features",
 ]
 
@@ -72,14 +76,37 @@ def _mlp(n_in: int, hidden: int, n_out: int, layers: int = 2) -> nn.Sequential:
     return nn.Sequential(*mods)
 
 
+#: Return features the networks can read: 1 = the returns only (v1 and the first profile
+#: checkpoint); 2 = also :func:`amplified_returns`, which makes the first counted tasks of a
+#: cube (returns of about 0.01) as visible as a mastered one.
+RETURN_FEATURES = (1, 2)
+#: Returns this small are amplified to about 0.15 by :func:`amplified_returns`.
+AMPLIFY_SCALE = 0.01
+
+
+def amplified_returns(returns: torch.Tensor) -> torch.Tensor:
+    """``sign(r) log(1 + |r| / 0.01) / log(101)``: 0 -> 0, 0.01 -> 0.15, 0.1 -> 0.52, 1 -> 1,
+    monotone (same shape as ``returns``)."""
+    return torch.sign(returns) * torch.log1p(returns.abs() / AMPLIFY_SCALE) / math.log1p(
+        1.0 / AMPLIFY_SCALE)
+
+
+def _return_channels(returns: torch.Tensor, features: int) -> list[torch.Tensor]:
+    return [returns] if features == 1 else [returns, amplified_returns(returns)]
+
+
 class _DimEncoder(nn.Module):
     """Per-dimension encoder with pooling over dimensions (shared by policy and value)."""
 
-    def __init__(self, window: int, hidden: int) -> None:
+    def __init__(self, window: int, hidden: int, return_features: int = 1) -> None:
         super().__init__()
+        if return_features not in RETURN_FEATURES:
+            raise ValueError(f"return_features must be one of {RETURN_FEATURES}; "
+                             f"got {return_features!r}")
         self.window = int(window)
         self.hidden = int(hidden)
-        self.enc = _mlp(3 * self.window + 1, hidden, hidden)
+        self.return_features = int(return_features)
+        self.enc = _mlp((2 + self.return_features) * self.window + 1, hidden, hidden)
 
     def forward(
         self, tasks: torch.Tensor, returns: torch.Tensor, valid: torch.Tensor, budget: torch.Tensor
@@ -87,7 +114,9 @@ class _DimEncoder(nn.Module):
         # tasks (..., H, d); returns, valid (..., H); budget (..., 1)
         d = tasks.shape[-1]
         per_dim = tasks.transpose(-1, -2)  # (..., d, H)
-        shared = torch.cat([returns, valid, budget], dim=-1)  # (..., 2H+1)
+        # (..., (1 + F) H + 1): returns (F channels), valid, budget
+        shared = torch.cat([*_return_channels(returns, self.return_features), valid, budget],
+                           dim=-1)
         shared = shared.unsqueeze(-2).expand(*shared.shape[:-1], d, shared.shape[-1])
         e = self.enc(torch.cat([per_dim, shared], dim=-1))  # (..., d, hidden)
         pooled = torch.cat([e.mean(dim=-2), e.amax(dim=-2)], dim=-1)  # (..., 2 hidden)
@@ -107,7 +136,7 @@ class WindowPolicy(nn.Module):
 
     def __init__(
         self, window: int = 16, hidden: int = 64, min_scale: float = 1e-3,
-        max_scale: float | None = None,
+        max_scale: float | None = None, return_features: int = 1,
     ) -> None:
         super().__init__()
         self.window = int(window)
@@ -115,11 +144,12 @@ class WindowPolicy(nn.Module):
         self.max_scale = None if max_scale is None else float(max_scale)
         if self.max_scale is not None and not self.max_scale > self.min_scale:
             raise ValueError(f"max_scale must be above min_scale={min_scale}; got {max_scale}")
-        self.encoder = _DimEncoder(window, hidden)
-        # attention logits per window entry from (return, valid, age) and the pooled context
-        # (split first layer: the context part is computed once per sample, not per entry)
+        self.encoder = _DimEncoder(window, hidden, return_features)
+        self.return_features = self.encoder.return_features
+        # attention logits per window entry from (return features, valid, age) and the pooled
+        # context (split first layer: the context part is computed once per sample, not per entry)
         att = max(8, hidden // 2)
-        self.att_entry = nn.Linear(3, att)
+        self.att_entry = nn.Linear(2 + self.return_features, att)
         self.att_ctx = nn.Linear(2 * hidden + 1, att, bias=False)
         self.att_out = nn.Linear(att, 1)
         self.head = _mlp(3 * hidden, hidden, 2)
@@ -133,7 +163,8 @@ class WindowPolicy(nn.Module):
         e, pooled = self.encoder(tasks, returns, valid, budget)
         ctx = self.att_ctx(torch.cat([pooled, budget], dim=-1)).unsqueeze(-2)  # (..., 1, hidden)
         age = self.age.expand_as(returns)
-        entry = self.att_entry(torch.stack([returns, valid, age], dim=-1))  # (..., H, hidden)
+        entry = self.att_entry(torch.stack(
+            [*_return_channels(returns, self.return_features), valid, age], dim=-1))  # (..., H, att)
         logits = self.att_out(torch.relu(entry + ctx)).squeeze(-1)
         logits = logits.masked_fill(valid <= 0, -1e9)
         w = torch.softmax(logits, dim=-1) * (valid.amax(dim=-1, keepdim=True) > 0)  # (..., H)
@@ -154,10 +185,10 @@ class WindowPolicy(nn.Module):
 class WindowValue(nn.Module):
     """Value network over the same inputs as :class:`WindowPolicy`; output ``(..., 1)``."""
 
-    def __init__(self, window: int = 16, hidden: int = 64) -> None:
+    def __init__(self, window: int = 16, hidden: int = 64, return_features: int = 1) -> None:
         super().__init__()
         self.window = int(window)
-        self.encoder = _DimEncoder(window, hidden)
+        self.encoder = _DimEncoder(window, hidden, return_features)
         self.head = _mlp(2 * hidden + 1, hidden, 1)
 
     def forward(
@@ -210,7 +241,7 @@ def save_checkpoint(path: str | Path, policy: WindowPolicy, config: dict[str, An
     cfg = dict(config)
     cfg.update({"format": CONFIG_FORMAT, "window": policy.window,
                 "hidden": policy.encoder.hidden, "min_scale": policy.min_scale,
-                "max_scale": policy.max_scale})
+                "max_scale": policy.max_scale, "return_features": policy.return_features})
     state = {k: v.detach().clone().contiguous() for k, v in policy.state_dict().items()}
     tmp = path.with_suffix(".pt.tmp")
     torch.save(state, tmp)
@@ -233,7 +264,8 @@ def load_checkpoint(path: str | Path | None = None) -> tuple[WindowPolicy, dict[
     if cfg.get("format") != CONFIG_FORMAT:
         raise ValueError(f"{cfg_path}: config format {cfg.get('format')!r} is not {CONFIG_FORMAT}")
     policy = WindowPolicy(window=cfg["window"], hidden=cfg["hidden"], min_scale=cfg["min_scale"],
-                          max_scale=cfg.get("max_scale"))
+                          max_scale=cfg.get("max_scale"),
+                          return_features=cfg.get("return_features", 1))
     state = torch.load(path, map_location="cpu", weights_only=True)
     try:
         policy.load_state_dict(state)
@@ -241,6 +273,40 @@ def load_checkpoint(path: str | Path | None = None) -> tuple[WindowPolicy, dict[
         raise ValueError(f"{path}: weights do not match the config {cfg_path.name}: {exc}") from None
     policy.eval()
     return policy, cfg
+
+
+def widen_return_features(policy: WindowPolicy, return_features: int) -> WindowPolicy:
+    """A copy of ``policy`` that reads ``return_features`` return channels and computes the
+    same function: the weights of the added channels are zero. Used to fine-tune an older
+    checkpoint with :func:`amplified_returns` as an input."""
+    if return_features < policy.return_features:
+        raise ValueError(f"cannot narrow return_features from {policy.return_features} "
+                         f"to {return_features}")
+    new = WindowPolicy(window=policy.window, hidden=policy.encoder.hidden,
+                       min_scale=policy.min_scale, max_scale=policy.max_scale,
+                       return_features=return_features)
+    old_state, state = policy.state_dict(), new.state_dict()
+    h, extra = policy.window, return_features - policy.return_features
+    for key, value in old_state.items():
+        if state[key].shape == value.shape:
+            state[key] = value.clone()
+        elif key == "encoder.enc.0.weight":  # columns: d coords (H), returns (F H), valid, budget
+            w = torch.zeros_like(state[key])
+            f_old = policy.return_features
+            w[:, : (1 + f_old) * h] = value[:, : (1 + f_old) * h]
+            w[:, (1 + f_old + extra) * h :] = value[:, (1 + f_old) * h :]
+            state[key] = w
+        elif key == "att_entry.weight":  # columns: return features, valid, age
+            w = torch.zeros_like(state[key])
+            f_old = policy.return_features
+            w[:, :f_old] = value[:, :f_old]
+            w[:, f_old + extra :] = value[:, f_old:]
+            state[key] = w
+        else:  # pragma: no cover - guarded by the architecture
+            raise ValueError(f"cannot widen parameter {key!r} {tuple(value.shape)}")
+    new.load_state_dict(state)
+    new.train(policy.training)
+    return new
 
 
 class RLTeacher(Teacher):

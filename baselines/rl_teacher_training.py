@@ -48,6 +48,7 @@ from baselines.rl_teacher import (
     load_checkpoint,
     parse_observation,
     save_checkpoint,
+    widen_return_features,
 )
 from teacher_student_env.checks import check_float
 from teacher_student_env.toy import MASTERED_COUNT, MAX_COUNT
@@ -326,6 +327,7 @@ def train_rl_teacher(
     init_checkpoint: str | None = None,
     critic_warmup: int = 0,
     random_task_ratio: float = 0.0,
+    return_features: int | None = None,
     save_every: int = 0,
     rollout_len: int = 32,
     epochs: int = 2,
@@ -361,6 +363,9 @@ def train_rl_teacher(
     policy's (what :class:`~baselines.rl_teacher.RLTeacher` does with the same ratio, which
     the checkpoint records); those steps are left out of the PPO loss (the policy did not
     choose them) but stay in the window and in GAE's returns.
+    ``return_features`` (1 or 2, see :data:`~baselines.rl_teacher.RETURN_FEATURES`; None: the
+    initial checkpoint's, else 1): 2 also feeds the networks amplified returns; a loaded
+    policy with fewer channels is widened with zero weights (it computes the same function).
     """
     if reward not in ("zpd", "competence", "return"):
         raise ValueError(f"reward must be 'zpd', 'competence' or 'return'; got {reward!r}")
@@ -375,12 +380,18 @@ def train_rl_teacher(
         window, hidden = int(init_cfg["window"]), int(init_cfg["hidden"])
         if max_scale is None:  # the checkpoint's scale bound, unless one is asked for
             max_scale = init_cfg.get("max_scale")
+        if return_features is None:
+            return_features = init_policy.return_features
+        if return_features != init_policy.return_features:
+            init_policy = widen_return_features(init_policy, return_features)
+    if return_features is None:
+        return_features = 1
     mixture = None if profiles is None else profile_mixture(profile_pool, profile_seed)
     torch.set_num_threads(int(num_threads))
     config = {
         "seed": seed, "total_steps": total_steps, "num_students": num_students,
         "budget_range": list(budget_range), "window": window, "hidden": hidden,
-        "max_scale": max_scale,
+        "max_scale": max_scale, "return_features": return_features,
         "reward": reward, "mirror": mirror, "profiles": profiles,
         "profile_pool": profile_pool if profiles else None,
         "profile_seed": profile_seed if profiles else None,
@@ -394,10 +405,11 @@ def train_rl_teacher(
     rng = np.random.default_rng(seed)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
-        policy = WindowPolicy(window=window, hidden=hidden, max_scale=max_scale)
+        policy = WindowPolicy(window=window, hidden=hidden, max_scale=max_scale,
+                              return_features=return_features)
         if init_policy is not None:
             policy.load_state_dict(init_policy.state_dict())
-        value = WindowValue(window=window, hidden=hidden)
+        value = WindowValue(window=window, hidden=hidden, return_features=return_features)
         actor, critic = make_actor(policy), make_critic(value)
         envs = [
             ToyTrainingGroup(num_students, n, irr, cubes, window=window, budget_range=budget_range,
@@ -573,6 +585,9 @@ def build_parser() -> Any:
                    help="teacher steps at the start that train the value network only")
     p.add_argument("--random-task-ratio", type=float, default=0.0,
                    help="share of uniform tasks, played instead of the policy's (as ALP-GMM's)")
+    p.add_argument("--return-features", type=int, choices=[1, 2], default=None,
+                   help="2: the networks also read amplified returns (default: the initial "
+                        "checkpoint's, else 1)")
     p.add_argument("--reward", choices=["zpd", "competence", "return"], default="zpd",
                    help="the teacher's reward (see the module docstring)")
     p.add_argument("--save-every", type=int, default=0,
@@ -603,6 +618,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         profile_pool=args.profile_pool, init_checkpoint=args.init_checkpoint,
         critic_warmup=args.critic_warmup, save_every=args.save_every,
         random_task_ratio=args.random_task_ratio, reward=args.reward,
+        return_features=args.return_features,
         num_students=args.num_students, budget_range=tuple(args.budget_range),
         entropy_coeff=args.entropy_coeff, lr=args.lr,
         window=args.window, max_scale=args.max_scale, num_threads=args.threads,

@@ -347,3 +347,39 @@ def test_training_group_plays_uniform_tasks_at_the_ratio():
     moved = np.any(np.abs(last - action) > 1e-6, axis=1)
     np.testing.assert_array_equal(moved, g.explored)
     assert 0.15 < g.explored.mean() < 0.35
+
+
+def test_amplified_returns_and_widening_keep_the_policy_and_round_trip(tmp_path):
+    """A policy widened to read amplified returns computes what it computed before (so an
+    older checkpoint can be fine-tuned with the new input), and its checkpoint says so."""
+    import torch
+
+    from baselines.rl_teacher import amplified_returns, widen_return_features
+
+    r = torch.tensor([-1.0, 0.0, 0.01, 0.1, 1.0])
+    np.testing.assert_allclose(amplified_returns(r).numpy(), [-1.0, 0.0, 0.150, 0.519, 1.0],
+                               atol=2e-3)
+    torch.manual_seed(0)
+    narrow = WindowPolicy(window=4, hidden=16, max_scale=1.0)
+    with torch.no_grad():  # non-zero weights everywhere, so a misplaced column would show
+        for p in narrow.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+    wide = widen_return_features(narrow, 2)
+    assert wide.return_features == 2 and narrow.return_features == 1
+    g = torch.Generator().manual_seed(1)
+    x = (torch.rand(6, 4, 3, generator=g) * 2 - 1, torch.rand(6, 4, generator=g) * 0.05,
+         (torch.rand(6, 4, generator=g) > 0.2).float(), torch.rand(6, 1, generator=g))
+    for a, b in zip(narrow(*x), wide(*x)):
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-6)
+    with torch.no_grad():  # the new channel is an input: once trained, it changes the output
+        wide.att_entry.weight[:, 1].add_(1.0)
+    assert not torch.allclose(narrow(*x)[0], wide(*x)[0])
+    save_checkpoint(tmp_path / "w.pt", wide, {})
+    loaded, cfg = load_checkpoint(tmp_path / "w.pt")
+    assert cfg["return_features"] == 2 and loaded.return_features == 2
+    for a, b in zip(wide(*x), loaded(*x)):
+        torch.testing.assert_close(a, b)
+    with pytest.raises(ValueError, match="return_features"):
+        WindowPolicy(window=4, hidden=16, return_features=3)
+    with pytest.raises(ValueError, match="narrow"):
+        widen_return_features(wide, 1)
