@@ -49,6 +49,7 @@ __all__ = [
     "RLTeacherV1",
     "WindowPolicy",
     "WindowValue",
+    "add_search_head",
     "amplified_returns",
     "load_checkpoint",
     "parse_observation",
@@ -131,12 +132,17 @@ class WindowPolicy(nn.Module):
     ``returns`` ``(..., H)`` returns (scaled, about [0, 1]); ``valid`` ``(..., H)`` 1 where the
     window entry exists; ``budget`` ``(..., 1)`` fraction of the budget used, in [0, 1].
     Outputs ``loc`` and ``scale`` ``(..., d)`` of a Gaussian in the normalised box; the
-    proposed point is the sample clipped to [-1, 1]^d.
+    proposed point is the sample clipped to [-1, 1]^d. With ``search_head=True`` both have
+    one more entry, ``(..., d + 1)``: a switch ``z ~ N(s, 1)`` whose location ``s`` comes
+    from the pooled context; when ``z > 0`` the teacher plays a uniform task instead of the
+    Gaussian's point (the policy decides when to search the whole box). The switch starts
+    at a constant probability ``search_prob`` (zero weights).
     """
 
     def __init__(
         self, window: int = 16, hidden: int = 64, min_scale: float = 1e-3,
-        max_scale: float | None = None, return_features: int = 1,
+        max_scale: float | None = None, return_features: int = 1, search_head: bool = False,
+        search_prob: float = 0.2,
     ) -> None:
         super().__init__()
         self.window = int(window)
@@ -154,6 +160,14 @@ class WindowPolicy(nn.Module):
         self.att_out = nn.Linear(att, 1)
         self.head = _mlp(3 * hidden, hidden, 2)
         self.register_buffer("age", torch.linspace(-1.0, 1.0, self.window))
+        self.search_head = bool(search_head)
+        if self.search_head:  # the "search" switch: its own output, from the pooled context
+            p0 = check_float("search_prob", search_prob, 0.0, 1.0, lo_open=True, hi_open=True)
+            self.search = nn.Linear(2 * hidden + 1, 1)
+            with torch.no_grad():  # starts as a constant switch probability p0 (Phi(bias) = p0)
+                self.search.weight.zero_()
+                self.search.bias.fill_(math.sqrt(2.0) * float(torch.erfinv(
+                    torch.tensor(2.0 * p0 - 1.0))))
         with torch.no_grad():
             self.head[-1].bias.copy_(torch.tensor([0.0, 0.0]))
 
@@ -179,6 +193,10 @@ class WindowPolicy(nn.Module):
         else:  # bounded: an entropy bonus cannot blow it up where nothing is left to learn
             span = self.max_scale - self.min_scale
             scale = self.min_scale + span * torch.sigmoid(out[..., 1] - 0.75)
+        if self.search_head:  # one more action entry z ~ N(s, 1): z > 0 plays a uniform task
+            z_loc = self.search(torch.cat([pooled, budget], dim=-1))
+            loc = torch.cat([loc, z_loc], dim=-1)
+            scale = torch.cat([scale, torch.ones_like(z_loc)], dim=-1)
         return loc, scale
 
 
@@ -241,7 +259,8 @@ def save_checkpoint(path: str | Path, policy: WindowPolicy, config: dict[str, An
     cfg = dict(config)
     cfg.update({"format": CONFIG_FORMAT, "window": policy.window,
                 "hidden": policy.encoder.hidden, "min_scale": policy.min_scale,
-                "max_scale": policy.max_scale, "return_features": policy.return_features})
+                "max_scale": policy.max_scale, "return_features": policy.return_features,
+                "search_head": policy.search_head})
     state = {k: v.detach().clone().contiguous() for k, v in policy.state_dict().items()}
     tmp = path.with_suffix(".pt.tmp")
     torch.save(state, tmp)
@@ -265,7 +284,8 @@ def load_checkpoint(path: str | Path | None = None) -> tuple[WindowPolicy, dict[
         raise ValueError(f"{cfg_path}: config format {cfg.get('format')!r} is not {CONFIG_FORMAT}")
     policy = WindowPolicy(window=cfg["window"], hidden=cfg["hidden"], min_scale=cfg["min_scale"],
                           max_scale=cfg.get("max_scale"),
-                          return_features=cfg.get("return_features", 1))
+                          return_features=cfg.get("return_features", 1),
+                          search_head=bool(cfg.get("search_head", False)))
     state = torch.load(path, map_location="cpu", weights_only=True)
     try:
         policy.load_state_dict(state)
@@ -282,9 +302,25 @@ def widen_return_features(policy: WindowPolicy, return_features: int) -> WindowP
     if return_features < policy.return_features:
         raise ValueError(f"cannot narrow return_features from {policy.return_features} "
                          f"to {return_features}")
+    return _extended(policy, return_features, policy.search_head, 0.2)
+
+
+def add_search_head(policy: WindowPolicy, search_prob: float = 0.2) -> WindowPolicy:
+    """A copy of ``policy`` with the search switch (see :class:`WindowPolicy`), starting at
+    the constant probability ``search_prob``: it plays what ``policy`` with
+    ``RLTeacher(random_task_ratio=search_prob)`` plays, and training can then learn when to
+    search. Used to fine-tune an older checkpoint."""
+    if policy.search_head:
+        raise ValueError("the policy already has a search head")
+    return _extended(policy, policy.return_features, True, search_prob)
+
+
+def _extended(policy: WindowPolicy, return_features: int, search_head: bool,
+              search_prob: float) -> WindowPolicy:
     new = WindowPolicy(window=policy.window, hidden=policy.encoder.hidden,
                        min_scale=policy.min_scale, max_scale=policy.max_scale,
-                       return_features=return_features)
+                       return_features=return_features, search_head=search_head,
+                       search_prob=search_prob)
     old_state, state = policy.state_dict(), new.state_dict()
     h, extra = policy.window, return_features - policy.return_features
     for key, value in old_state.items():
@@ -403,23 +439,27 @@ class RLTeacher(Teacher):
         return denormalise_task(np.clip(action, -1.0, 1.0), self.task_space)
 
     def _sample(self) -> np.ndarray:
-        # (no draw at all when the ratio is 0, so that v1's streams are unchanged)
-        if self.random_task_ratio > 0.0 and self.rng.random() < self.random_task_ratio:
-            return self._to_task(self.rng.uniform(-1.0, 1.0, self.task_space.shape[0]))
-        loc, scale = self._dist_params()
-        if self.deterministic:
-            return self._to_task(loc)
-        return self._to_task(loc + scale * self.rng.standard_normal(loc.shape))
+        return self._sample_many(1)[0]
 
     def _sample_many(self, n: int) -> np.ndarray:
+        """``n`` tasks from the current window (one policy forward). Draw order: the ratio's
+        coin (only when ``random_task_ratio > 0``, so v1's streams are unchanged), the
+        Gaussian noise of the policy's entries (none when deterministic), the uniform tasks."""
+        d = self.task_space.shape[0]
+        if n == 1 and self.random_task_ratio > 0.0 and self.rng.random() < self.random_task_ratio:
+            return self._to_task(self.rng.uniform(-1.0, 1.0, (1, d)))
         loc, scale = self._dist_params()
-        d = loc.shape[0]
         if self.deterministic:
             out = np.repeat(loc[None], n, axis=0)
         else:
-            out = loc + scale * self.rng.standard_normal((n, d))
-        if self.random_task_ratio > 0.0:
-            uniform = self.rng.random(n) < self.random_task_ratio
+            out = loc + scale * self.rng.standard_normal((n, loc.shape[0]))
+        uniform = np.zeros(n, dtype=bool)
+        if self.policy.search_head:  # the policy's switch: z > 0 searches the whole box
+            uniform = out[:, d] > 0.0
+            out = out[:, :d]
+        if n > 1 and self.random_task_ratio > 0.0:
+            uniform |= self.rng.random(n) < self.random_task_ratio
+        if uniform.any():
             out[uniform] = self.rng.uniform(-1.0, 1.0, (int(uniform.sum()), d))
         return self._to_task(out)
 
@@ -457,8 +497,12 @@ class RLTeacher(Teacher):
 
     def snapshot(self) -> dict[str, Any]:
         loc, scale = self._dist_params()
-        return {"kind": self.name, "mode": self._to_task(loc).tolist(), "scale": scale.tolist(),
-                "random_task_ratio": self.random_task_ratio}
+        d = self.task_space.shape[0]
+        out = {"kind": self.name, "mode": self._to_task(loc[:d]).tolist(),
+               "scale": scale[:d].tolist(), "random_task_ratio": self.random_task_ratio}
+        if self.policy.search_head:  # probability that the next task is a uniform search
+            out["search_prob"] = float(0.5 * (1.0 + math.erf(loc[d] / math.sqrt(2.0))))
+        return out
 
 
 class RLTeacherV1(RLTeacher):

@@ -45,6 +45,7 @@ from torchrl.objectives.value import GAE
 from baselines.rl_teacher import (
     WindowPolicy,
     WindowValue,
+    add_search_head,
     load_checkpoint,
     parse_observation,
     save_checkpoint,
@@ -247,11 +248,19 @@ class ToyTrainingGroup:
         return {"tasks": t, "returns": r, "valid": v, "budget": b}
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        a = np.asarray(actions, dtype=np.float64)
+        """Play ``actions`` ``(B, d)``, or ``(B, d + 1)`` from a policy with a search head
+        (last entry > 0: a uniform task instead); returns ``(reward, done)``."""
+        a = np.array(actions, dtype=np.float64)
+        if a.shape[1] == self.d + 1:  # the policy's own search switch (its choice: trained on)
+            search = a[:, self.d] > 0.0
+            a = a[:, : self.d]
+        else:
+            search = np.zeros(self.B, dtype=bool)
         if self.random_task_ratio > 0.0:  # as RLTeacher does: some tasks are uniform instead
             self.explored = self.rng.random(self.B) < self.random_task_ratio
-            a = a.copy()
-            a[self.explored] = self.rng.uniform(-1.0, 1.0, (int(self.explored.sum()), self.d))
+            search = search | self.explored
+        if search.any():
+            a[search] = self.rng.uniform(-1.0, 1.0, (int(search.sum()), self.d))
         a = a * self.flip if self.mirror else a
         useful = None
         if self.profiles is not None and self.reward == "zpd":
@@ -328,6 +337,7 @@ def train_rl_teacher(
     critic_warmup: int = 0,
     random_task_ratio: float = 0.0,
     return_features: int | None = None,
+    search_head: bool | None = None,
     save_every: int = 0,
     rollout_len: int = 32,
     epochs: int = 2,
@@ -366,6 +376,9 @@ def train_rl_teacher(
     ``return_features`` (1 or 2, see :data:`~baselines.rl_teacher.RETURN_FEATURES`; None: the
     initial checkpoint's, else 1): 2 also feeds the networks amplified returns; a loaded
     policy with fewer channels is widened with zero weights (it computes the same function).
+    ``search_head`` (None: the initial checkpoint's, else False): the policy's own switch to
+    a uniform task (see :class:`~baselines.rl_teacher.WindowPolicy`); added to a loaded policy
+    without one at a constant probability of 0.2 (:func:`~baselines.rl_teacher.add_search_head`).
     """
     if reward not in ("zpd", "competence", "return"):
         raise ValueError(f"reward must be 'zpd', 'competence' or 'return'; got {reward!r}")
@@ -384,14 +397,21 @@ def train_rl_teacher(
             return_features = init_policy.return_features
         if return_features != init_policy.return_features:
             init_policy = widen_return_features(init_policy, return_features)
+        if search_head is None:
+            search_head = init_policy.search_head
+        if search_head and not init_policy.search_head:
+            init_policy = add_search_head(init_policy)
+        elif init_policy.search_head and not search_head:
+            raise ValueError("search_head=False cannot start from a checkpoint with a search head")
     if return_features is None:
         return_features = 1
+    search_head = bool(search_head)
     mixture = None if profiles is None else profile_mixture(profile_pool, profile_seed)
     torch.set_num_threads(int(num_threads))
     config = {
         "seed": seed, "total_steps": total_steps, "num_students": num_students,
         "budget_range": list(budget_range), "window": window, "hidden": hidden,
-        "max_scale": max_scale, "return_features": return_features,
+        "max_scale": max_scale, "return_features": return_features, "search_head": search_head,
         "reward": reward, "mirror": mirror, "profiles": profiles,
         "profile_pool": profile_pool if profiles else None,
         "profile_seed": profile_seed if profiles else None,
@@ -406,7 +426,7 @@ def train_rl_teacher(
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         policy = WindowPolicy(window=window, hidden=hidden, max_scale=max_scale,
-                              return_features=return_features)
+                              return_features=return_features, search_head=search_head)
         if init_policy is not None:
             policy.load_state_dict(init_policy.state_dict())
         value = WindowValue(window=window, hidden=hidden, return_features=return_features)
@@ -588,6 +608,9 @@ def build_parser() -> Any:
     p.add_argument("--return-features", type=int, choices=[1, 2], default=None,
                    help="2: the networks also read amplified returns (default: the initial "
                         "checkpoint's, else 1)")
+    p.add_argument("--search-head", action=argparse.BooleanOptionalAction, default=None,
+                   help="the policy's own switch to a uniform task (default: the initial "
+                        "checkpoint's, else off)")
     p.add_argument("--reward", choices=["zpd", "competence", "return"], default="zpd",
                    help="the teacher's reward (see the module docstring)")
     p.add_argument("--save-every", type=int, default=0,
@@ -618,7 +641,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         profile_pool=args.profile_pool, init_checkpoint=args.init_checkpoint,
         critic_warmup=args.critic_warmup, save_every=args.save_every,
         random_task_ratio=args.random_task_ratio, reward=args.reward,
-        return_features=args.return_features,
+        return_features=args.return_features, search_head=args.search_head,
         num_students=args.num_students, budget_range=tuple(args.budget_range),
         entropy_coeff=args.entropy_coeff, lr=args.lr,
         window=args.window, max_scale=args.max_scale, num_threads=args.threads,
