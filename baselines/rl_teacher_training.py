@@ -128,16 +128,39 @@ def random_profile(rng: np.random.Generator, name: str) -> SkillProfile:
     return SkillProfile(**kw)
 
 
+#: Challenges whose share of the mixture ``profile_mixture(upweight=...)`` can raise.
+UPWEIGHTABLE = ("rugged", "mirror", "permuted", "forgetting", "noise", "unfeasible", "trivial",
+                "random_start", "return_range")
+
+
+def _has(profile: SkillProfile, challenge: str) -> bool:
+    return {"rugged": profile.rugged, "mirror": profile.mirror, "permuted": profile.permuted,
+            "forgetting": profile.forget_every > 0, "noise": profile.noise > 0,
+            "unfeasible": profile.unfeasible_share > 0, "trivial": profile.trivial_share > 0,
+            "random_start": profile.start == "random",
+            "return_range": profile.return_range != (0.0, 1.0)}[challenge]
+
+
 def profile_mixture(n: int = 512, seed: int = TRAIN_PROFILE_SEED,
-                    prefix: str = "mix") -> ProfileDistribution:
-    """A uniform :class:`~teacher_student_env.toy_profiles.ProfileDistribution` over ``n``
+                    prefix: str = "mix",
+                    upweight: dict[str, float] | None = None) -> ProfileDistribution:
+    """A :class:`~teacher_student_env.toy_profiles.ProfileDistribution` over ``n``
     profiles of :func:`random_profile` (named ``f"{prefix}-{i}"``, unique), drawn from
     ``np.random.default_rng(seed)``: the training mixture (``seed=TRAIN_PROFILE_SEED``) or a
-    held-out one (``seed=HELD_OUT_PROFILE_SEED``)."""
+    held-out one (``seed=HELD_OUT_PROFILE_SEED``). Uniform, unless ``upweight`` maps
+    challenges (:data:`UPWEIGHTABLE`) to factors > 0: a profile with that challenge weighs
+    that much more (factors multiply). The profiles drawn are the same either way."""
     if not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n must be an int >= 1; got {n!r}")
     rng = np.random.default_rng(seed)
-    return ProfileDistribution(tuple(random_profile(rng, f"{prefix}-{i}") for i in range(int(n))))
+    profiles = tuple(random_profile(rng, f"{prefix}-{i}") for i in range(int(n)))
+    weights = np.ones(len(profiles))
+    for challenge, factor in (upweight or {}).items():
+        if challenge not in UPWEIGHTABLE:
+            raise ValueError(f"upweight: unknown challenge {challenge!r}; one of {UPWEIGHTABLE}")
+        factor = check_float(f"upweight[{challenge!r}]", factor, 0.0, lo_open=True)
+        weights *= np.where([_has(p, challenge) for p in profiles], factor, 1.0)
+    return ProfileDistribution(profiles, tuple(weights) if upweight else ())
 
 
 class ToyTrainingGroup:
@@ -333,6 +356,7 @@ def train_rl_teacher(
     profiles: str | None = None,
     profile_pool: int = 512,
     profile_seed: int = TRAIN_PROFILE_SEED,
+    profile_upweight: dict[str, float] | None = None,
     init_checkpoint: str | None = None,
     critic_warmup: int = 0,
     random_task_ratio: float = 0.0,
@@ -406,7 +430,8 @@ def train_rl_teacher(
     if return_features is None:
         return_features = 1
     search_head = bool(search_head)
-    mixture = None if profiles is None else profile_mixture(profile_pool, profile_seed)
+    mixture = None if profiles is None else profile_mixture(profile_pool, profile_seed,
+                                                            upweight=profile_upweight)
     torch.set_num_threads(int(num_threads))
     config = {
         "seed": seed, "total_steps": total_steps, "num_students": num_students,
@@ -415,6 +440,7 @@ def train_rl_teacher(
         "reward": reward, "mirror": mirror, "profiles": profiles,
         "profile_pool": profile_pool if profiles else None,
         "profile_seed": profile_seed if profiles else None,
+        "profile_upweight": dict(profile_upweight or {}) if profiles else None,
         "init_checkpoint": None if init_checkpoint is None else Path(init_checkpoint).name,
         "critic_warmup": critic_warmup, "random_task_ratio": random_task_ratio,
         "rollout_len": rollout_len, "epochs": epochs,
@@ -599,6 +625,9 @@ def build_parser() -> Any:
                    help="students' skill profiles: a random mixture (default) or the paper's toy")
     p.add_argument("--profile-pool", type=int, default=512,
                    help="number of random profile combinations in the training mixture")
+    p.add_argument("--upweight", nargs="*", default=[], metavar="CHALLENGE=FACTOR",
+                   help="weigh the mixture's profiles with that challenge FACTOR times more "
+                        "(e.g. rugged=3)")
     p.add_argument("--init-checkpoint", default=None,
                    help="start the policy from this checkpoint's weights")
     p.add_argument("--critic-warmup", type=int, default=0,
@@ -629,6 +658,16 @@ def build_parser() -> Any:
     return p
 
 
+def _upweights(items: Sequence[str]) -> dict[str, float] | None:
+    out = {}
+    for item in items:
+        name, sep, factor = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--upweight: expected CHALLENGE=FACTOR, got {item!r}")
+        out[name] = float(factor)
+    return out or None
+
+
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Run :func:`train_rl_teacher` from the command line; prints CPU and wall time."""
     import json
@@ -638,7 +677,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     _, summary = train_rl_teacher(
         seed=args.seed, total_steps=args.total_steps,
         profiles=None if args.profiles == "none" else args.profiles,
-        profile_pool=args.profile_pool, init_checkpoint=args.init_checkpoint,
+        profile_pool=args.profile_pool, profile_upweight=_upweights(args.upweight),
+        init_checkpoint=args.init_checkpoint,
         critic_warmup=args.critic_warmup, save_every=args.save_every,
         random_task_ratio=args.random_task_ratio, reward=args.reward,
         return_features=args.return_features, search_head=args.search_head,
