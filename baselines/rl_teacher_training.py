@@ -498,7 +498,7 @@ def train_rl_teacher(
                     td["explored"] = torch.from_numpy(env.explored.copy())
                     tds.append(td.exclude("loc", "scale"))
                     rewards.append(rew.mean())
-                    scales.append(float(td["scale"].mean()))
+                    scales.append(float(td["scale"][..., : env.d].mean()))  # not the switch's
                 batch = torch.stack(tds, dim=1)  # (B, T)
                 adv(batch)
             group_reward[it % len(envs)] = float(np.mean(rewards))

@@ -383,3 +383,76 @@ def test_amplified_returns_and_widening_keep_the_policy_and_round_trip(tmp_path)
         WindowPolicy(window=4, hidden=16, return_features=3)
     with pytest.raises(ValueError, match="narrow"):
         widen_return_features(wide, 1)
+
+
+def test_search_head_starts_as_the_ratio_and_its_switch_plays_uniform_tasks(tmp_path):
+    """A search head added to a policy starts as that policy with a constant 0.2 share of
+    uniform tasks; the teacher's uniform share follows the switch; the training group plays
+    a positive switch as a uniform task; the checkpoint round-trips; training keeps it."""
+    import torch
+
+    from baselines.rl_teacher import add_search_head
+    from baselines.rl_teacher_training import ToyTrainingGroup
+
+    torch.manual_seed(0)
+    base = WindowPolicy(window=4, hidden=16, max_scale=1.0)
+    policy = add_search_head(base)
+    x = (torch.rand(3, 4, 2) * 2 - 1, torch.rand(3, 4), torch.ones(3, 4), torch.rand(3, 1))
+    (loc0, scale0), (loc, scale) = base(*x), policy(*x)
+    assert loc.shape == (3, 3) and scale.shape == (3, 3)
+    torch.testing.assert_close(loc[:, :2], loc0, rtol=0, atol=0)
+    torch.testing.assert_close(scale[:, :2], scale0, rtol=0, atol=0)
+    p = torch.distributions.Normal(0.0, 1.0).cdf(loc[:, 2])
+    torch.testing.assert_close(p, torch.full((3,), 0.2), rtol=0, atol=1e-6)
+    with pytest.raises(ValueError, match="already"):
+        add_search_head(policy)
+    path = tmp_path / "s.pt"
+    save_checkpoint(path, policy, {})
+    space = make_task_space([0, 0], [1, 1])
+    teacher = RLTeacher(space, seed=0, checkpoint=str(path), deterministic=True)
+    assert teacher.policy.search_head and teacher.snapshot()["search_prob"] == pytest.approx(0.2)
+    # deterministic: the policy's mean, the switch included (s < 0: never searches)
+    mode = teacher.snapshot()["mode"]
+    assert np.all(teacher.sample_tasks(50) == mode)
+    # sampling: the switch fires at its probability (a tiny Gaussian scale shows which fired)
+    with torch.no_grad():
+        policy.search.bias.fill_(0.0)  # p = 0.5
+    save_checkpoint(path, policy, {})
+    sampler = RLTeacher(space, seed=0, checkpoint=str(path))
+    sampler.policy.min_scale = 0.0
+    sampler.policy.max_scale = 1e-9
+    mode = sampler.snapshot()["mode"]
+    tasks = np.array([sampler.sample_task() for _ in range(400)])
+    searched = np.any(np.abs(tasks - mode) > 1e-6, axis=1)
+    assert 0.4 < searched.mean() < 0.6
+    assert 0.4 < np.any(np.abs(sampler.sample_tasks(400) - mode) > 1e-6, axis=1).mean() < 0.6
+    # the training group: a switch above 0 replaces the task, below 0 plays it
+    g = ToyTrainingGroup(64, 2, 0, (5,), window=4, budget_range=(50, 50), reward="zpd",
+                         rng=np.random.default_rng(0), stagger=False)
+    act = np.zeros((64, 3))
+    act[:, :2] = -0.9
+    act[::2, 2] = 1.0  # every other sub-env searches
+    g.step(act)
+    moved = np.any(np.abs(g.obs()["tasks"][:, -1] - (-0.9)) > 1e-6, axis=1)
+    np.testing.assert_array_equal(moved, np.arange(64) % 2 == 0)
+    # training from the checkpoint keeps the head (and records it)
+    _, summary = train_rl_teacher(seed=0, total_steps=1_024, log=None, init_checkpoint=str(path),
+                                  checkpoint=str(tmp_path / "t.pt"),
+                                  **{**SMALL, "window": 4, "num_students": 32})
+    assert summary["config"]["search_head"] is True
+    assert load_checkpoint(tmp_path / "t.pt")[0].search_head
+
+
+def test_profile_mixture_upweights_a_challenge_without_changing_the_profiles():
+    from baselines.rl_teacher_training import profile_mixture
+
+    plain = profile_mixture(256)
+    heavy = profile_mixture(256, upweight={"rugged": 3.0})
+    assert plain.profiles == heavy.profiles
+    rugged = np.array([p.rugged for p in heavy.profiles])
+    w = np.asarray(heavy.weights)
+    np.testing.assert_array_equal(w, np.where(rugged, 3.0, 1.0))
+    with pytest.raises(ValueError, match="unknown challenge"):
+        profile_mixture(8, upweight={"bumpy": 2.0})
+    with pytest.raises(ValueError, match="upweight"):
+        profile_mixture(8, upweight={"rugged": 0.0})
