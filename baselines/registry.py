@@ -37,6 +37,7 @@ BUILTIN: dict[str, str] = {
     "alp-gmm": "baselines.alp_gmm:ALPGMM",
     "rl-teacher": "baselines.rl_teacher:RLTeacher",
     "rl-teacher-v1": "baselines.rl_teacher:RLTeacherV1",
+    "rl-teacher-v2": "baselines.rl_teacher:RLTeacherV2",
     "adr": "baselines.adr:ADR",
     "spdl": "baselines.spdl:SPDL",
     "target": "baselines.target_teacher:TargetTeacher",

@@ -45,8 +45,10 @@ __all__ = [
     "DEFAULT_CHECKPOINT",
     "RETURN_FEATURES",
     "V1_CHECKPOINT",
+    "V2_CHECKPOINT",
     "RLTeacher",
     "RLTeacherV1",
+    "RLTeacherV2",
     "WindowPolicy",
     "WindowValue",
     "add_search_head",
@@ -63,6 +65,9 @@ DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "rl_teach
 #: The first shipped checkpoint (issue 16: trained on reference-shaped toy spaces only), kept
 #: byte-identical so that earlier results stay reproducible (teacher name ``rl-teacher-v1``).
 V1_CHECKPOINT = DEFAULT_CHECKPOINT.with_name("rl_teacher_v1.pt")
+#: The second shipped default (issue 19's first profile-mixture policy: v1 fine-tuned for
+#: 6.35M steps), byte-identical (teacher name ``rl-teacher-v2``).
+V2_CHECKPOINT = DEFAULT_CHECKPOINT.with_name("rl_teacher_v2.pt")
 
 CONFIG_FORMAT = 1
 
@@ -513,3 +518,13 @@ class RLTeacherV1(RLTeacher):
 
     name = "rl-teacher-v1"
     default_checkpoint = V1_CHECKPOINT
+
+
+class RLTeacherV2(RLTeacher):
+    """:class:`RLTeacher` with the second shipped checkpoint (:data:`V2_CHECKPOINT`): v1
+    fine-tuned over the skill-profile mixture for 6.35M steps, the default between the first
+    and the final issue-19 checkpoints, so that results recorded with it can be rerun under the
+    name ``rl-teacher-v2``."""
+
+    name = "rl-teacher-v2"
+    default_checkpoint = V2_CHECKPOINT

@@ -246,6 +246,28 @@ def test_v1_checkpoint_is_kept_and_proposes_the_tasks_it_always_did():
     np.testing.assert_allclose(seen, recorded, rtol=0, atol=1e-6)
 
 
+def test_v2_checkpoint_is_kept_and_proposes_the_tasks_it_always_did():
+    """``rl-teacher-v2`` is the second shipped default (issue 19's first profile-mixture
+    checkpoint), byte for byte, with the tasks it proposed while it was the default."""
+    import hashlib
+
+    from baselines.rl_teacher import V2_CHECKPOINT, RLTeacherV2
+
+    digest = hashlib.sha256(V2_CHECKPOINT.read_bytes()).hexdigest()
+    assert digest == "21278e6eeb1273e83b3a00e5e25ee45a4dabe570026ffd573252b710e1e8f074"
+    student = ToyStudent(2, 5, profile="mirrored", seed=0)
+    teacher = baselines.make("rl-teacher-v2", student.task_space, seed=3, budget=1000)
+    assert isinstance(teacher, RLTeacherV2) and teacher.random_task_ratio == 0.0
+    seen = []
+    for i in range(40):
+        task = teacher.sample_task()
+        teacher.update(task, student.run_episode(task))
+        if i in (0, 1, 39):
+            seen.append(task)
+    np.testing.assert_allclose(seen, [[1.0, 0.0], [1.0, 0.0], [0.5730073877037176, 0.0]],
+                               rtol=0, atol=1e-6)
+
+
 def test_profile_training_group_normalises_returns_and_reads_zpd_from_the_student():
     """Under a profile mixture the policy sees [0, 1] returns whatever the return range,
     and the zpd reward follows the student's counts (noise and raw scale do not matter)."""
