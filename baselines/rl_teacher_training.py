@@ -362,6 +362,7 @@ def train_rl_teacher(
     random_task_ratio: float = 0.0,
     return_features: int | None = None,
     search_head: bool | None = None,
+    stop_after: int | None = None,
     save_every: int = 0,
     rollout_len: int = 32,
     epochs: int = 2,
@@ -400,6 +401,9 @@ def train_rl_teacher(
     ``return_features`` (1 or 2, see :data:`~baselines.rl_teacher.RETURN_FEATURES`; None: the
     initial checkpoint's, else 1): 2 also feeds the networks amplified returns; a loaded
     policy with fewer channels is widened with zero weights (it computes the same function).
+    ``stop_after``: end the run once that many steps are done, with the learning-rate
+    schedule of ``total_steps`` (the checkpoint is the policy at that step: how the
+    ``rl-teacher-v2`` snapshot is reproduced).
     ``search_head`` (None: the initial checkpoint's, else False): the policy's own switch to
     a uniform task (see :class:`~baselines.rl_teacher.WindowPolicy`); added to a loaded policy
     without one at a constant probability of 0.2 (:func:`~baselines.rl_teacher.add_search_head`).
@@ -443,6 +447,7 @@ def train_rl_teacher(
         "profile_upweight": dict(profile_upweight or {}) if profiles else None,
         "init_checkpoint": None if init_checkpoint is None else Path(init_checkpoint).name,
         "critic_warmup": critic_warmup, "random_task_ratio": random_task_ratio,
+        "stop_after": stop_after,
         "rollout_len": rollout_len, "epochs": epochs,
         "minibatch_size": minibatch_size, "lr": lr, "gamma": gamma, "lmbda": lmbda,
         "clip_epsilon": clip_epsilon, "entropy_coeff": entropy_coeff,
@@ -477,7 +482,8 @@ def train_rl_teacher(
         curve: list[list[float]] = []
         group_reward = [float("nan")] * len(envs)
         group_scale = [float("nan")] * len(envs)
-        while steps < total_steps:
+        end = total_steps if stop_after is None else min(total_steps, int(stop_after))
+        while steps < end:
             env = envs[it % len(envs)]
             frac = steps / total_steps
             for g in opt.param_groups:
@@ -526,7 +532,7 @@ def train_rl_teacher(
                     "training": config, "default_budget": int(budget_range[1]),
                     "random_task_ratio": random_task_ratio,
                     "steps_done": steps, "train_seconds": time.perf_counter() - t0})
-            if it % log_every == 0 or steps >= total_steps:
+            if it % log_every == 0 or steps >= end:
                 fin = [f for e in envs for f in e.finished]
                 for e in envs:
                     e.finished.clear()
@@ -642,6 +648,8 @@ def build_parser() -> Any:
                         "checkpoint's, else off)")
     p.add_argument("--reward", choices=["zpd", "competence", "return"], default="zpd",
                    help="the teacher's reward (see the module docstring)")
+    p.add_argument("--stop-after", type=int, default=None,
+                   help="end after this many steps, keeping the --total-steps schedule")
     p.add_argument("--save-every", type=int, default=0,
                    help="also write the checkpoint every this many iterations (0: at the end)")
     p.add_argument("--num-students", type=int, default=256, help="sub-envs per group")
@@ -682,6 +690,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         critic_warmup=args.critic_warmup, save_every=args.save_every,
         random_task_ratio=args.random_task_ratio, reward=args.reward,
         return_features=args.return_features, search_head=args.search_head,
+        stop_after=args.stop_after,
         num_students=args.num_students, budget_range=tuple(args.budget_range),
         entropy_coeff=args.entropy_coeff, lr=args.lr,
         window=args.window, max_scale=args.max_scale, num_threads=args.threads,

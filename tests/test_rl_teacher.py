@@ -478,3 +478,20 @@ def test_profile_mixture_upweights_a_challenge_without_changing_the_profiles():
         profile_mixture(8, upweight={"bumpy": 2.0})
     with pytest.raises(ValueError, match="upweight"):
         profile_mixture(8, upweight={"rugged": 0.0})
+
+
+def test_stop_after_follows_the_longer_schedule():
+    """``stop_after`` ends a run part-way along the schedule of ``total_steps`` (how the v2
+    snapshot is reproduced by a command): its curve is the full run's first part, and it is
+    not the same as a shorter schedule."""
+    import torch
+
+    kw = {**SMALL, "num_students": 32, "rollout_len": 8, "log": None, "seed": 4,
+          "log_every": 1}  # 256 steps an iteration
+    _, full = train_rl_teacher(total_steps=2048, **kw)
+    stopped, part = train_rl_teacher(total_steps=2048, stop_after=768, **kw)
+    short, _ = train_rl_teacher(total_steps=768, **kw)
+    assert part["config"]["stop_after"] == 768 and len(part["curve"]) == 3
+    np.testing.assert_array_equal(np.asarray(part["curve"]), np.asarray(full["curve"][:3]))
+    assert not all(torch.equal(a, b) for a, b in zip(stopped.state_dict().values(),
+                                                    short.state_dict().values()))
