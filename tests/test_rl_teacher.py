@@ -222,50 +222,36 @@ def test_mirrored_training_spaces_show_the_teacher_its_own_frame():
     np.testing.assert_array_equal(rew > 0, plain)
 
 
-def test_v1_checkpoint_is_kept_and_proposes_the_tasks_it_always_did():
-    """``rl-teacher-v1`` is the first shipped checkpoint, byte for byte (earlier results
-    stay reproducible): the same weights file, and the same first tasks as recorded before
-    the profile-mixture checkpoint replaced the default."""
+@pytest.mark.parametrize("name, sha256, student_kw, recorded", [
+    # v1: the first default (issue 16), tasks recorded before the profile checkpoints
+    ("rl-teacher-v1", "a1ceb6f77455c0883a2667305ce7704e55a6d461709934fb457a5b67ab98fcd3",
+     {"n_dims": 2, "cubes_per_dim": 10},
+     [[0.6105291834789124, 0.1527231592799866], [0.5517941211700705, 0.0007151315232986066],
+      [0.0, 0.0]]),
+    # v2: issue 19's first profile-mixture default, tasks recorded while it was the default
+    ("rl-teacher-v2", "21278e6eeb1273e83b3a00e5e25ee45a4dabe570026ffd573252b710e1e8f074",
+     {"n_dims": 2, "cubes_per_dim": 5, "profile": "mirrored", "seed": 0},
+     [[1.0, 0.0], [1.0, 0.0], [0.5730073877037176, 0.0]]),
+])
+def test_earlier_checkpoints_are_kept_and_propose_the_tasks_they_always_did(
+        name, sha256, student_kw, recorded):
+    """``rl-teacher-v1`` and ``rl-teacher-v2`` are the earlier defaults, byte for byte (earlier
+    results stay reproducible): the same weights file, no uniform tasks, and the same tasks."""
     import hashlib
 
-    from baselines.rl_teacher import V1_CHECKPOINT, RLTeacherV1
-
-    digest = hashlib.sha256(V1_CHECKPOINT.read_bytes()).hexdigest()
-    assert digest == "a1ceb6f77455c0883a2667305ce7704e55a6d461709934fb457a5b67ab98fcd3"
-    student = ToyStudent(2, 10)
-    teacher = baselines.make("rl-teacher-v1", student.task_space, seed=3, budget=1000)
-    assert isinstance(teacher, RLTeacherV1) and teacher.name == "rl-teacher-v1"
+    teacher_class = baselines.teacher_class(name)
+    assert hashlib.sha256(teacher_class.default_checkpoint.read_bytes()).hexdigest() == sha256
+    student = ToyStudent(**student_kw)
+    teacher = baselines.make(name, student.task_space, seed=3, budget=1000)
+    assert type(teacher) is teacher_class and teacher.name == name
+    assert teacher.random_task_ratio == 0.0
     seen = []
     for i in range(40):
         task = teacher.sample_task()
         teacher.update(task, student.run_episode(task))
         if i in (0, 1, 39):
             seen.append(task)
-    recorded = [[0.6105291834789124, 0.1527231592799866],
-                [0.5517941211700705, 0.0007151315232986066], [0.0, 0.0]]
     np.testing.assert_allclose(seen, recorded, rtol=0, atol=1e-6)
-
-
-def test_v2_checkpoint_is_kept_and_proposes_the_tasks_it_always_did():
-    """``rl-teacher-v2`` is the second shipped default (issue 19's first profile-mixture
-    checkpoint), byte for byte, with the tasks it proposed while it was the default."""
-    import hashlib
-
-    from baselines.rl_teacher import V2_CHECKPOINT, RLTeacherV2
-
-    digest = hashlib.sha256(V2_CHECKPOINT.read_bytes()).hexdigest()
-    assert digest == "21278e6eeb1273e83b3a00e5e25ee45a4dabe570026ffd573252b710e1e8f074"
-    student = ToyStudent(2, 5, profile="mirrored", seed=0)
-    teacher = baselines.make("rl-teacher-v2", student.task_space, seed=3, budget=1000)
-    assert isinstance(teacher, RLTeacherV2) and teacher.random_task_ratio == 0.0
-    seen = []
-    for i in range(40):
-        task = teacher.sample_task()
-        teacher.update(task, student.run_episode(task))
-        if i in (0, 1, 39):
-            seen.append(task)
-    np.testing.assert_allclose(seen, [[1.0, 0.0], [1.0, 0.0], [0.5730073877037176, 0.0]],
-                               rtol=0, atol=1e-6)
 
 
 def test_profile_training_group_normalises_returns_and_reads_zpd_from_the_student():
