@@ -545,7 +545,8 @@ def train_rl_teacher(
                         f"groups {' '.join(f'{g:.2f}' for g in group_reward)} "
                         f"scale {' '.join(f'{g:.2f}' for g in group_scale)} "
                         f"({time.perf_counter() - t0:.0f} s)")
-    summary = {"config": config, "curve": curve, "seconds": time.perf_counter() - t0}
+    summary = {"config": config, "curve": curve, "seconds": time.perf_counter() - t0,
+               "steps_done": steps}
     if checkpoint is not None:
         save_checkpoint(checkpoint, policy, {"training": config,
                                              "default_budget": int(budget_range[1]),
@@ -698,7 +699,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     )
     summary["wall_seconds"] = time.perf_counter() - wall0
     summary["cpu_seconds"] = time.process_time() - cpu0
-    print(f"trained {args.total_steps:,} teacher steps in {summary['wall_seconds']:.0f} s wall, "
+    print(f"trained {summary['steps_done']:,} teacher steps in {summary['wall_seconds']:.0f} s wall, "
           f"{summary['cpu_seconds']:.0f} s CPU -> {args.checkpoint}", flush=True)
     if args.summary is not None:
         Path(args.summary).write_text(json.dumps(summary) + "\n")
