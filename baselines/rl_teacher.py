@@ -82,9 +82,9 @@ def _mlp(n_in: int, hidden: int, n_out: int, layers: int = 2) -> nn.Sequential:
     return nn.Sequential(*mods)
 
 
-#: Return features the networks can read: 1 = the returns only (v1 and the first profile
-#: checkpoint); 2 = also :func:`amplified_returns`, which makes the first counted tasks of a
-#: cube (returns of about 0.01) as visible as a mastered one.
+#: Return features the networks can read: 1 = the returns only (every shipped checkpoint);
+#: 2 = also :func:`amplified_returns`, in which the first counted tasks of a cube (returns of
+#: about 0.01) read 0.15 (an option that did not help, kept for the ablation).
 RETURN_FEATURES = (1, 2)
 #: Returns this small are amplified to about 0.15 by :func:`amplified_returns`.
 AMPLIFY_SCALE = 0.01
@@ -376,7 +376,7 @@ class RLTeacher(Teacher):
         Probability, in [0, 1], of proposing a uniform task instead of the policy's (as
         ALP-GMM's ``random_task_ratio``); the uniform task enters the history like any other,
         so the policy sees what it found. ``None``: the value the checkpoint was trained with
-        (its config's ``random_task_ratio``; 0 for checkpoints trained without it, v1's).
+        (its config's ``random_task_ratio``; 0 for checkpoints trained without it: v1, v2).
     """
 
     name = "rl-teacher"
