@@ -413,6 +413,9 @@ def train_rl_teacher(
     if total_steps < 1 or num_students < 1 or rollout_len < 1:
         raise ValueError("total_steps, num_students and rollout_len must be >= 1")
     random_task_ratio = check_float("random_task_ratio", random_task_ratio, 0.0, 1.0, hi_open=True)
+    if stop_after is not None and (isinstance(stop_after, bool) or not isinstance(
+            stop_after, (int, np.integer)) or stop_after < 1):
+        raise ValueError(f"stop_after must be None or an int >= 1 (teacher steps); got {stop_after!r}")
     if profiles not in (None, "mixture"):
         raise ValueError(f"profiles must be None or 'mixture'; got {profiles!r}")
     init_policy = None

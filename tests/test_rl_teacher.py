@@ -480,5 +480,7 @@ def test_stop_after_follows_the_longer_schedule():
     assert part["config"]["stop_after"] == 768 and len(part["curve"]) == 3
     assert part["steps_done"] == 768 and full["steps_done"] == 2048
     np.testing.assert_array_equal(np.asarray(part["curve"]), np.asarray(full["curve"][:3]))
+    with pytest.raises(ValueError, match="stop_after"):
+        train_rl_teacher(total_steps=2048, stop_after=0, **kw)
     assert not all(torch.equal(a, b) for a, b in zip(stopped.state_dict().values(),
                                                     short.state_dict().values()))
