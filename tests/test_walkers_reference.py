@@ -114,7 +114,9 @@ def test_pymunk_paper_starts_like_the_original(ref):
     env = gym.make("teacher_student_env/StumpTracks-v0", walker="quadruped", backend="pymunk",
                    fidelity="paper").unwrapped
     obs, _ = env.reset(seed=0, options={"task": [0.0, 6.0]})
+    env.action_space.seed(0)  # (unseeded, a random gait could fall and end the episode early)
     for _ in range(60):
-        obs, *_ = env.step(env.action_space.sample())
+        obs, _, terminated, truncated, _ = env.step(env.action_space.sample())
         assert obs[18] == 0.0 and obs[23] == 0.0
+        assert not (terminated or truncated)
     env.close()
