@@ -327,19 +327,18 @@ def _extended(policy: WindowPolicy, return_features: int, search_head: bool,
                        return_features=return_features, search_head=search_head,
                        search_prob=search_prob)
     old_state, state = policy.state_dict(), new.state_dict()
-    h, extra = policy.window, return_features - policy.return_features
+    h, f_old = policy.window, policy.return_features
+    extra = return_features - f_old
     for key, value in old_state.items():
         if state[key].shape == value.shape:
             state[key] = value.clone()
         elif key == "encoder.enc.0.weight":  # columns: d coords (H), returns (F H), valid, budget
             w = torch.zeros_like(state[key])
-            f_old = policy.return_features
             w[:, : (1 + f_old) * h] = value[:, : (1 + f_old) * h]
             w[:, (1 + f_old + extra) * h :] = value[:, (1 + f_old) * h :]
             state[key] = w
         elif key == "att_entry.weight":  # columns: return features, valid, age
             w = torch.zeros_like(state[key])
-            f_old = policy.return_features
             w[:, :f_old] = value[:, :f_old]
             w[:, f_old + extra :] = value[:, f_old:]
             state[key] = w

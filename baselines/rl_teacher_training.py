@@ -531,10 +531,7 @@ def train_rl_teacher(
             steps += env.B * rollout_len
             it += 1
             if checkpoint is not None and save_every and it % save_every == 0:
-                save_checkpoint(checkpoint, policy, {
-                    "training": config, "default_budget": int(budget_range[1]),
-                    "random_task_ratio": random_task_ratio,
-                    "steps_done": steps, "train_seconds": time.perf_counter() - t0})
+                _save_progress(checkpoint, policy, config, steps, t0)
             if it % log_every == 0 or steps >= end:
                 fin = [f for e in envs for f in e.finished]
                 for e in envs:
@@ -551,12 +548,18 @@ def train_rl_teacher(
     summary = {"config": config, "curve": curve, "seconds": time.perf_counter() - t0,
                "steps_done": steps}
     if checkpoint is not None:
-        save_checkpoint(checkpoint, policy, {"training": config,
-                                             "default_budget": int(budget_range[1]),
-                                             "random_task_ratio": random_task_ratio,
-                                             "steps_done": steps,
-                                             "train_seconds": time.perf_counter() - t0})
+        _save_progress(checkpoint, policy, config, steps, t0)
     return policy, summary
+
+
+def _save_progress(path: str, policy: WindowPolicy, config: dict[str, Any], steps: int,
+                   t0: float) -> None:
+    """The training checkpoint: the policy with its training config, the budget and uniform
+    share :class:`~baselines.rl_teacher.RLTeacher` defaults to, and how far the run got."""
+    save_checkpoint(path, policy, {
+        "training": config, "default_budget": int(config["budget_range"][1]),
+        "random_task_ratio": config["random_task_ratio"],
+        "steps_done": steps, "train_seconds": time.perf_counter() - t0})
 
 
 def evaluate_policy(
