@@ -279,6 +279,15 @@ def profile_radar(records: Sequence[dict[str, Any]], teachers: Sequence[str],
                                path)
 
 
+def read_records(paths: Sequence[Path]) -> list[dict[str, Any]]:
+    """The records of every records.jsonl file in ``paths``, in order."""
+    records: list[dict[str, Any]] = []
+    for path in paths:
+        with open(path) as fh:
+            records += [json.loads(line) for line in fh if line.strip()]
+    return records
+
+
 def run_profiles(teachers: Sequence[str], seeds: Sequence[int], *, checkpoint: str | None,
                  held_out: int, workers: int, out: Path | None,
                  from_records: Sequence[Path] = ()) -> str:
@@ -293,9 +302,7 @@ def run_profiles(teachers: Sequence[str], seeds: Sequence[int], *, checkpoint: s
     drawn = held_out_configs(held_out) if held_out else []
     per_teacher = {"rl-teacher": {"checkpoint": checkpoint}} if checkpoint else {}
     records: list[dict[str, Any]] = []
-    for path in from_records:
-        with open(path) as fh:
-            records += [json.loads(line) for line in fh if line.strip()]
+    records += read_records(from_records)
     if not from_records:
         for _, c in named + drawn:
             records += run_all(teachers, seeds, [c], workers=workers, record_every=c.episodes,
@@ -366,8 +373,7 @@ def main(argv: Sequence[str] | None = None) -> str:
         print(text)
         return text
     if args.from_records is not None:
-        with open(args.from_records[0]) as fh:
-            text = table([json.loads(line) for line in fh], teachers, HELD_OUT)
+        text = table(read_records(args.from_records), teachers, HELD_OUT)
         print(text)
         return text
     checkpoint = args.checkpoint
