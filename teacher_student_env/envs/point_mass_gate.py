@@ -182,10 +182,11 @@ class PointMassGateEnv(ParametricEnv):
         ``success_threshold`` 4.0, the initial and target distributions. SPDL: KL bound 0.25,
         20 episodes per update, the std lower bound (0.2, 0.1875) and KL threshold 8000 of the
         reference, and the episodes' discounted returns as values (``use_value_fn=False``:
-        currot's ``SelfPacedWrapper``, not the critic). ALP-GMM: currot's PPO settings, 10% random tasks and a fit every 100 tasks on
-        the last 100 (currot fits on the last ``fit_rate`` pairs; its ``max_size=500`` bounds
-        the nearest-neighbour history, which this library's ALP-GMM keeps whole). ADR: narrows at a discounted return of 0.5 (the mass
-        stays far from the goal: 0.5 is about the return of a policy that never moves). CURROT:
+        currot's ``SelfPacedWrapper``, not the critic). ALP-GMM: currot's PPO settings, 10%
+        random tasks and a fit every 100 tasks on the last 100 (currot fits on the last
+        ``fit_rate`` pairs; its ``max_size=500`` bounds the nearest-neighbour history, which
+        this library's ALP-GMM keeps whole). ADR: narrows at a discounted return of 0.5 (the
+        mass stays far from the goal: 0.5 is about the return of a policy that never moves). CURROT:
         currot's 100 uniform initial samples, epsilon 0.5, 20 episodes per update. SFL: its
         probing scaled to the budget (100 candidates x 4 rollouts, 10 saved, 520 training
         episodes per round; its defaults would spend the whole run probing).
