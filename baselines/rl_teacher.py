@@ -446,9 +446,10 @@ class RLTeacher(Teacher):
         return self._sample_many(1)[0]
 
     def _sample_many(self, n: int) -> np.ndarray:
-        """``n`` tasks from the current window (one policy forward). Draw order: the ratio's
-        coin (only when ``random_task_ratio > 0``, so v1's streams are unchanged), the
-        Gaussian noise of the policy's entries (none when deterministic), the uniform tasks."""
+        """``n`` tasks from the current window (at most one policy forward). Draws only when
+        needed, so that v1's and v2's streams are unchanged: for one task, the ratio's coin
+        first (a uniform task then skips the forward); for several, the Gaussian noise of the
+        policy's entries (none when deterministic), then the coins; then the uniform tasks."""
         d = self.task_space.shape[0]
         if n == 1 and self.random_task_ratio > 0.0 and self.rng.random() < self.random_task_ratio:
             return self._to_task(self.rng.uniform(-1.0, 1.0, (1, d)))
