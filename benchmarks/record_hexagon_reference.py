@@ -11,7 +11,7 @@ command line (flowersteam/teachDeepRL at commit 747cda2, ``teachDRL/gym_flowers/
         --cases benchmarks/hexagon_contact_cases.json --out /tmp/hexagon_contact.json.gz
 
 plays each case of the ``--cases`` file (``walker``, ``task``, ``seed``, ``steps`` and a scripted
-open-loop gait: per actuator ``amplitude``, ``phase``, ``offset`` and one ``period`` in steps,
+open-loop gait: a ``name``; per actuator ``amplitude``, ``phase``, ``offset`` and one ``period`` in steps,
 ``a_j(t) = clip(A_j sin(2 pi t / period + phi_j) + c_j, -1, 1)``, rounded to float32 and played
 as float32 values) with the runner settings of ``../shared/walker_reference/README.md``:
 ``np_random = RandomState(seed)``, ``INITIAL_RANDOM = 0``, ``numpy.random.seed(seed)`` before
@@ -81,13 +81,15 @@ def _load_original(path: str):
 
 
 def _touches_hexagon(env, hexagons) -> bool:
-    ids = {id(b) for b in hexagons}
-    walker = {id(b) for b in [env.hull, *env.legs]}
+    """A touching contact between a hexagon body and a walker body (pybox2d compares bodies
+    with ``==``, as the original's contact detector does; its Python wrappers are not unique)."""
+    walker = [env.hull, *env.legs]
     for c in env.world.contacts:
         if not c.touching:
             continue
-        ba, bb = id(c.fixtureA.body), id(c.fixtureB.body)
-        if (ba in ids and bb in walker) or (bb in ids and ba in walker):
+        ba, bb = c.fixtureA.body, c.fixtureB.body
+        if (any(ba == h for h in hexagons) and any(bb == w for w in walker)) or \
+                (any(bb == h for h in hexagons) and any(ba == w for w in walker)):
             return True
     return False
 
@@ -146,7 +148,7 @@ def _record(args: argparse.Namespace) -> None:
     for spec in specs:
         acts = _scripted(spec["gait"], spec["steps"])
         rec = _rollout(cls, spec["walker"], spec["task"], spec["seed"], acts)
-        rec.update(walker=spec["walker"], task=list(spec["task"]), seed=spec["seed"], gait="scripted",
+        rec.update(walker=spec["walker"], task=list(spec["task"]), seed=spec["seed"], gait=spec["gait"]["name"],
                    gait_spec=spec["gait"], actions=acts[: len(rec["reward"])].tolist())
         print(spec["walker"], spec["seed"], "steps", len(rec["reward"]), "done", rec["done"][-1],
               "contact steps", sum(rec["hexagon_contact"]), "hull x", round(rec["hull_x"][-1], 3))
@@ -189,7 +191,7 @@ def _pack(args: argparse.Namespace) -> None:
             raise SystemExit(f"two recordings of task {key[0]}, seed {key[1]} hold other hexagons")
         return keys[key]
 
-    cases = []
+    cases, scripted = [], {}
     for case in shared["cases"] + contact["cases"]:
         hexagons = sorted(case["hexagons"], key=lambda p: min(v[0] for v in p))
         n_steps = len(case["reward"])
@@ -203,12 +205,17 @@ def _pack(args: argparse.Namespace) -> None:
                "reward": [_sig7(v) for v in case["reward"]]}
         if "hexagon_contact" in case:
             out["hexagon_contact_steps"] = [t for t, c in enumerate(case["hexagon_contact"]) if c]
-            out["gait_spec"] = case["gait_spec"]
-            out["actions"] = [[_float32_repr(v) for v in row] for row in case["actions"]]
+            key = f"{case['walker']}/{case['gait']}"
+            acts = [[_float32_repr(v) for v in row] for row in case["actions"]]
+            old = scripted.setdefault(key, {"spec": case["gait_spec"], "actions": acts})
+            if old["actions"][: len(acts)] != acts[: len(old["actions"])]:
+                raise SystemExit(f"two cases of {key} played other actions")
+            if len(acts) > len(old["actions"]):
+                old["actions"] = acts
         cases.append(out)
     data = {"kind": "hexagon", "source": shared["source"],
             "settings": {**shared["settings"], **contact["settings"]},
-            "tracks": tracks, "cases": cases}
+            "tracks": tracks, "scripted_gaits": scripted, "cases": cases}
     with gzip.open(args.out, "wt", compresslevel=9) as f:
         json.dump(data, f, separators=(",", ":"))
     print(f"{len(cases)} cases, {len(tracks)} tracks -> {args.out}")

@@ -256,8 +256,10 @@ def recorded_track(case: dict[str, Any]) -> Track:
 
 def _case_actions(reference: dict[str, Any], case: dict[str, Any], actions: str, n: int) -> np.ndarray:
     """The actions of ``case`` (``n`` per step), float64, truncated where its episode ended."""
-    if "actions" in case:  # a scripted case: float32 values, played as such (both kinds agree)
-        return np.asarray(case["actions"], dtype=np.float32).astype(np.float64)[: case["n_steps"]]
+    key = f"{case['walker']}/{case['gait']}"
+    scripted = reference.get("scripted_gaits", {})
+    if key in scripted:  # a scripted case: float32 values, played as such
+        return np.asarray(scripted[key]["actions"], dtype=np.float32).astype(np.float64)[: case["n_steps"]]
     if actions == "recorded":
         if "gaits" not in reference:
             raise ValueError("actions='recorded': this reference file stores no rounded actions "
