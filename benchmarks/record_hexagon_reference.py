@@ -19,12 +19,15 @@ as float32 values) with the runner settings of ``../shared/walker_reference/READ
 body touches a hexagon (a touching Box2D contact between a walker fixture and a hexagon
 fixture, read from the original's world after the step). ``--check-shared FILE`` instead replays
 the 36 open-loop cases of ``original_hexagon_rollouts.json.gz`` (gaits rebuilt at full
-precision) and prints the largest difference from that recording, to check this runner.
+precision) and prints the largest difference from that recording, to check this runner; with
+``--out`` it writes the steps at which each of them touched a hexagon (``pack
+--shared-contacts``).
 
 ``pack`` (any Python with numpy)::
 
     python benchmarks/record_hexagon_reference.py pack \\
         ../shared/walker_reference/original_hexagon_rollouts.json.gz /tmp/hexagon_contact.json.gz \\
+        --shared-contacts /tmp/hexagon_shared_contacts.json.gz \\
         --out tests/data/walker_reference_hexagon.json.gz
 
 writes the test file described in ``tests/data/README.md``.
@@ -127,7 +130,7 @@ def _record(args: argparse.Namespace) -> None:
     if args.check_shared:
         with gzip.open(args.check_shared, "rt") as f:
             shared = json.load(f)
-        worst = 0.0
+        worst, contacts = 0.0, []
         for i, case in enumerate(shared["cases"]):
             n = len(case["actions"][0])
             acts = _open_loop(case["gait"], n, 300)
@@ -138,9 +141,13 @@ def _record(args: argparse.Namespace) -> None:
                 rec["hexagons"], sorted(case["hexagons"], key=lambda p: min(v[0] for v in p))))
             same_end = len(rec["reward"]) == len(case["reward"])
             worst = max(worst, obs, rew)
+            contacts.append([t for t, c in enumerate(rec["hexagon_contact"]) if c])
             print(i, case["walker"], case["gait"], case["seed"], f"obs {obs:.2g} reward {rew:.2g} "
                   f"hexagons {hexa:.2g} same end {same_end} contact steps {sum(rec['hexagon_contact'])}")
         print("largest difference", worst)
+        if args.out:
+            with gzip.open(args.out, "wt") as f:
+                json.dump({"hexagon_contact_steps": contacts}, f)
         return
     with open(args.cases) as f:
         specs = json.load(f)
@@ -191,6 +198,10 @@ def _pack(args: argparse.Namespace) -> None:
             raise SystemExit(f"two recordings of task {key[0]}, seed {key[1]} hold other hexagons")
         return keys[key]
 
+    if args.shared_contacts:  # the original's contact steps in the shared file's cases
+        with gzip.open(args.shared_contacts, "rt") as f:
+            for case, steps in zip(shared["cases"], json.load(f)["hexagon_contact_steps"]):
+                case["hexagon_contact_steps"] = steps
     cases, scripted = [], {}
     for case in shared["cases"] + contact["cases"]:
         hexagons = sorted(case["hexagons"], key=lambda p: min(v[0] for v in p))
@@ -203,6 +214,8 @@ def _pack(args: argparse.Namespace) -> None:
                "end": n_steps - 1 if case["done"][-1] else None, "obs_steps": steps,
                "obs": [[_sig7(v) for v in case["obs"][s]] for s in steps],
                "reward": [_sig7(v) for v in case["reward"]]}
+        if "hexagon_contact_steps" in case:
+            out["hexagon_contact_steps"] = case["hexagon_contact_steps"]
         if "hexagon_contact" in case:
             out["hexagon_contact_steps"] = [t for t, c in enumerate(case["hexagon_contact"]) if c]
             key = f"{case['walker']}/{case['gait']}"
@@ -233,6 +246,7 @@ def main(argv: list[str] | None = None) -> None:
     pack.add_argument("shared")
     pack.add_argument("contact")
     pack.add_argument("--out", required=True)
+    pack.add_argument("--shared-contacts", help="the file `record --check-shared --out` wrote")
     args = parser.parse_args(argv)
     if args.cmd == "record":
         if not args.check_shared and not (args.cases and args.out):

@@ -1,15 +1,14 @@
 """Paper mode against the original walker env's recorded rollouts (tests/data/README.md).
 
-Tolerances, from what Box2D's determinism allows here: the original code itself (teachDeepRL at
-747cda2, unchanged, Box2D 2.3.10), replayed on this machine on the exact tracks with the
-recorded actions, agrees with its own recording to 1e-3 until step 96 at the earliest (case 47;
-121 and 276 for two other gaits) and not beyond: the recording was made on another machine,
-and Box2D's float32 solver (180 velocity iterations, contacts) amplifies differences of one
-float32 rounding to 1e-3 within about a hundred steps of contact-rich walking. Our paper mode
-equals that replay of the original to 8e-8 (the float32 rounding of the observation) at every
-step of all 48 cases (measured side by side, see docs/walkers.md). So the tests ask for 1e-3
-up to step 95 on every case, the same episode end on every case, and a summed-return
-difference under 0.5 (the largest measured is 0.21, from a divergence at step 276).
+Tolerances, from what was measured: the recording stores the actions rounded to 7 significant
+digits, and Box2D's float32 motor torques are sensitive to that rounding, so replayed with the
+rounded actions a contact-rich rollout departs from the recording after 96-276 steps (cases 47,
+38 and 2 at 1e-3). Rebuilt at full precision (``reference.gait_actions``: the recordings' sine
+gaits and their ``RandomState(0)`` noise; each rebuilt action rounds to the stored one) and
+played on the exact tracks, paper mode agrees with the recording to 5.3e-7 (the recording's
+own 7-digit rounding of the observations) at every compared step of all 48 cases, and every
+episode ends on the original's step. So the tests ask for 1e-6 at every compared step (the
+reward at every step, the observation at every recorded one, every 3rd) and the same end.
 """
 
 from __future__ import annotations
@@ -25,6 +24,7 @@ import gymnasium as gym
 
 import teacher_student_env  # noqa: F401
 from teacher_student_env.envs.walkers.reference import (
+    gait_actions,
     load_reference,
     original_stump_track,
     recorded_track,
@@ -32,9 +32,8 @@ from teacher_student_env.envs.walkers.reference import (
 )
 
 DATA = os.path.join(os.path.dirname(__file__), "data", "walker_reference.json.gz")
-#: steps up to which every case must agree to 1e-3 (the original itself departs at 96)
-HORIZON = 95
-TOL = 1e-3
+#: every compared step of every case agrees this closely (measured: 5.3e-7, the recording's rounding)
+TOL = 1e-6
 
 
 @pytest.fixture(scope="module")
@@ -77,28 +76,66 @@ def test_paper_spawn_pose_and_joints(ref):
         env.close()
 
 
-@pytest.mark.parametrize("track", ["exact", "recorded"])
-def test_box2d_paper_replays_the_original(ref, track):
-    """Every case within 1e-3 up to HORIZON, and ending where the original's ended.
+def test_gait_actions_round_to_the_recorded_ones(ref):
+    """The gaits rebuilt at full precision round (7 significant digits) to every stored action,
+    and are not the stored (rounded) ones themselves."""
+    n_act = {"default": 4, "short": 4, "quadruped": 8}
+    differs = 0
+    for key, stored in ref["gaits"].items():
+        walker, gait = key.split("/")
+        stored = np.asarray(stored)
+        exact = gait_actions(gait, n_act[walker], steps=len(stored))
+        assert exact.shape == stored.shape
+        assert np.array_equal(np.vectorize(lambda v: float(f"{v:.7g}"))(exact), stored), key
+        differs += int(np.sum(exact != stored))
+    assert differs > 0
 
-    On the recorded (7-digit) track a few rays read another fixture from the start (the
+
+def test_gait_actions_checks_its_arguments():
+    with pytest.raises(ValueError, match="gait"):
+        gait_actions("walk", 4)
+    with pytest.raises(TypeError, match="gait"):
+        gait_actions(3, 4)
+    with pytest.raises(ValueError, match="n_actuators"):
+        gait_actions("zero", 3)
+    with pytest.raises(TypeError, match="steps"):
+        gait_actions("zero", 4, steps=2.0)
+    with pytest.raises(ValueError, match="noise"):
+        gait_actions("sine_a0.5_p30", 4)
+    state = np.random.get_state()
+    a = gait_actions("sine_a0.5_p30", 4, steps=5, noise=0.0)
+    assert np.allclose(a[:, 0], 0.5 * np.sin(2 * np.pi * np.arange(5) / 30))
+    assert np.allclose(a[:, 1], 0.5 * np.cos(2 * np.pi * np.arange(5) / 30))
+    assert np.array_equal(np.random.get_state()[1], state[1])  # a private generator
+
+
+def test_box2d_paper_replays_the_original_exactly(ref):
+    """With exact actions on the exact tracks: every case within 1e-6 at every compared step,
+    ending on the original's step."""
+    for i in range(len(ref["cases"])):
+        r = replay(ref, i, backend="box2d", track="exact", tolerance=TOL)
+        assert r.first_departure is None and r.max_error < TOL, (i, r)
+        assert r.end == r.reference_end, (i, r)
+        assert abs(r.return_difference) < 1e-5, (i, r)
+
+
+def test_rounded_actions_are_what_departs(ref):
+    """The cause of the old departures: the recording's 7-digit actions. Played instead of the
+    exact ones, they part from the recording within 96-276 steps (cases 47, 38, 2)."""
+    for i in (2, 38, 47):
+        r = replay(ref, i, track="exact", actions="recorded", tolerance=1e-3)
+        assert r.first_departure is not None and 90 < r.first_departure < 290, (i, r)
+
+
+def test_box2d_paper_on_the_recorded_tracks(ref):
+    """On the recorded (7-digit) tracks a few rays read another fixture from the start (the
     broad-phase tree Box2D traverses is built from geometry 1e-6 off), so there only the
-    rewards and the episode ends are compared, the end to within one step."""
-    firsts = []
+    returns and the episode ends are compared, the end to within one step."""
     for i, case in enumerate(ref["cases"]):
-        if track == "exact":
-            r = replay(ref, i, backend="box2d", track=track, tolerance=TOL)
-            assert r.first_departure is None or r.first_departure > HORIZON, (i, r)
-            assert r.end == r.reference_end, (i, r)
-            assert r.reset_error < 1e-5
-            firsts.append(r.first_departure)
-        else:
-            r = replay(ref, i, backend="box2d", track=track, tolerance=np.inf)
-            ends = (r.end, r.reference_end)
-            assert ends == (None, None) or (None not in ends and abs(r.end - r.reference_end) <= 1), (i, r)
+        r = replay(ref, i, backend="box2d", track="recorded", tolerance=np.inf)
+        ends = (r.end, r.reference_end)
+        assert ends == (None, None) or (None not in ends and abs(r.end - r.reference_end) <= 1), (i, r)
         assert abs(r.return_difference) < 0.5, (i, r)
-    if track == "exact":
-        assert sum(f is None for f in firsts) >= 30  # most cases agree at every recorded step
 
 
 def test_pymunk_paper_starts_like_the_original(ref):
