@@ -5,7 +5,9 @@ pairs it with the quadruped; every walker works). The task is 6 ``(dx, dy)`` off
 steps, one per vertex of the default hexagon, default bounds ``[0, 4]`` each. Dims 1 and 11
 (``dy`` of the two vertices on the ground) move nothing and only colour the obstacles: the
 paper's two distractor dimensions. See
-:func:`~teacher_student_env.envs.walkers.tracks.hexagon_track` for the generation rule.
+:func:`~teacher_student_env.envs.walkers.tracks.hexagon_track` for the generation rule, and
+:func:`~teacher_student_env.envs.walkers.reference.original_hexagon_track` for the original's
+track of a (task, seed) (pass it as ``reset(options={"track": ...})`` in ``fidelity="paper"``).
 """
 
 from __future__ import annotations

@@ -346,7 +346,9 @@ def hexagon_track(task: Any, rng: Any = None, fidelity: str = "default") -> Trac
     convex polygon). Colour: ``(1, clip(dy0 / 3, 0, 1), clip(dy5 / 3, 0, 1))``.
     ``fidelity="paper"``: the offsets are ``N(task, 0.1)`` as drawn (no absolute value, as the
     original), and the ground follows the original's loop (vertices at each anchor and one unit
-    after it, ending at the last x the loop recorded).
+    after it, ending at the last x the loop recorded). The draws come from ``rng``, not from the
+    original's global ``numpy.random``: for the original's own track of a (task, seed), see
+    :func:`~teacher_student_env.envs.walkers.reference.original_hexagon_track`.
     """
     task_a = _as_task(task, 12)
     paper = _check_fidelity(fidelity) == "paper"
