@@ -102,6 +102,12 @@ def test_gait_actions_checks_its_arguments():
         gait_actions("zero", 4, steps=2.0)
     with pytest.raises(ValueError, match="noise"):
         gait_actions("sine_a0.5_p30", 4)
+    with pytest.raises(ValueError, match="noise"):
+        gait_actions("sine_a0.5_p30", 4, noise=-0.1)
+    with pytest.raises(ValueError, match="period"):
+        gait_actions("sine_a0.5_p0", 4, noise=0.0)
+    with pytest.raises(ValueError, match="gait"):
+        gait_actions("sine_a._p.", 4, noise=0.0)
     state = np.random.get_state()
     a = gait_actions("sine_a0.5_p30", 4, steps=5, noise=0.0)
     assert np.allclose(a[:, 0], 0.5 * np.sin(2 * np.pi * np.arange(5) / 30))

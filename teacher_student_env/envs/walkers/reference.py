@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import gzip
 import json
-import math
 import os
 import re
 from dataclasses import dataclass
@@ -44,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from ...checks import check_choice, check_int, check_seed
+from ...checks import check_choice, check_float, check_int, check_seed
 from .tracks import (
     DEFAULT_HEXAGON,
     HEXAGON_OFFSET_STD,
@@ -78,7 +77,7 @@ _TRACKS = ("exact", "recorded")
 _ACTIONS = ("exact", "recorded")
 #: the noise scale ``s`` of each recorded sine gait (the recordings' generator used these)
 GAIT_NOISE: dict[str, float] = {"sine_a0.3_p40": 0.05, "sine_a0.9_p40": 0.1}
-_SINE = re.compile(r"^sine_a([0-9.]+)_p([0-9.]+)$")
+_SINE = re.compile(r"^sine_a([0-9]+(?:\.[0-9]*)?)_p([0-9]+(?:\.[0-9]*)?)$")
 #: the env id of each reference file's ``kind``
 _ENV_IDS = {"stump": "teacher_student_env/StumpTracks-v0", "hexagon": "teacher_student_env/HexagonTracks-v0"}
 
@@ -141,15 +140,14 @@ def gait_actions(gait: str, n_actuators: int, steps: int = 300, noise: float | N
             raise ValueError(f"gait {gait!r} has no recorded noise scale (known: {sorted(GAIT_NOISE)}): "
                              "pass noise")
         noise = GAIT_NOISE[gait]
-    if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not math.isfinite(noise) or noise < 0:
-        raise ValueError(f"noise must be a finite number >= 0; got {noise!r}")
+    noise = check_float("noise", noise, 0.0)
     phases = []
     for k in range(n // 2):
         base = np.pi * (k % 2) + (np.pi / 2) * (k // 2)
         phases += [base, base + np.pi / 2]
     t = np.arange(steps)[:, None]
     n_tj = np.random.RandomState(0).randn(steps, n)  # the recordings' noise, a private generator
-    return np.clip(amp * np.sin(2 * np.pi * t / period + np.array(phases)) + float(noise) * n_tj, -1.0, 1.0)
+    return np.clip(amp * np.sin(2 * np.pi * t / period + np.array(phases)) + noise * n_tj, -1.0, 1.0)
 
 
 def original_stump_track(task: Any, seed: int) -> Track:
