@@ -6,7 +6,8 @@
 - ``box2d_backend``: the Box2D backend (the only module importing Box2D);
 - ``walker_env``, ``stump_tracks``, ``hexagon_tracks``: the gymnasium envs;
 - ``rendering``: pygame drawing shared by every backend;
-- ``reference``: replaying the original implementation's recorded rollouts (paper fidelity).
+- ``reference``: replaying the original implementation's recorded rollouts (paper fidelity), its gaits
+  and its tracks rebuilt from (task, seed).
 
 Importing this package imports no physics engine.
 """
