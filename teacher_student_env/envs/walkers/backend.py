@@ -150,6 +150,12 @@ class PhysicsWorld(ABC):
         """Test and debugging hook: teleport body ``index`` and/or set its velocities (``None``
         leaves a quantity unchanged). Not used by the env itself."""
 
+    def obstacle_contact(self) -> bool:
+        """Whether any walker body touches an obstacle (not the ground) now. Optional (the
+        replay checks of ``reference`` use it): a backend that cannot tell raises
+        NotImplementedError."""
+        raise NotImplementedError(f"the {self.name} backend does not report obstacle contacts")
+
     def close(self) -> None:
         """Release the engine's resources (the world is not used afterwards)."""
 

@@ -339,6 +339,19 @@ class Box2DWorld(PhysicsWorld):
     def body_poses(self) -> np.ndarray:
         return np.array([(b.position[0], b.position[1], b.angle) for b in self._bodies])
 
+    def obstacle_contact(self) -> bool:
+        """A touching contact between a walker body and a static polygon (the obstacles are
+        polygons; the ground is edges or a chain), read from the world's contact list."""
+        for c in self._world.contacts:
+            if not c.touching:
+                continue
+            a, b = c.fixtureA, c.fixtureB
+            for f, g in ((a, b), (b, a)):
+                if f.body.type == Box2D.b2_staticBody and f.shape.type == Box2D.b2Shape.e_polygon \
+                        and g.body.type != Box2D.b2_staticBody:
+                    return True
+        return False
+
     def set_body_state(
         self,
         index: int,

@@ -284,8 +284,8 @@ class ReplayResult:
             ran through the recorded steps; ``reference_end``: the original's.
         reset_error: largest difference of the reset observation.
         hexagon_contact_steps: the steps (0-based action index) after which a walker body
-            touched a hexagon in our replay (Box2D only; empty for other backends and for
-            Stump Tracks).
+            touched a hexagon in our replay (the backend's ``obstacle_contact()``; Box2D only:
+            empty for other backends and for Stump Tracks).
     """
 
     first_departure: int | None
@@ -296,18 +296,6 @@ class ReplayResult:
     reference_end: int | None
     reset_error: float
     hexagon_contact_steps: tuple[int, ...] = ()
-
-
-def _touches_obstacle(world: Any) -> bool:
-    """Whether a walker body touches a static polygon (an obstacle) in a Box2D world now."""
-    for c in world.contacts:
-        if not c.touching:
-            continue
-        a, b = c.fixtureA, c.fixtureB
-        for f, g in ((a, b), (b, a)):
-            if f.body.type == 0 and f.shape.type == 2 and g.body.type != 0:  # static polygon, dynamic
-                return True
-    return False
 
 
 def replay(
@@ -354,7 +342,7 @@ def replay(
         ref_rew = case["reward"]
         errors = [float(np.abs(obs - ref_obs[0]).max())]
         total, end = 0.0, None
-        box2d_world = getattr(env.world, "_world", None) if kind == "hexagon" and backend == "box2d" else None
+        track_contacts = kind == "hexagon" and backend == "box2d"
         for t, a in enumerate(acts):
             obs, r, term, trunc, _ = env.step(a)
             err = abs(r - ref_rew[t])
@@ -362,7 +350,7 @@ def replay(
                 err = max(err, float(np.abs(obs - ref_obs[t + 1]).max()))
             errors.append(err)
             total += r
-            if box2d_world is not None and _touches_obstacle(box2d_world):
+            if track_contacts and env.world.obstacle_contact():
                 contacts.append(t)
             if term or trunc:
                 end = t
