@@ -11,6 +11,8 @@ by :mod:`.ray_executor`, torch only by student runs.
 * :mod:`.executors`, :mod:`.ray_executor`: inline, local process pool, Ray.
 * :mod:`.bench`: the driver (:func:`run_experiment`).
 * :mod:`.analysis`: loading results, curves, tables, Welch's t-tests.
+* :mod:`.aggregate`: IQM, stratified bootstrap CIs, probability of improvement, performance
+  profiles, two-seed CVaR, ratios to a reference teacher.
 * :mod:`.figures`: the paper's figures as PNG (matplotlib).
 """
 
