@@ -115,13 +115,29 @@ class TeacherRegistry:
             return cls
         return target
 
-    def make(self, name: str, task_space: Any, seed: int | None = 0, **hyperparameters: Any) -> Teacher:
+    def make(self, name: str, task_space: Any = None, seed: int | None = 0, *, knowledge: Any = None,
+             **hyperparameters: Any) -> Teacher:
         """Build the teacher registered under ``name`` on ``task_space``.
 
         ``seed`` seeds the teacher's generator (0 by default, so runs are reproducible);
         ``hyperparameters`` are passed to its constructor (unknown ones: ValueError).
+        ``knowledge``: an env (class or instance, wrapped or not), a student (the toy student,
+        or one with an ``env``) or a ``teacher_defaults`` dict; what it declares for this
+        teacher (``success_threshold``, ``initial_distribution``, ``reward_bounds``, ...) fills
+        the parameters not given, exactly as the run builder does. ``task_space`` may then be
+        left out: the knowledge source's ``task_space`` is used.
         """
-        return self.teacher_class(name)(task_space, seed=seed, **hyperparameters)
+        cls = self.teacher_class(name)
+        if knowledge is not None:
+            from teacher_student_env.knowledge import declared_knowledge, teacher_params_for
+
+            if task_space is None:
+                task_space = _task_space_of(knowledge)
+            declared = declared_knowledge(knowledge, task_space)
+            hyperparameters = teacher_params_for(name, cls, declared, hyperparameters)
+        elif task_space is None:
+            raise TypeError(f"make({name!r}) needs a task_space (or knowledge= an env or student that has one)")
+        return cls(task_space, seed=seed, **hyperparameters)
 
     def __contains__(self, name: object) -> bool:
         try:
@@ -134,12 +150,26 @@ class TeacherRegistry:
 default_registry = TeacherRegistry(BUILTIN)
 
 
-def make(name: str, task_space: Any, seed: int | None = 0, **hyperparameters: Any) -> Teacher:
+def make(name: str, task_space: Any = None, seed: int | None = 0, *, knowledge: Any = None,
+         **hyperparameters: Any) -> Teacher:
     """Build a registered teacher: ``make("alp-gmm", space, seed=0, fit_rate=250)``.
 
+    ``make("spdl", knowledge=env)`` (or ``knowledge=student``) builds it with what the env declares
+    for teachers (``teacher_defaults``) under the hyperparameters given, on the env's task space.
     Unknown names raise ValueError listing the known ones.
     """
-    return default_registry.make(name, task_space, seed=seed, **hyperparameters)
+    return default_registry.make(name, task_space, seed=seed, knowledge=knowledge, **hyperparameters)
+
+
+def _task_space_of(source: Any) -> Any:
+    """The task space of a knowledge source: its ``task_space``, or its unwrapped env's."""
+    for obj in (source, getattr(source, "unwrapped", None), getattr(source, "env", None)):
+        space = getattr(obj, "task_space", None)
+        if space is not None and not callable(space):
+            return space
+    raise TypeError(
+        f"knowledge={type(source).__name__} has no task_space: pass task_space= as well"
+    )
 
 
 def names() -> list[str]:

@@ -25,6 +25,8 @@ What each amounts to (TeachMyAgent's levels): ``success_threshold`` alone (with 
 
 from __future__ import annotations
 
+import copy
+import inspect
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -37,10 +39,14 @@ from .spaces import as_task_space, dim_names
 
 __all__ = [
     "SFL_SMALL_BUDGET",
+    "accepted_parameters",
+    "declared_knowledge",
     "easy_corner_distribution",
     "knowledge",
+    "knowledge_source",
     "merge_declared",
     "point_mass_knowledge",
+    "teacher_params_for",
     "toy_knowledge",
     "uniform_target",
     "walker_knowledge",
@@ -155,3 +161,73 @@ def merge_declared(*declared: dict[str, dict[str, Any]]) -> dict[str, dict[str, 
             out.setdefault(key, {}).update(entry)
     return out
 
+
+
+def knowledge_source(obj: Any) -> Any:
+    """The object that declares ``teacher_defaults`` for ``obj``: ``obj`` itself (an env class or
+    instance, a toy student), a gymnasium env's ``unwrapped`` env (through wrappers), or the env
+    a student trains on (its ``env`` attribute); ``None`` when none declares any."""
+    seen = 0
+    while obj is not None and seen < 8:
+        if callable(getattr(obj, "teacher_defaults", None)):
+            return obj
+        inner = getattr(obj, "unwrapped", None)
+        if inner is not None and inner is not obj and callable(getattr(inner, "teacher_defaults", None)):
+            return inner
+        obj = getattr(obj, "env", None)
+        seen += 1
+    return None
+
+
+def declared_knowledge(source: Any, task_space: spaces.Box) -> dict[str, dict[str, Any]]:
+    """What ``source`` declares for teachers on ``task_space``: ``{"*": {...}, "<teacher>": {...}}``
+    with teacher names normalised (``"ALP_GMM"`` -> ``"alp-gmm"``).
+
+    ``source`` is an env (class or instance, wrapped or not), a student (the toy student, or one
+    with an ``env``), or such a dict itself; an object declaring nothing gives ``{}``.
+    """
+    if isinstance(source, dict):
+        declared = source
+        where = "knowledge"
+    else:
+        owner = knowledge_source(source)
+        if owner is None:
+            return {}
+        declared = owner.teacher_defaults(task_space)
+        where = f"{getattr(owner, '__name__', type(owner).__name__)}.teacher_defaults"
+    if not isinstance(declared, dict) or not all(isinstance(v, dict) for v in declared.values()):
+        raise TypeError(f"{where} must be {{teacher name or '*': {{parameter: value}}}}; got {declared!r}")
+    return {str(k).strip().lower().replace("_", "-"): dict(v) for k, v in declared.items()}
+
+
+def accepted_parameters(teacher_cls: type) -> set[str] | None:
+    """Keyword parameters the teacher's constructor accepts (``None``: any; it takes ``**kwargs``
+    beyond its declared ones and no Teacher-style declaration is available).
+
+    A constructor without ``**kwargs`` accepts exactly its own parameters, even when a base class
+    declares more (a user's ``__init__(self, task_space, *, seed=None)`` does not take
+    ``reward_bounds``). One with ``**kwargs`` forwards them to its bases, so a ``Teacher``
+    subclass accepts every keyword-only parameter declared along its MRO."""
+    try:
+        params = inspect.signature(teacher_cls).parameters
+    except (TypeError, ValueError):
+        params = None
+    if params is not None and not any(p.kind == p.VAR_KEYWORD for p in params.values()):
+        return set(params)
+    names = getattr(teacher_cls, "_param_names", None)
+    if callable(names):
+        return set(names())
+    return None
+
+
+def teacher_params_for(teacher: str, teacher_cls: type, declared: dict[str, dict[str, Any]],
+                       user: dict[str, Any]) -> dict[str, Any]:
+    """A teacher's keyword arguments: ``declared["*"]`` (only the names ``teacher_cls`` accepts) <
+    ``declared[teacher]`` < ``user`` (later ones win). Returns a deep copy."""
+    accepted = accepted_parameters(teacher_cls)
+    star = {k: v for k, v in declared.get("*", {}).items() if accepted is None or k in accepted}
+    key = teacher.strip().lower().replace("_", "-")
+    merged = {**star, **declared.get(key, {}), **user}
+    if isinstance(merged.get("reward_bounds"), list):
+        merged["reward_bounds"] = tuple(merged["reward_bounds"])
+    return copy.deepcopy(merged)

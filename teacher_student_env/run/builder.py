@@ -26,7 +26,6 @@ A teacher with ``set_value_fn`` (SPDL, Robust PLR, ACCEL) gets the student's val
 
 from __future__ import annotations
 
-import copy
 import functools
 import inspect
 from collections.abc import Callable
@@ -36,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..evaluation import TestSet
+from ..knowledge import declared_knowledge, teacher_params_for
 from .spec import WALKER_ENVS, RunSpec
 
 __all__ = ["Run", "build_run", "teacher_params_for"]
@@ -105,51 +105,6 @@ def _object_threshold(student: Any) -> float:
     return 230.0 if thr is None else float(thr)
 
 
-def _declared_defaults(source: Any, task_space: Any) -> dict[str, dict[str, Any]]:
-    fn = getattr(source, "teacher_defaults", None)
-    if fn is None:
-        return {}
-    declared = fn(task_space)
-    if not isinstance(declared, dict) or not all(isinstance(v, dict) for v in declared.values()):
-        raise TypeError(f"{getattr(source, '__name__', source)}.teacher_defaults must return "
-                        "{teacher name or '*': {parameter: value}}")
-    return {str(k).strip().lower().replace("_", "-"): dict(v) for k, v in declared.items()}
-
-
-def _accepted(teacher_cls: type) -> set[str] | None:
-    """Keyword parameters the teacher's constructor accepts (None: any, it takes **kwargs
-    beyond its declared ones and no Teacher-style declaration is available).
-
-    A constructor without ``**kwargs`` accepts exactly its own parameters, even when a base
-    class declares more (a user's ``__init__(self, task_space, *, seed=None)`` does not take
-    ``reward_bounds``). One with ``**kwargs`` forwards them to its bases, so a ``Teacher``
-    subclass accepts every keyword-only parameter declared along its MRO."""
-    try:
-        params = inspect.signature(teacher_cls).parameters
-    except (TypeError, ValueError):
-        params = None
-    if params is not None and not any(p.kind == p.VAR_KEYWORD for p in params.values()):
-        return set(params)
-    names = getattr(teacher_cls, "_param_names", None)
-    if callable(names):
-        return set(names())
-    return None
-
-
-def teacher_params_for(
-    teacher: str, teacher_cls: type, declared: dict[str, dict[str, Any]], user: dict[str, Any]
-) -> dict[str, Any]:
-    """Merge ``declared["*"]`` (filtered by ``teacher_cls``'s signature) < ``declared[teacher]``
-    < ``user`` (see the module docstring)."""
-    accepted = _accepted(teacher_cls)
-    star = {k: v for k, v in declared.get("*", {}).items() if accepted is None or k in accepted}
-    key = teacher.strip().lower().replace("_", "-")
-    merged = {**star, **declared.get(key, {}), **user}
-    if isinstance(merged.get("reward_bounds"), list):
-        merged["reward_bounds"] = tuple(merged["reward_bounds"])
-    return copy.deepcopy(merged)
-
-
 def _env_kwargs(spec: RunSpec) -> dict[str, Any]:
     kwargs = dict(spec.env_kwargs)
     if spec.env in WALKER_ENVS:
@@ -204,7 +159,6 @@ def _check_student_params(cls: type, params: dict[str, Any], what: str,
                           builder_set: tuple[str, ...] = ("seed",)) -> None:
     """ValueError naming each unknown student parameter and the allowed ones (those of
     ``cls``'s constructor, less the ones the builder sets itself)."""
-    import inspect
 
     sig = inspect.signature(cls.__init__)
     if any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values()):
@@ -315,7 +269,7 @@ def build_run(spec: RunSpec) -> Run:
 
     seeds = spec.seeds()
     student, source, factory = _make_student(spec, seeds["student"])
-    declared = _declared_defaults(source, student.task_space)
+    declared = declared_knowledge(source, student.task_space)
     teacher_cls = baselines.teacher_class(spec.teacher)
     params = teacher_params_for(spec.teacher, teacher_cls, declared, dict(spec.teacher_params))
     teacher = baselines.make(spec.teacher, student.task_space, seed=seeds["teacher"], **params)
