@@ -520,6 +520,12 @@ class ToyStudent:
         profile's ``unlock_count``)."""
         return 100.0 * (self._n_mastered / self.n_cubes)
 
+    def mastered_cubes(self) -> list[int]:
+        """Flat indices (latent grid, ``sum_i idx_i * cubes_per_dim ** i``) of the cubes holding
+        more than the profile's ``unlock_count`` counted tasks, sorted: the per-cube outcome that
+        :meth:`percent_mastered` summarises (``len(...) == n_mastered``)."""
+        return sorted(int(k) for k, c in self._counts.items() if c > self.profile.unlock_count)
+
     @property
     def n_unlocked(self) -> int:
         """Number of unlocked cubes (the origin included)."""

@@ -6,6 +6,7 @@ Examples::
     tse bench stump_tracks_walkers --scale 0.01 --out runs/st --teachers alp-gmm,random
     tse bench unfeasibility --out /shared/unf --executor ray --address auto   # full budget
     tse bench toy_space --teachers mine,random --import my_teachers.py --out runs/mine
+    tse bench skill_profiles --teachers mine --import my_teachers.py --compare reference
     tse bench --list
 
 Finished runs are skipped, interrupted ones resumed, corrupt results redone, runs locked by
@@ -61,6 +62,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--progress-every", type=float, default=30.0, metavar="SECONDS",
                         help="log the steps, rate and time left of the runs in flight this often "
                              "(default 30; 0: only one line per finished run)")
+    parser.add_argument("--compare", metavar="RECORD", default=None,
+                        help="put a reference record's runs beside yours (as '<teacher>@ref'): "
+                             "'reference' (the record shipped for this experiment) or a record's "
+                             "path; refused before any run when its conditions (scale, seeds, "
+                             "configs) differ from this run's")
     parser.add_argument("--dry-run", action="store_true",
                         help="print what would run (done, partial, missing) and exit")
 
@@ -76,6 +82,16 @@ def run(args: argparse.Namespace) -> int:
         return 0 if args.list else 2
     exp = load_experiment(args.experiment)
     out = args.out or f"runs/{exp.name}-s{args.scale:g}"
+    record = None
+    if args.compare is not None:
+        from teacher_student_env.experiments.reference import check_comparable, load_record
+        from teacher_student_env.experiments.runner import import_user_modules
+
+        import_user_modules(args.imports)
+        record = load_record(exp.name if args.compare == "reference" else args.compare)
+        compared = exp.expand(args.scale, teachers=args.teachers, seeds=args.seeds,
+                              configs=args.configs, evals=args.evals)
+        check_comparable(record, compared)  # before any work: a mixed comparison is refused
     if args.dry_run:
         from teacher_student_env.experiments.bench import plan
         from teacher_student_env.experiments.runner import import_user_modules
@@ -107,5 +123,11 @@ def run(args: argparse.Namespace) -> int:
         for run_id, msg in summary["failed"].items():
             print(f"failed: {run_id}: {msg}")
         return 1
+    if record is not None:
+        from teacher_student_env.experiments.reference import import_reference_runs
+
+        n_ref = import_reference_runs(record, out, compared)
+        print(f"{n_ref} reference runs of {record['experiment']} (commit "
+              f"{record['provenance'].get('commit')}) added beside yours as '<teacher>@ref'")
     print(f"{summary['done']}/{summary['total']} runs done in {out}; tables and figures: tse plot {out}")
     return 0

@@ -92,5 +92,6 @@ def run_toy(spec: BenchRun, rd: RunDir) -> tuple[dict[str, Any], int]:
         "snapshots": [],
         "busy_s": float(records[-1]["total_seconds"]),
         "teacher_s": float(records[-1]["teacher_seconds"]),
+        "mastered_cubes": [int(k) for k in records[-1]["mastered_cubes"]],
     }
     return payload, 0

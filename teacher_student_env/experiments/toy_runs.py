@@ -268,4 +268,5 @@ def run_one(
         t_total += clock() - start
         t_cpu += time.process_time() - start_cpu
         record(ep)
+    records[-1]["mastered_cubes"] = student.mastered_cubes()  # the per-cube outcome at the end
     return records

@@ -1,0 +1,437 @@
+"""Reference results: every registered teacher's runs of a study, shipped with the package.
+
+A researcher with a new teacher runs it alone and compares it with these records instead of
+re-running the baselines (``tse bench EXP --teachers mine --import my.py --compare reference``).
+
+**A record** (``experiments/reference/<experiment>.json.gz``, gzipped JSON, plain data) is::
+
+    {"format": 1, "experiment": name, "fingerprint": <experiment fingerprint>,
+     "provenance": {package, version, commit, libraries: {numpy, torch, ...}, experiment_file,
+                    experiment_file_sha256, scale, command, date, machine},
+     "runs": [{"spec": BenchRun.to_dict(), "payload": {x_name, x, y, final, metric, curves,
+               episodes, env_steps, test_map?, mastered_cubes?, wall_s?}}, ...]}
+
+one entry per finished run (per seed), with the per-test-task outcomes where the run has them
+(``test_map``: the test tasks' returns; ``mastered_cubes``: the toy's cubes mastered at the end).
+
+**The experiment fingerprint** is the SHA-256 of the runs' *conditions*: every field of a run's
+spec but the teacher (config, budget, seed, metric, kind, experiment). Two results directories
+are comparable exactly when their conditions agree; :func:`check_comparable` refuses a record
+whose conditions differ from a run's and names what differs (the budget after ``--scale``, the
+seeds, a config's parameters, a config missing from the record): a silently mixed comparison is
+what it prevents.
+
+**Commands** (``python -m teacher_student_env.experiments.reference ...``):
+
+* ``write DIR --command "..."``: a record from a finished results directory (``tse bench``'s);
+* ``diff OLD NEW``: which rows (condition, seed) moved between two records, and by how much;
+* ``leaderboard [--out docs/leaderboard.md]``: the Markdown leaderboard of every shipped record.
+
+To regenerate a record after a change that is meant to alter results: run the study
+(``tse bench EXP --out DIR``), ``write DIR --out NEW``, ``diff OLD NEW`` to see the rows that
+moved, replace the file, then regenerate the leaderboard.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import gzip
+import hashlib
+import json
+import os
+import platform
+import subprocess
+import sys
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from .spec import BenchRun, canonical_json
+
+__all__ = [
+    "RECORD_FORMAT",
+    "REFERENCE_SUFFIX",
+    "check_comparable",
+    "condition",
+    "diff_records",
+    "experiment_fingerprint",
+    "import_reference_runs",
+    "leaderboard_markdown",
+    "load_record",
+    "provenance",
+    "record_from_results",
+    "reference_path",
+    "shipped_records",
+    "write_record",
+]
+
+RECORD_FORMAT = 1
+#: a reference teacher's label in a user's results directory: ``"alp-gmm@ref"``
+REFERENCE_SUFFIX = "@ref"
+_REFERENCE_DIR = Path(__file__).resolve().parent / "reference"
+#: payload keys a record keeps (snapshots and timings of the teacher are left out)
+_KEPT = ("x_name", "x", "y", "final", "metric", "curves", "episodes", "env_steps", "test_map",
+         "mastered_cubes", "wall_s")
+_LIBRARIES = ("numpy", "scipy", "scikit-learn", "torch", "torchrl", "tensordict", "gymnasium",
+              "pettingzoo", "Box2D", "pymunk")
+
+
+# ------------------------------------------------------------------------------ conditions
+def condition(spec: BenchRun | dict[str, Any]) -> dict[str, Any]:
+    """A run's condition: its spec without the teacher (``teacher``, ``teacher_kwargs``)."""
+    d = spec.to_dict() if isinstance(spec, BenchRun) else dict(spec)
+    d.pop("teacher", None)
+    d.pop("teacher_kwargs", None)
+    return d
+
+
+def _condition_key(cond: dict[str, Any]) -> tuple[str, int]:
+    return (cond["config_id"], int(cond["seed"]))
+
+
+def experiment_fingerprint(specs: Iterable[BenchRun | dict[str, Any]]) -> str:
+    """SHA-256 over the distinct conditions of ``specs`` (sorted): equal for two sets of runs
+    exactly when they ran the same configs, budgets and seeds, whatever the teachers."""
+    conds = {canonical_json(condition(s)) for s in specs}
+    return hashlib.sha256("\n".join(sorted(conds)).encode()).hexdigest()
+
+
+# ------------------------------------------------------------------------------ provenance
+def _git_commit(where: Path) -> str | None:
+    try:
+        out = subprocess.run(["git", "-C", str(where), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=10, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    commit = out.stdout.strip()
+    if out.returncode != 0 or len(commit) != 40:
+        return None
+    dirty = subprocess.run(["git", "-C", str(where), "status", "--porcelain", "--untracked-files=no"],
+                           capture_output=True, text=True, timeout=10, check=False).stdout.strip()
+    return commit + ("-dirty" if dirty else "")
+
+
+def _version(dist: str) -> str | None:
+    from importlib import metadata
+
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def provenance(*, experiment_file: str | os.PathLike | None, scale: float, command: str) -> dict[str, Any]:
+    """Where a record comes from: package version and git commit, the library versions, the
+    experiment file and its SHA-256, the scale, the command, the date (UTC) and the machine."""
+    file_sha = None
+    if experiment_file is not None and Path(experiment_file).is_file():
+        file_sha = hashlib.sha256(Path(experiment_file).read_bytes()).hexdigest()
+    return {
+        "package": "teacher-student-env",
+        "version": _version("teacher-student-env"),
+        "commit": _git_commit(Path(__file__).resolve().parent),
+        "libraries": {name: _version(name) for name in _LIBRARIES},
+        "python": platform.python_version(),
+        "experiment_file": None if experiment_file is None else Path(experiment_file).name,
+        "experiment_file_sha256": file_sha,
+        "scale": scale,
+        "command": command,
+        "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "machine": {"system": platform.system(), "machine": platform.machine(),
+                    "processor": platform.processor() or None, "cpus": os.cpu_count()},
+    }
+
+
+# --------------------------------------------------------------------------------- records
+def record_from_results(root: str | os.PathLike, *, command: str) -> dict[str, Any]:
+    """A record of every valid finished run of the results directory ``root``.
+
+    Refuses (ValueError) a directory with runs left out (unfinished or corrupt): a record holds
+    a whole study or nothing.
+    """
+    from .analysis import load_results
+
+    rs = load_results(root)
+    if rs.invalid:
+        listed = "; ".join(f"{r}: {why}" for r, why in rs.invalid[:5])
+        raise ValueError(f"{root}: {len(rs.invalid)} runs are unfinished or corrupt ({listed}); "
+                         "finish them (tse bench resumes) before writing a record")
+    if not rs.runs:
+        raise ValueError(f"{root}: no finished runs")
+    runs = []
+    for r in sorted(rs.runs, key=lambda r: (r.spec.config_id, r.spec.teacher, r.spec.seed)):
+        runs.append({"spec": r.spec.to_dict(),
+                     "payload": {k: r.payload[k] for k in _KEPT if k in r.payload}})
+    exp = rs.experiment
+    return {
+        "format": RECORD_FORMAT,
+        "experiment": exp.get("name", Path(root).name),
+        "fingerprint": experiment_fingerprint(r["spec"] for r in runs),
+        "provenance": provenance(experiment_file=exp.get("source"), scale=exp.get("scale", 1.0),
+                                 command=command),
+        "runs": runs,
+    }
+
+
+def write_record(record: dict[str, Any], path: str | os.PathLike) -> Path:
+    """Write ``record`` as gzipped canonical JSON (byte-identical for equal records: no
+    timestamp in the gzip header)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = canonical_json(record).encode()
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh, gzip.GzipFile(fileobj=fh, mode="wb", mtime=0, filename="") as gz:
+        gz.write(data)
+    os.replace(tmp, path)
+    return path
+
+
+def reference_path(experiment: str) -> Path:
+    """The shipped record of ``experiment`` (it may not exist)."""
+    return _REFERENCE_DIR / f"{experiment}.json.gz"
+
+
+def shipped_records() -> list[str]:
+    """Names of the experiments that ship a reference record."""
+    if not _REFERENCE_DIR.is_dir():
+        return []
+    return sorted(p.name[: -len(".json.gz")] for p in _REFERENCE_DIR.glob("*.json.gz"))
+
+
+def load_record(name_or_path: str | os.PathLike) -> dict[str, Any]:
+    """A record by experiment name (the shipped one) or path, checked: ValueError naming the
+    file and the field when it is corrupt."""
+    p = Path(name_or_path)
+    if not p.suffix and not p.exists():
+        p = reference_path(str(name_or_path))
+        if not p.exists():
+            raise ValueError(f"no reference record ships for experiment {str(name_or_path)!r}; "
+                             f"shipped: {shipped_records()}")
+    try:
+        with gzip.open(p, "rt", encoding="utf-8") as fh:
+            record = json.load(fh)
+    except FileNotFoundError:
+        raise
+    except (OSError, EOFError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{p}: not a gzipped JSON reference record ({exc})") from None
+    if not isinstance(record, dict):
+        raise ValueError(f"{p}: a reference record is a JSON object")  # noqa: TRY004 (a corrupt file)
+    for key in ("format", "experiment", "fingerprint", "provenance", "runs"):
+        if key not in record:
+            raise ValueError(f"{p}: the record lacks the field {key!r}")
+    if record["format"] != RECORD_FORMAT:
+        raise ValueError(f"{p}: record format {record['format']!r} is not {RECORD_FORMAT}")
+    if not isinstance(record["runs"], list) or not record["runs"]:
+        raise ValueError(f"{p}: the field 'runs' must be a non-empty list")
+    specs = []
+    for i, run in enumerate(record["runs"]):
+        if not isinstance(run, dict) or "spec" not in run or "payload" not in run:
+            raise ValueError(f"{p}: runs[{i}] must hold 'spec' and 'payload'")
+        try:
+            specs.append(BenchRun.from_dict(run["spec"]))
+        except ValueError as exc:
+            raise ValueError(f"{p}: runs[{i}].spec: {exc}") from None
+        from .store import CorruptResult, validate_payload
+
+        try:
+            validate_payload(run["payload"])
+        except CorruptResult as exc:
+            raise ValueError(f"{p}: runs[{i}].payload: {exc}") from None
+    if experiment_fingerprint(specs) != record["fingerprint"]:
+        raise ValueError(f"{p}: the field 'fingerprint' is not that of the record's runs")
+    return record
+
+
+# ----------------------------------------------------------------------------- comparison
+def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            if k not in a or k not in b:
+                return f"{path}{k}: {a.get(k, 'missing')!r} vs {b.get(k, 'missing')!r}"
+            d = _first_difference(a[k], b[k], f"{path}{k}.")
+            if d:
+                return d
+        return None
+    return None if a == b else f"{path.rstrip('.')}: {a!r} vs {b!r}"
+
+
+def check_comparable(record: dict[str, Any], specs: Sequence[BenchRun]) -> None:
+    """Refuse (ValueError) ``record`` for the runs ``specs`` unless each of their conditions
+    (config, budget, seed, ...) is in the record exactly; the message names what differs
+    (the run's value first, then the record's)."""
+    ref = {}
+    for run in record["runs"]:
+        c = condition(run["spec"])
+        ref[_condition_key(c)] = c
+    problems = []
+    for s in specs:
+        c = condition(s)
+        key = _condition_key(c)
+        if key in ref:
+            d = _first_difference(c, ref[key])
+            if d:
+                problems.append(f"config {key[0]!r} seed {key[1]}: {d}")
+            continue
+        same_config = [v for (cid, _), v in ref.items() if cid == key[0]]
+        if not same_config:
+            problems.append(f"config {key[0]!r} is not in the record (it has "
+                            f"{sorted({cid for cid, _ in ref})})")
+        else:
+            seeds = sorted(int(v["seed"]) for v in same_config)
+            problems.append(f"config {key[0]!r}: seed {key[1]} is not in the record (seeds {seeds})")
+    if problems:
+        unique = list(dict.fromkeys(problems))
+        shown = "; ".join(unique[:4]) + (f"; ... ({len(unique)} differences)" if len(unique) > 4 else "")
+        raise ValueError(
+            f"the reference record of {record['experiment']!r} (scale "
+            f"{record['provenance'].get('scale')}) was run under other conditions than this run, "
+            f"so the two cannot be compared: {shown}. Run at the record's scale and seeds "
+            "(see its provenance), or run the baselines yourself."
+        )
+
+
+def import_reference_runs(record: dict[str, Any], root: str | os.PathLike, specs: Sequence[BenchRun],
+                          *, skip_teachers: Iterable[str] = ()) -> int:
+    """Write the record's runs of the conditions of ``specs`` into the results directory
+    ``root`` as teachers labelled ``<name>@ref``, so that ``tse plot`` puts them beside the new
+    runs, marked. Checks comparability first; returns the number of runs written."""
+    from .store import RunDir
+
+    check_comparable(record, specs)
+    wanted = {_condition_key(condition(s)) for s in specs}
+    skip = set(skip_teachers)
+    n = 0
+    for run in record["runs"]:
+        spec = BenchRun.from_dict(run["spec"])
+        if spec.teacher in skip or (spec.config_id, spec.seed) not in wanted:
+            continue
+        labelled = BenchRun.from_dict({**spec.to_dict(), "teacher": spec.teacher + REFERENCE_SUFFIX})
+        rd = RunDir(root, labelled)
+        rd.path.mkdir(parents=True, exist_ok=True)
+        rd.write_spec()
+        rd.write_result(run["payload"])
+        n += 1
+    return n
+
+
+# ---------------------------------------------------------------------------------- diffs
+def diff_records(old: dict[str, Any], new: dict[str, Any], *, tol: float = 0.0) -> list[str]:
+    """Rows (``config/teacher/seed_k``) whose final value or curve moved by more than ``tol``,
+    were added, or were removed between two records; an empty list when none did."""
+    def rows(rec):
+        return {BenchRun.from_dict(r["spec"]).run_id: r["payload"] for r in rec["runs"]}
+
+    a, b = rows(old), rows(new)
+    out = []
+    for rid in sorted(set(a) | set(b)):
+        if rid not in b:
+            out.append(f"removed {rid}")
+        elif rid not in a:
+            out.append(f"added   {rid}: final {b[rid]['final']:g}")
+        else:
+            fa, fb = float(a[rid]["final"]), float(b[rid]["final"])
+            ya, yb = a[rid]["y"], b[rid]["y"]
+            curve_moved = len(ya) != len(yb) or any(abs(float(p) - float(q)) > tol for p, q in zip(ya, yb))
+            if abs(fa - fb) > tol or curve_moved:
+                out.append(f"moved   {rid}: final {fa:g} -> {fb:g}" + ("" if abs(fa - fb) > tol else " (curve only)"))
+    return out
+
+
+# ---------------------------------------------------------------------------- leaderboard
+def _finals_by_teacher(record: dict[str, Any]) -> tuple[list[str], dict[str, Any]]:
+    """Per teacher, the final metric as a ``(n_seeds, n_configs)`` matrix (configs sorted);
+    teachers lacking some (config, seed) are left out."""
+    import numpy as np
+
+    cells: dict[str, dict[tuple[str, int], float]] = {}
+    for r in record["runs"]:
+        s = r["spec"]
+        cells.setdefault(s["teacher"], {})[(s["config_id"], int(s["seed"]))] = float(r["payload"]["final"])
+    configs = sorted({cid for c in cells.values() for cid, _ in c})
+    seeds = sorted({seed for c in cells.values() for _, seed in c})
+    out = {}
+    for t, c in cells.items():
+        if all((cid, s) in c for cid in configs for s in seeds):
+            out[t] = np.array([[c[(cid, s)] for cid in configs] for s in seeds])
+    return configs, out
+
+
+def leaderboard_markdown(records: Sequence[dict[str, Any]] | None = None, *, reps: int = 5000,
+                         seed: int = 0) -> str:
+    """The leaderboard page: per shipped record (testbed), every teacher's IQM of the final
+    metric over seeds x configs with its stratified-bootstrap 95% CI, the mean, and the
+    probability of improving on Random; sorted by IQM. Deterministic given ``reps`` and
+    ``seed``."""
+    from .aggregate import aggregate_mean, iqm, probability_of_improvement, stratified_bootstrap_ci
+
+    if records is None:
+        records = [load_record(n) for n in shipped_records()]
+    lines = ["# Leaderboard", "",
+             ("Generated from the reference records shipped in "
+             "`teacher_student_env/experiments/reference/` by "
+             "`python -m teacher_student_env.experiments.reference leaderboard --out docs/leaderboard.md`; "
+             "`make test` checks that it is current. Scores: the experiment's final metric (percent) per "
+             "run; IQM over seeds x configs (the interquartile mean, Agarwal et al. 2021) with a "
+             f"stratified bootstrap 95% CI ({reps} resamples); P(> Random): probability that a run "
+             "beats a Random run on the same config. Each testbed's provenance is in its record."), ""]
+    for rec in records:
+        configs, finals = _finals_by_teacher(rec)
+        prov = rec["provenance"]
+        n_seeds = next(iter(finals.values())).shape[0] if finals else 0
+        lines += [f"## {rec['experiment']}", "",
+                  (f"{len(configs)} configs x {n_seeds} seeds; metric "
+                  f"`{rec['runs'][0]['payload'].get('metric', rec['runs'][0]['spec']['metric'])}`; "
+                  f"scale {prov.get('scale')}; commit `{prov.get('commit')}`; {prov.get('date')}."), "",
+                  "| rank | teacher | IQM | 95% CI | mean | P(> Random) |", "|---|---|---|---|---|---|"]
+        rows = []
+        for t, m in finals.items():
+            est, lo, hi = stratified_bootstrap_ci(iqm, m, reps=reps, seed=seed)
+            poi = probability_of_improvement(m, finals["random"]) if "random" in finals and t != "random" else None
+            rows.append((est, t, lo, hi, aggregate_mean(m), poi))
+        rows.sort(key=lambda r: (-r[0], r[1]))
+        for rank, (est, t, lo, hi, mean, poi) in enumerate(rows, 1):
+            p = "" if poi is None else f"{poi:.2f}"
+            lines.append(f"| {rank} | {t} | {est:.1f} | [{lo:.1f}, {hi:.1f}] | {mean:.1f} | {p} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------ CLI
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m teacher_student_env.experiments.reference",
+                                     description="write, compare and tabulate reference records")
+    sub = parser.add_subparsers(dest="cmd", required=True)
+    w = sub.add_parser("write", help="a record from a finished tse bench results directory")
+    w.add_argument("dir")
+    w.add_argument("--out", help="record path (default: the shipped record of the experiment)")
+    w.add_argument("--command", required=True, help="the tse bench command that made DIR")
+    d = sub.add_parser("diff", help="rows that moved between two records")
+    d.add_argument("old")
+    d.add_argument("new")
+    d.add_argument("--tol", type=float, default=0.0)
+    lb = sub.add_parser("leaderboard", help="the Markdown leaderboard of the shipped records")
+    lb.add_argument("--out", help="write it there (default: print)")
+    args = parser.parse_args(argv)
+    try:
+        if args.cmd == "write":
+            rec = record_from_results(args.dir, command=args.command)
+            path = write_record(rec, args.out or reference_path(rec["experiment"]))
+            print(f"{len(rec['runs'])} runs of {rec['experiment']} -> {path} ({path.stat().st_size} bytes)")
+        elif args.cmd == "diff":
+            moved = diff_records(load_record(args.old), load_record(args.new), tol=args.tol)
+            print("\n".join(moved) if moved else "no row moved")
+        else:
+            text = leaderboard_markdown()
+            if args.out:
+                Path(args.out).write_text(text + "\n")
+            else:
+                print(text)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
