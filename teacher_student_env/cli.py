@@ -24,7 +24,7 @@ __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 SUBCOMMANDS: tuple[str, ...] = (
     "train",
     "evaluate",
-    "bench", "plot",  # teacher_student_env.experiments (the benchmark suite)
+    "bench", "plot", "report",  # teacher_student_env.experiments (the benchmark suite)
     "render",
     "demo",
 )

@@ -390,7 +390,8 @@ def leaderboard_markdown(records: Sequence[dict[str, Any]] | None = None, *, rep
             poi = probability_of_improvement(m, finals["random"]) if "random" in finals and t != "random" else None
             rows.append((est, t, lo, hi, aggregate_mean(m), poi))
         rows.sort(key=lambda r: (-r[0], r[1]))
-        for rank, (est, t, lo, hi, mean, poi) in enumerate(rows, 1):
+        for est, t, lo, hi, mean, poi in rows:
+            rank = 1 + sum(r[0] > est for r in rows)  # ties share a rank
             p = "" if poi is None else f"{poi:.2f}"
             lines.append(f"| {rank} | {t} | {est:.1f} | [{lo:.1f}, {hi:.1f}] | {mean:.1f} | {p} |")
         lines.append("")

@@ -1,0 +1,156 @@
+"""Reference records (teacher_student_env.experiments.reference): provenance, checks, the
+comparison that refuses other conditions, diffs, and ``tse bench --compare``."""
+
+from __future__ import annotations
+
+import copy
+import gzip
+import json
+
+import pytest
+
+from teacher_student_env.cli import main
+from teacher_student_env.experiments import load_experiment, run_experiment
+from teacher_student_env.experiments.analysis import load_results
+from teacher_student_env.experiments.reference import (
+    check_comparable,
+    diff_records,
+    experiment_fingerprint,
+    leaderboard_markdown,
+    load_record,
+    record_from_results,
+    write_record,
+)
+
+SMALL = {"scale": 0.05, "configs": ["reference", "rugged"]}
+
+
+@pytest.fixture(scope="module")
+def small_record(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "runs"
+    exp = load_experiment("skill_profiles")
+    run_experiment(exp, out, executor="inline", teachers=["random", "alp-gmm"], progress_every=0, **SMALL)
+    record = record_from_results(out, command="test")
+    path = write_record(record, out.parent / "skill_profiles.json.gz")
+    return record, path
+
+
+def test_a_record_carries_its_provenance_and_round_trips(small_record):
+    record, path = small_record
+    prov = record["provenance"]
+    for key in ("version", "commit", "libraries", "experiment_file_sha256", "command", "date", "machine"):
+        assert key in prov, key
+    assert prov["experiment_file"] == "skill_profiles.json" and prov["scale"] == 0.05
+    assert {"numpy", "torch", "torchrl", "gymnasium", "Box2D"} <= set(prov["libraries"])
+    assert len(record["runs"]) == 8  # 2 teachers x 2 configs x 2 seeds
+    assert all("mastered_cubes" in r["payload"] for r in record["runs"])  # per-cube outcomes
+    assert load_record(path) == record
+    again = write_record(record, path.with_name("again.json.gz"))
+    assert again.read_bytes() == path.read_bytes()  # byte-identical: no timestamp in the gzip
+
+
+def test_corrupt_records_are_refused_naming_the_field(small_record, tmp_path):
+    record, _ = small_record
+    broken = copy.deepcopy(record)
+    del broken["runs"]
+    with pytest.raises(ValueError, match="'runs'"):
+        load_record(write_record(broken, tmp_path / "a.json.gz"))
+    broken = copy.deepcopy(record)
+    broken["runs"][0]["spec"]["config"]["toy"]["cubes_per_dim"] = 7  # a run that is not the recorded study
+    with pytest.raises(ValueError, match="fingerprint"):
+        load_record(write_record(broken, tmp_path / "b.json.gz"))
+    broken = copy.deepcopy(record)
+    broken["runs"][3]["payload"]["y"] = []
+    with pytest.raises(ValueError, match=r"runs\[3\].payload"):
+        load_record(write_record(broken, tmp_path / "c.json.gz"))
+    (tmp_path / "d.json.gz").write_bytes(b"not gzip")
+    with pytest.raises(ValueError, match="d.json.gz"):
+        load_record(tmp_path / "d.json.gz")
+    with pytest.raises(ValueError, match="no reference record ships"):
+        load_record("no_such_experiment")
+
+
+def test_the_fingerprint_ignores_teachers_and_sees_conditions(small_record):
+    record, _ = small_record
+    exp = load_experiment("skill_profiles")
+    mine = exp.expand(teachers=["covar-gmm"], **SMALL)
+    assert experiment_fingerprint(mine) == record["fingerprint"]
+    assert experiment_fingerprint(exp.expand(teachers=["covar-gmm"], scale=0.1, configs=SMALL["configs"])) != record["fingerprint"]
+    check_comparable(record, mine)  # same conditions: accepted
+    check_comparable(record, exp.expand(teachers=["x"], scale=0.05, configs=["rugged"]))  # a subset
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"scale": 0.1, "configs": ["reference"]}, "budget.episodes: 500 vs 250"),
+        ({"scale": 0.05, "configs": ["reference"], "seeds": 3}, "seed 2 is not in the record"),
+        ({"scale": 0.05, "configs": ["mirrored"]}, "config 'mirrored' is not in the record"),
+    ],
+)
+def test_other_conditions_are_refused_naming_what_differs(small_record, kwargs, words):
+    record, _ = small_record
+    specs = load_experiment("skill_profiles").expand(teachers=["covar-gmm"], **kwargs)
+    with pytest.raises(ValueError, match=words):
+        check_comparable(record, specs)
+
+
+def test_diff_names_the_rows_that_moved(small_record):
+    record, _ = small_record
+    assert diff_records(record, record) == []
+    moved = copy.deepcopy(record)
+    moved["runs"][0]["payload"]["final"] = 99.0
+    moved["runs"][0]["payload"]["y"][-1] = 99.0
+    del moved["runs"][1]
+    out = diff_records(record, moved)
+    assert len(out) == 2 and out[0].startswith("moved") and "-> 99" in out[0]
+    assert any(line.startswith("removed") for line in out)
+
+
+def test_bench_compare_runs_only_the_new_teacher_and_marks_the_reference(small_record, tmp_path, capsys):
+    _, path = small_record
+    out = tmp_path / "mine"
+    args = ["bench", "skill_profiles", "--teachers", "covar-gmm", "--scale", "0.05", "--configs",
+            "reference,rugged", "--executor", "inline", "--progress-every", "0", "--out", str(out)]
+    assert main([*args, "--compare", str(path)]) == 0
+    rs = load_results(out)
+    assert sorted(rs.teachers) == ["alp-gmm@ref", "covar-gmm", "random@ref"]
+    assert len(rs.select(teacher="covar-gmm")) == 4 and len(rs.select(teacher="random@ref")) == 4
+    assert "reference runs" in capsys.readouterr().out
+    # other conditions: refused before anything is run or written
+    other = tmp_path / "other"
+    assert main([*args[:-1], str(other), "--scale", "0.1", "--compare", str(path)]) == 2
+    assert "cannot be compared" in capsys.readouterr().err
+    assert not other.exists()
+
+
+def test_leaderboard_ranks_by_iqm_with_intervals(small_record):
+    record, _ = small_record
+    text = leaderboard_markdown([record], reps=200)
+    assert "## skill_profiles" in text and "| rank | teacher | IQM | 95% CI |" in text
+    assert text == leaderboard_markdown([record], reps=200)  # deterministic
+    rows = [line for line in text.splitlines() if line.startswith("| 1 |")]
+    assert len(rows) == 2  # both at 0 at this budget: a tie shares the first rank
+    assert {r.split("|")[2].strip() for r in rows} == {"random", "alp-gmm"}
+
+
+def test_gz_is_plain_json(small_record):
+    _, path = small_record
+    with gzip.open(path, "rt") as fh:
+        assert json.load(fh)["format"] == 1
+
+
+def test_report_card_places_the_teacher_among_the_references(small_record, tmp_path, capsys):
+    _, path = small_record
+    out = tmp_path / "mine"
+    assert main(["bench", "skill_profiles", "--teachers", "covar-gmm", "--scale", "0.05", "--configs",
+                 "reference,rugged", "--executor", "inline", "--progress-every", "0", "--out", str(out),
+                 "--compare", str(path)]) == 0
+    card_dir = tmp_path / "card"
+    assert main(["report", str(out), "--teacher", "covar-gmm", "--out", str(card_dir), "--no-figures"]) == 0
+    text = (card_dir / "report.md").read_text()
+    assert text.startswith("# Report card: covar-gmm")
+    assert "**covar-gmm: rank" in text and "random@ref" in text and "P(covar-gmm > Random)" in text
+    assert "| reference |" in text and "| rugged |" in text
+    assert main(["report", str(out), "--teacher", "nobody", "--no-figures"]) == 2
+    assert "has no finished runs" in capsys.readouterr().err
