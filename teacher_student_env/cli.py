@@ -45,7 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``tse``; returns the exit status (errors print one line, status 2)."""
+    """Entry point of ``tse``; returns the exit status. Errors print one line: status 2 for
+    a refused input (TypeError, ValueError, a missing file) or a run directory that another
+    process holds (``RunLocked``), 1 for a failure of the system (any other OSError: a full
+    disk, a read-only directory), 130 when interrupted (Ctrl-C)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -57,6 +60,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (TypeError, ValueError, FileNotFoundError) as exc:
         print(f"tse {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:
+        from teacher_student_env.run.lock import RunLocked  # (not at import: tse --help is fast)
+
+        if not isinstance(exc, RunLocked):
+            raise
+        print(f"tse {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"tse {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"tse {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

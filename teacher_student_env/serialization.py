@@ -9,6 +9,7 @@ since Python writes the shortest repr that reads back to the same double). Never
 from __future__ import annotations
 
 import json
+import math
 import os
 import uuid
 from pathlib import Path
@@ -19,6 +20,7 @@ import numpy as np
 __all__ = [
     "BIT_GENERATORS",
     "atomic_write_text",
+    "check_writable",
     "from_json",
     "from_plain",
     "load_json",
@@ -52,22 +54,64 @@ def to_plain(obj: Any) -> Any:
     raise ValueError(f"state holds a value of type {type(obj).__name__}, which is not plain data")
 
 
-def from_plain(obj: Any) -> Any:
-    """Inverse of :func:`to_plain`."""
+#: The Python types an array's JSON elements may have, per dtype kind (no coercion: a string,
+#: or a bool in a number array, is corrupt data).
+_ELEMENT_TYPES = {"f": (int, float), "i": (int,), "u": (int,), "b": (bool,)}
+
+
+def _array_from_plain(obj: dict[str, Any], where: str, strict: bool) -> np.ndarray:
+    def bad(what: str) -> ValueError:
+        return ValueError(f"corrupt state at {where or 'the top level'}: {what}")
+
+    extra = set(obj) - {_ARRAY_KEY, "dtype", "shape"}
+    if extra:
+        raise bad(f"an array holds unexpected keys {sorted(extra)}")
+    dtype = obj.get("dtype")
+    if dtype not in _ALLOWED_DTYPES:
+        raise bad(f"array dtype {dtype!r} is not allowed (one of {sorted(_ALLOWED_DTYPES)})")
+    data = obj[_ARRAY_KEY]
+    kind = np.dtype(dtype).kind
+    allowed = _ELEMENT_TYPES[kind]
+    if not isinstance(data, list) or not all(
+            type(v) in allowed or (kind != "b" and isinstance(v, int) and not isinstance(v, bool))
+            for v in data):
+        raise bad(f"array data must be a flat list of {' or '.join(t.__name__ for t in allowed)} "
+                  f"values for dtype {dtype}")
+    if strict and kind == "f" and not all(math.isfinite(v) for v in data):
+        raise bad("array data holds NaN or an infinity (never written: not finite)")
+    try:
+        arr = np.asarray(data, dtype=dtype)
+    except (OverflowError, ValueError, TypeError) as exc:
+        raise bad(f"array data does not fit dtype {dtype} ({exc})") from None
+    shape = obj.get("shape")
+    if not isinstance(shape, list) or not all(type(n) is int and n >= 0 for n in shape):
+        raise bad(f"array shape must be a list of ints >= 0; got {shape!r}")
+    try:
+        return arr.reshape(shape)
+    except ValueError as exc:
+        raise bad(f"array shape does not match data ({exc})") from None
+
+
+def _from_plain(obj: Any, where: str, strict: bool) -> Any:
     if isinstance(obj, dict):
         if _ARRAY_KEY in obj:
-            dtype = obj.get("dtype")
-            if dtype not in _ALLOWED_DTYPES:
-                raise ValueError(f"corrupt state: array dtype {dtype!r} is not allowed")
-            arr = np.asarray(obj[_ARRAY_KEY], dtype=dtype)
-            try:
-                return arr.reshape(obj["shape"])
-            except (KeyError, ValueError, TypeError) as exc:
-                raise ValueError(f"corrupt state: array shape does not match data ({exc})") from None
-        return {k: from_plain(v) for k, v in obj.items()}
+            return _array_from_plain(obj, where, strict)
+        return {k: _from_plain(v, f"{where}.{k}" if where else str(k), strict)
+                for k, v in obj.items()}
     if isinstance(obj, list):
-        return [from_plain(v) for v in obj]
+        return [_from_plain(v, f"{where}[{i}]", strict) for i, v in enumerate(obj)]
+    if strict and isinstance(obj, float) and not math.isfinite(obj):
+        raise ValueError(f"corrupt state at {where or 'the top level'}: {obj!r} is not finite "
+                         "(never written: not a number this library saves)")
     return obj
+
+
+def from_plain(obj: Any, *, strict: bool = False) -> Any:
+    """Inverse of :func:`to_plain`; ValueError naming the field (``a.b[2]``) of a corrupt
+    array: a dtype not allowed, elements of the wrong type (strings, bools in a number array)
+    or beyond the dtype's range, a shape that does not fit. ``strict`` (JSON files, which never
+    hold them) also refuses NaN and infinities anywhere."""
+    return _from_plain(obj, "", strict)
 
 
 def to_json(state: Any) -> str:
@@ -76,11 +120,14 @@ def to_json(state: Any) -> str:
 
 
 def from_json(text: str) -> Any:
-    """Parse a JSON string written by :func:`to_json`; ValueError if it is not valid."""
+    """Parse a JSON string written by :func:`to_json`; ValueError if it is not valid JSON or
+    holds a corrupt array, NaN or an infinity (``to_json`` never writes them), naming the
+    field."""
     try:
-        return from_plain(json.loads(text))
+        data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ValueError(f"corrupt state: not valid JSON ({exc})") from None
+    return from_plain(data, strict=True)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
@@ -102,6 +149,24 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     except BaseException:
         with_suppressed_unlink(tmp)
         raise
+
+
+def check_writable(directory: str | os.PathLike) -> None:
+    """OSError (naming ``directory`` and the reason: read-only file system, permission, full
+    disk) unless a file can be created there; nothing is left behind."""
+    directory = Path(directory)
+    probe = directory / f".write-check.{os.getpid()}.{uuid.uuid4().hex}.tmp"
+    try:
+        fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write into {directory} ({exc.strerror})") from None
+    try:
+        os.write(fd, b"x")
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write into {directory} ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+        with_suppressed_unlink(str(probe))
 
 
 def with_suppressed_unlink(path: str) -> None:

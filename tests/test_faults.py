@@ -11,6 +11,11 @@ from __future__ import annotations
 import copy
 import json
 import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -640,3 +645,426 @@ def test_saved_json_gets_the_umask_permissions_and_leaves_no_temp_file(tmp_path)
     save_json(tmp_path / "a.json", {"x": 2})  # overwrite in place
     assert json.loads((tmp_path / "a.json").read_text()) == {"x": 2}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "log.jsonl"]
+
+
+# ------------------------------------------------------------------------------ run directories
+# (issue 28: one writer, checked checkpoints, kills at any point, disk full, read-only, corrupt
+# files; the kill tests fork `tse train` children from tests/_fork_server.py)
+REPO = Path(__file__).resolve().parents[1]
+TOY = ["train", "--env", "toy", "--student", "toy", "--teacher", "random", "--no-progress"]
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _cli(capsys, *args) -> tuple[int, str]:
+    from teacher_student_env.cli import main
+
+    capsys.readouterr()
+    rc = main([str(a) for a in args])
+    cap = capsys.readouterr()
+    return rc, cap.out + cap.err
+
+
+def _toy_run(tmp_path, capsys, steps: int = 40) -> tuple[Path, list[str]]:
+    out = tmp_path / "r"
+    args = [*TOY, "--eval-every", "10", "--checkpoint-every", "20", "--out", str(out)]
+    rc, text = _cli(capsys, *args, "--steps", steps)
+    assert rc == 0, text
+    return out, args
+
+
+def _strip(records):
+    return [{k: v for k, v in r.items() if k not in ("time", "duration")} for r in records]
+
+
+def _end_state(out: Path) -> tuple:
+    """The logs (without clock times) and the last checkpoint's teacher and student states."""
+    from teacher_student_env.run import latest_checkpoint, read_jsonl
+    from teacher_student_env.run.driver import read_config
+    from teacher_student_env.run.files import read_checkpoint
+
+    state, tstate, sstate, _ = read_checkpoint(latest_checkpoint(out), read_config(out)["run_id"])
+    return (_strip(read_jsonl(out / "episodes.jsonl")), _strip(read_jsonl(out / "evals.jsonl")),
+            state["steps"], state["episodes"], to_json(tstate), to_json(sstate))
+
+
+class ForkServer:
+    """tests/_fork_server.py: forks `tse` children on demand (see its docstring)."""
+
+    def __init__(self) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, str(REPO / "tests" / "_fork_server.py")], stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, text=True, cwd=REPO,
+            env={**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"})
+        assert self.proc.stdout.readline().strip() == "ready"
+
+    def start(self, argv, die_at: int | None = None) -> int:
+        self.proc.stdin.write(json.dumps({"argv": [str(a) for a in argv], "die_at": die_at}) + "\n")
+        self.proc.stdin.flush()
+        return int(self.proc.stdout.readline())
+
+    def wait(self) -> int:
+        return int(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait(timeout=30)
+
+
+@pytest.fixture(scope="module")
+def forks():
+    server = ForkServer()
+    yield server
+    server.close()
+
+
+def _wait_for(cond, what: str, timeout: float = 60.0) -> None:
+    deadline = time.time() + timeout
+    while not cond():
+        assert time.time() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.005)
+
+
+def test_a_second_writer_is_refused_naming_the_holder_and_a_stale_lock_is_taken_over(
+        tmp_path, capsys, forks):
+    # issue 28, item 1: two `tse train --resume` on one directory corrupted its log for good
+    from teacher_student_env.run import latest_checkpoint, read_jsonl
+    from teacher_student_env.run.lock import lock_holder
+
+    out = tmp_path / "r"
+    args = [*TOY, "--eval-every", "1000", "--checkpoint-every", "100", "--out", out]
+    pid = forks.start([*args, "--steps", 10**7])
+    try:
+        _wait_for(lambda: (out / "checkpoints" / "latest.json").exists(), "a first checkpoint")
+        rc, text = _cli(capsys, *args, "--steps", 10**7)  # a fresh run: this is a run already
+        assert rc == 2 and str(out) in text and "Traceback" not in text, text
+        # a second writer (a budget it would reach at once: without the lock, it would finish)
+        done = int(latest_checkpoint(out).name.split("-")[1])
+        rc, text = _cli(capsys, *args, "--steps", done + 5, "--resume")
+        assert rc == 2 and "Traceback" not in text and len(text.strip().splitlines()) == 1, text
+        assert str(out) in text and f"locked by process {pid}" in text, text
+    finally:
+        os.kill(pid, signal.SIGKILL)
+        assert forks.wait() == -signal.SIGKILL
+    assert lock_holder(out / ".lock") == pid  # a stale lock: its holder is dead
+    done = int(latest_checkpoint(out).name.split("-")[1])
+    rc, text = _cli(capsys, *args, "--steps", done + 50, "--resume")
+    assert rc == 0, text
+    episodes = read_jsonl(out / "episodes.jsonl")
+    assert [e["episode"] for e in episodes] == list(range(1, done + 51))  # no line twice
+    assert not (out / ".lock").exists()
+
+
+def _loop_edit(fn):
+    def damage(out: Path, ckpt: Path) -> None:
+        p = ckpt / "loop.json"
+        data = json.loads(p.read_text())
+        fn(data, out)
+        p.write_text(json.dumps(data))
+    return damage
+
+
+def _logs(d):
+    return d["state"]["callbacks"]["logs"]
+
+
+def _line_end(path: Path, n: int) -> int:
+    """The byte offset just after line n of a log."""
+    return sum(len(line) + 1 for line in path.read_bytes().split(b"\n")[:n])
+
+
+def _rename_ckpt(out: Path, ckpt: Path) -> None:
+    new = ckpt.with_name("ckpt-000000000030")
+    ckpt.rename(new)
+    (out / "checkpoints" / "latest.json").write_text(json.dumps(
+        {"checkpoint": new.name, "step": 30, "run_id": json.loads((new / "loop.json").read_text())
+         ["run_id"]}))
+
+
+CKPT_DAMAGE = [
+    # issue 28, item 2: a loop.json without its log offsets truncated the whole log to 0
+    ("no-log-offsets", _loop_edit(lambda d, o: d["state"]["callbacks"].pop("logs")),
+     ["loop.json", "logs"]),
+    ("no-episodes-offset", _loop_edit(lambda d, o: _logs(d).pop("episodes")),
+     ["loop.json", "episodes"]),
+    ("offset-str", _loop_edit(lambda d, o: _logs(d).__setitem__("episodes", "0")),
+     ["loop.json", "episodes"]),
+    ("offset-mid-line", _loop_edit(lambda d, o: _logs(d).__setitem__("episodes",
+                                                                     _logs(d)["episodes"] - 3)),
+     ["episodes.jsonl", "line"]),
+    ("offset-earlier-line", _loop_edit(lambda d, o: _logs(d).__setitem__(
+        "episodes", _line_end(o / "episodes.jsonl", 20))), ["episodes.jsonl", "40"]),
+    ("evals-offset-earlier-line", _loop_edit(lambda d, o: _logs(d).__setitem__(
+        "evals", _line_end(o / "evals.jsonl", 2))), ["evals.jsonl"]),
+    # item 4: counters cross-checked against the header, the directory name and the logs
+    ("negative-offset", _loop_edit(lambda d, o: _logs(d).__setitem__("episodes", -5)),
+     ["loop.json", "episodes", "-5"]),
+    ("steps-1e12", _loop_edit(lambda d, o: d["state"].__setitem__("steps", 10**12)),
+     ["loop.json", "steps"]),
+    ("episodes-off-by-one", _loop_edit(lambda d, o: d["state"].__setitem__("episodes", 39)),
+     ["episodes"]),
+    ("header-step", _loop_edit(lambda d, o: d.__setitem__("step", 30)), ["loop.json", "step"]),
+    ("no-steps", _loop_edit(lambda d, o: d["state"].pop("steps")), ["loop.json", "steps"]),
+    ("no-checkpointer-state", _loop_edit(lambda d, o: d["state"]["callbacks"].pop("checkpoints")),
+     ["loop.json", "checkpoints"]),
+    ("next-eval-str", _loop_edit(lambda d, o: d["state"]["callbacks"]["evaluation"].__setitem__(
+        "next_eval", "x")), ["loop.json", "next_eval"]),
+    ("directory-name", _rename_ckpt, ["ckpt-000000000030", "40"]),
+    # item 5: a refused resume rewrote config.json (total_steps 4000)
+    ("teacher-garbage", lambda o, c: (c / "teacher.json").write_text("{nope"), ["teacher.json"]),
+]
+
+
+@pytest.mark.parametrize("damage", CKPT_DAMAGE, ids=[d[0] for d in CKPT_DAMAGE])
+def test_a_resume_from_a_damaged_checkpoint_is_refused_and_writes_nothing(tmp_path, capsys, damage):
+    from teacher_student_env.run import latest_checkpoint
+
+    _, fn, words = damage
+    out, args = _toy_run(tmp_path, capsys)
+    fn(out, latest_checkpoint(out))
+    before = _files(out)
+    rc, text = _cli(capsys, *args, "--steps", 4000, "--resume")
+    assert rc == 2 and "Traceback" not in text and len(text.strip().splitlines()) == 1, text
+    for w in words:
+        assert w in text, (w, text)
+    assert _files(out) == before  # config.json and the logs byte-identical, nothing added
+
+
+def test_a_kill_at_any_file_operation_leaves_a_usable_run_directory(tmp_path, capsys, forks):
+    # issue 28, item 3 (a kill between test_set.json and config.json left a directory that
+    # neither --resume nor a fresh run accepted) and item 9 (an interrupted pruning left a
+    # half-deleted checkpoint directory for ever): a child dies at its k-th file operation,
+    # for every k of a whole run, then --resume must finish it as an uninterrupted run
+    args = [*TOY, "--eval-every", "10", "--checkpoint-every", "10", "--steps", "30"]
+    rc, text = _cli(capsys, *args, "--out", tmp_path / "clean")
+    assert rc == 0, text
+    clean = _end_state(tmp_path / "clean")
+    k = 0
+    while True:
+        k += 1
+        out = tmp_path / f"k{k}"
+        forks.start([*args, "--out", out], die_at=k)
+        code = forks.wait()
+        if code == 0:
+            break
+        assert code == 17, (k, code)
+        rc, text = _cli(capsys, *args, "--out", out, "--resume")
+        assert rc == 0, (k, text)
+        assert _end_state(out) == clean, k
+        root = out / "checkpoints"
+        left = sorted(p.name for p in root.iterdir())
+        assert left == ["ckpt-000000000020", "ckpt-000000000030", "latest.json"], (k, left)
+        for ckpt in root.glob("ckpt-*"):
+            assert {"loop.json", "teacher.json", "student.json"} <= {p.name for p in ckpt.iterdir()}
+        assert sorted(p.name for p in out.iterdir()) == [
+            "checkpoints", "config.json", "episodes.jsonl", "evals.jsonl", "test_set.json"], k
+    assert k > 20  # the run's file operations were all visited
+
+
+def test_tse_train_killed_at_random_times_resumes_to_the_uninterrupted_run(tmp_path, capsys, forks):
+    # standing check: SIGKILL / SIGTERM / SIGINT at random moments, then --resume
+    args = [*TOY, "--eval-every", "500", "--checkpoint-every", "100", "--steps", "3000"]
+    rc, text = _cli(capsys, *args, "--out", tmp_path / "clean")
+    assert rc == 0, text
+    out = tmp_path / "killed"
+    rng = np.random.default_rng(28)
+    sigs = (signal.SIGKILL, signal.SIGTERM, signal.SIGINT)
+    codes = []
+    for i in range(12):
+        pid = forks.start([*args, "--out", out, "--resume"])
+        time.sleep(float(rng.uniform(0.05, 0.5)))
+        sig = sigs[i % 3]
+        try:
+            os.kill(pid, sig)
+        except ProcessLookupError:
+            pass
+        codes.append(forks.wait())
+        if codes[-1] == 0:
+            break
+    assert sum(c != 0 for c in codes) >= 3, codes  # killed several times before it finished
+    rc, text = _cli(capsys, *args, "--out", out, "--resume")
+    assert rc == 0, text
+    assert _end_state(out) == _end_state(tmp_path / "clean"), codes
+
+
+def test_disk_full_during_a_checkpoint_is_one_line_and_leaves_no_temporary_files(
+        tmp_path, capsys, monkeypatch):
+    # issue 28, item 14: OSError(ENOSPC) was a traceback and left .ckpt-*.tmp behind
+    import errno
+
+    args = [*TOY, "--eval-every", "10", "--checkpoint-every", "10", "--steps", "40"]
+    real_fsync = os.fsync
+    calls = {"n": 0}
+
+    def fsync(fd):
+        if "/checkpoints/." in os.readlink(f"/proc/self/fd/{fd}"):
+            calls["n"] += 1
+            if calls["n"] > 4:  # the second checkpoint
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    out = tmp_path / "r"
+    rc, text = _cli(capsys, *args, "--out", out)
+    assert rc == 1 and "Traceback" not in text and len(text.strip().splitlines()) == 1, text
+    assert "No space left on device" in text and "tse train" in text
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [
+        "ckpt-000000000010", "latest.json"]
+    monkeypatch.setattr(os, "fsync", real_fsync)
+    rc, text = _cli(capsys, *args, "--out", out, "--resume")
+    assert rc == 0, text
+    rc, text = _cli(capsys, *args, "--out", tmp_path / "clean")
+    assert _end_state(out) == _end_state(tmp_path / "clean")
+
+
+def _read_only(monkeypatch, root: Path) -> None:
+    """Writes under ``root`` fail as on a read-only file system (the tests run as root, for
+    whom chmod does not stop writes)."""
+    import errno
+
+    real_open, real_mkdir = os.open, os.mkdir
+
+    def guarded(path, *args, **kwargs):
+        if str(path).startswith(str(root)):
+            raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(path))
+
+    def fake_open(path, flags, *args, **kwargs):
+        if flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT):
+            guarded(path)
+        return real_open(path, flags, *args, **kwargs)
+
+    def fake_mkdir(path, *args, **kwargs):
+        guarded(path)
+        return real_mkdir(path, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", fake_open)
+    monkeypatch.setattr(os, "mkdir", fake_mkdir)
+
+
+def test_a_read_only_run_directory_is_one_line_and_evaluate_checks_before_it_evaluates(
+        tmp_path, capsys, monkeypatch):
+    # issue 28, item 14: `tse evaluate` ran the whole evaluation, then failed to write its file
+    from teacher_student_env import evaluation
+
+    out, args = _toy_run(tmp_path, capsys)
+    before = _files(out)
+    calls = []
+    real = evaluation.evaluate
+    monkeypatch.setattr(evaluation, "evaluate", lambda *a, **k: calls.append(1) or real(*a, **k))
+    _read_only(monkeypatch, out)
+    rc, text = _cli(capsys, "evaluate", out)
+    assert rc == 1 and "Traceback" not in text and len(text.strip().splitlines()) == 1, text
+    assert str(out) in text and "Read-only file system" in text
+    assert calls == []  # refused before evaluating
+    rc, text = _cli(capsys, *args, "--steps", 60, "--resume")
+    assert rc == 1 and "Traceback" not in text and "Read-only file system" in text, text
+    assert _files(out) == before
+
+
+def test_a_dangling_symlink_as_out_is_refused_in_one_line(tmp_path, capsys):
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / "nowhere" / "run")
+    rc, text = _cli(capsys, *TOY, "--steps", 20, "--out", link)
+    assert rc == 2 and "Traceback" not in text and len(text.strip().splitlines()) == 1, text
+    assert "link" in text and "symbolic link" in text
+    assert not (tmp_path / "nowhere").exists()
+
+
+CONFIG_DAMAGE = [
+    # issue 28, item 15: KeyError, AttributeError and OverflowError tracebacks
+    ("no-checkpoint_every", lambda d: d.pop("checkpoint_every"), "checkpoint_every"),
+    ("no-teacher", lambda d: d.pop("teacher"), "teacher"),
+    ("no-run_id", lambda d: d.pop("run_id"), "run_id"),
+    ("teacher-str", lambda d: d.__setitem__("teacher", "x"), "teacher"),
+    ("student-no-class", lambda d: d.__setitem__("student", {}), "student"),
+    ("every-inf", lambda d: d.__setitem__("checkpoint_every", float("inf")), "checkpoint_every"),
+    ("every-str", lambda d: d.__setitem__("checkpoint_every", "20"), "checkpoint_every"),
+    ("threshold-str", lambda d: d.__setitem__("threshold", "abc"), "threshold"),
+    ("no-spec", lambda d: d.pop("spec"), "spec"),
+    ("spec-total-str", lambda d: d["spec"].__setitem__("total_steps", "abc"), "total_steps"),
+]
+
+
+@pytest.mark.parametrize("damage", CONFIG_DAMAGE, ids=[d[0] for d in CONFIG_DAMAGE])
+def test_a_corrupt_config_json_names_the_file_and_the_field_everywhere(tmp_path, capsys, damage):
+    from teacher_student_env.run import load_run
+
+    _, fn, field = damage
+    out, args = _toy_run(tmp_path, capsys)
+    data = json.loads((out / "config.json").read_text())
+    fn(data)
+    (out / "config.json").write_text(json.dumps(data))
+    before = _files(out)
+    for cmd in ([*args, "--steps", 60, "--resume"], ["evaluate", out]):
+        rc, text = _cli(capsys, *cmd)
+        assert rc == 2 and "Traceback" not in text and len(text.strip().splitlines()) == 1, text
+        assert "config.json" in text and field in text, (cmd, text)
+    with pytest.raises(ValueError, match=f"config.json.*{field}"):
+        load_run(out)
+    assert _files(out) == before
+
+
+@pytest.mark.parametrize("bad, words", [
+    ({"__ndarray__": [1000], "dtype": "int8", "shape": [1]}, ["int8", "bad"]),
+    ({"__ndarray__": ["1.5"], "dtype": "float64", "shape": [1]}, ["float64", "bad"]),
+    ({"__ndarray__": [True], "dtype": "int64", "shape": [1]}, ["int64", "bad"]),
+    ({"__ndarray__": [1.0], "dtype": "float64", "shape": [1], "x": float("inf")}, ["bad"]),
+    ({"y": float("nan")}, ["bad.y", "finite"]),
+])
+def test_a_corrupt_array_in_a_teacher_file_names_the_file_and_the_field(
+        tmp_path, capsys, bad, words):
+    # issue 28, item 15: an int8 overflow raised OverflowError with no file name
+    from teacher_student_env.run import latest_checkpoint
+
+    out, _ = _toy_run(tmp_path, capsys)
+    path = latest_checkpoint(out) / "teacher.json"
+    data = json.loads(path.read_text())
+    data["state"]["bad"] = bad
+    path.write_text(json.dumps(data))
+    rc, text = _cli(capsys, "evaluate", out)
+    assert rc == 2 and "Traceback" not in text, text
+    for w in ["teacher.json", *words]:
+        assert w in text, (w, text)
+
+
+def test_a_config_toml_with_a_string_budget_names_the_field(tmp_path, capsys):
+    # issue 28, item 16: "invalid literal for int()" without the field
+    toml = tmp_path / "run.toml"
+    toml.write_text('env = "toy"\nteacher = "random"\nstudent = "toy"\ntotal_steps = "abc"\n')
+    rc, text = _cli(capsys, "train", "--config", toml, "--out", tmp_path / "r", "--no-progress")
+    assert rc == 2 and "total_steps" in text and "Traceback" not in text, text
+    assert not (tmp_path / "r").exists()
+
+
+def test_load_run_and_evaluate_while_training_prunes_read_the_newer_checkpoint(
+        tmp_path, capsys, monkeypatch):
+    # issue 28, item 17: a just-pruned checkpoint was "not readable JSON (No such file)"
+    import teacher_student_env.run.load as load_module
+    from teacher_student_env.run import load_run, train
+
+    out, _ = _toy_run(tmp_path, capsys)
+
+    def train_on(total: int) -> None:  # another process's training goes on and prunes
+        train(load_run(out).spec.replace(total_steps=total), out, resume=True, progress=False)
+
+    loaded = load_run(out)
+    assert loaded.checkpoint.name == "ckpt-000000000040"
+    train_on(100)
+    assert not (out / "checkpoints" / "ckpt-000000000040").exists()
+    loaded.student  # noqa: B018 (loads the objects)
+    assert loaded.checkpoint.name == "ckpt-000000000100"
+    real_build = load_module.build_run
+    done = []
+
+    def build_then_prune(spec):
+        if not done:
+            done.append(1)
+            train_on(160)
+        return real_build(spec)
+
+    monkeypatch.setattr(load_module, "build_run", build_then_prune)
+    rc, text = _cli(capsys, "evaluate", out, "--json")
+    assert rc == 0, text
+    assert json.loads(text.strip().splitlines()[-1])["checkpoint"] == "ckpt-000000000160"

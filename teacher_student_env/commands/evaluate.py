@@ -21,9 +21,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from teacher_student_env.evaluation import evaluate
     from teacher_student_env.run import build_run, load_run, parse_test_set
-    from teacher_student_env.serialization import save_json
+    from teacher_student_env.serialization import check_writable, save_json
 
     loaded = load_run(args.run_dir)
+    check_writable(Path(args.run_dir))  # before a long evaluation, not after it
     spec = loaded.spec
     if args.device is not None:
         spec = spec.replace(device=args.device)
@@ -41,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"{args.run_dir} has no test set: give --test-set")
     threshold = args.threshold if args.threshold is not None else loaded.config["threshold"]
     ev = evaluate(student, test_set, threshold=threshold)
-    ckpt = loaded.checkpoint
+    ckpt = loaded.checkpoint  # the one loaded (a newer one if training pruned the first)
     step = int(ckpt.name.split("-")[-1])
     record = {"step": step, "checkpoint": ckpt.name, "n_tasks": len(test_set), **ev.to_dict()}
     save_json(Path(args.run_dir) / f"evaluation-{ckpt.name}.json", record)

@@ -160,8 +160,10 @@ def spec_from_args(args: argparse.Namespace):
     fields = _layer(fields, flags)
     if "total_steps" not in fields:
         raise ValueError("--steps is required (or total_steps in the --config file)")
-    if fields.get("eval_every") is None and not resuming:
-        fields["eval_every"] = max(1, int(fields["total_steps"]) // 20)
+    total = fields["total_steps"]
+    if fields.get("eval_every") is None and not resuming and type(total) is int:
+        # (any other total_steps is refused by RunSpec, naming the field)
+        fields["eval_every"] = max(1, total // 20)
     if args.test_seed is not None:
         ts = parse_test_set(fields.get("test_set", "uniform:50"), fields.get("env"))
         if ts is None or ts["kind"] != "uniform":

@@ -5,7 +5,7 @@ Layout of ``DIR`` (written by ``tse bench``, read by ``tse plot``)::
     DIR/experiment.json                 the experiment as run: name, scale, seeds, teachers
     DIR/runs/<config>/<teacher>/seed_<k>/
         spec.json                       the BenchRun (plain data, with its fingerprint)
-        .lock                           fcntl lock file: held while a process executes the run
+        .lock                           lock file (pid of its holder) while a process executes the run
         attempts.jsonl                  one line per start of the run (pid, time, resumed from)
         train/                          student runs: run.train's directory (logs, checkpoints)
         result.json                     the final result, written last and atomically
@@ -20,15 +20,15 @@ evaluation, same length), ``final`` (= ``y[-1]``), ``episodes``, ``env_steps``,
 (``{"tasks", "returns", "threshold"}``) and ``wall_s``. A result whose checksum, fingerprint
 or shape is wrong is *corrupt*: it is never read as data, and the run is redone.
 
-Locks are ``fcntl.flock(LOCK_EX | LOCK_NB)`` on ``.lock``: a second process (another
-``tse bench`` on the same directory) that finds the lock held skips the run; the kernel
-releases the lock when its holder dies, even by SIGKILL.
+Locks are :func:`teacher_student_env.run.lock.hold_lock` on ``.lock`` (the same lock
+``run.train`` takes on its run directory): a second process (another ``tse bench`` on the same
+directory) that finds the lock held skips the run; the kernel releases the lock when its
+holder dies, even by SIGKILL.
 """
 
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import hashlib
 import itertools
 import json
@@ -39,6 +39,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from ..run.lock import RunLocked, hold_lock
 from ..serialization import atomic_write_text
 from .spec import BenchRun, canonical_json
 
@@ -54,10 +55,6 @@ __all__ = [
 ]
 
 RESULT_FORMAT = 1
-
-
-class RunLocked(RuntimeError):
-    """Another process holds this run's lock."""
 
 
 class CorruptResult(ValueError):
@@ -276,20 +273,8 @@ class RunDir:
     def lock(self) -> Iterator[None]:
         """Hold this run's lock for the ``with`` block; RunLocked at once if it is held."""
         self.path.mkdir(parents=True, exist_ok=True)
-        fd = os.open(self.path / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                raise RunLocked(f"run {self.spec.run_id} is locked by another process") from None
-            try:
-                os.ftruncate(fd, 0)
-                os.write(fd, f"{os.getpid()}\n".encode())
-                yield
-            finally:
-                fcntl.flock(fd, fcntl.LOCK_UN)
-        finally:
-            os.close(fd)
+        with hold_lock(self.path / ".lock", f"run {self.spec.run_id}"):
+            yield
 
     def is_locked(self) -> bool:
         """Whether some process holds the lock now (probes without keeping it)."""

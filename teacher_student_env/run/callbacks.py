@@ -40,7 +40,7 @@ from ..checks import check_float, check_int
 from ..evaluation import evaluate
 from ..serialization import atomic_write_text, to_plain
 from .context import EpisodeRecord, RunContext
-from .files import JsonlLog, write_checkpoint
+from .files import JsonlLog, check_log_offset, write_checkpoint
 
 __all__ = [
     "Callback",
@@ -109,7 +109,40 @@ class JsonlLogger(Callback):
         self._logs: dict[str, JsonlLog] = {}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self._offsets = {k: int(state[k]) for k in ("episodes", "evals")}
+        if not isinstance(state, dict):
+            raise TypeError(f"the logs' state must be an object; got {type(state).__name__}")
+        offsets = {}
+        for key in ("episodes", "evals"):
+            if key not in state:
+                raise ValueError(f"{key} (the byte offset of {key}.jsonl) is missing")
+            offsets[key] = check_int(key, state[key], 0)
+        self._offsets = offsets
+
+    def check_logs(self, out_dir: Path, steps: int, episodes: int,
+                   evaluation: Evaluation | None) -> None:
+        """Check, before anything is written, that the logs can be cut back to the restored
+        offsets: each offset ends a line of a log at least that long; ``episodes.jsonl`` then
+        holds exactly ``episodes`` lines, the last at that episode and step; ``evals.jsonl``
+        ends with the evaluation the checkpoint recorded (empty without one). ValueError
+        naming the log otherwise."""
+        path = out_dir / "episodes.jsonl"
+        last = check_log_offset(path, self._offsets["episodes"], lines=episodes)
+        if last is not None and (last.get("episode"), last.get("step")) != (episodes, steps):
+            raise ValueError(
+                f"{path}: the last line before the checkpoint's offset is episode "
+                f"{last.get('episode')!r} at step {last.get('step')!r}, but the checkpoint is at "
+                f"episode {episodes}, step {steps}: the checkpoint does not match this log")
+        path = out_dir / "evals.jsonl"
+        last = check_log_offset(path, self._offsets["evals"])
+        recorded = None if evaluation is None else evaluation.last
+        found = None if last is None else (last.get("step"), last.get("episode"))
+        wanted = None if recorded is None else (recorded.get("step"), recorded.get("episode"))
+        if found != wanted:
+            raise ValueError(
+                f"{path}: the last evaluation before the checkpoint's offset is "
+                f"{'none' if found is None else f'at step {found[0]!r}'}, but the checkpoint "
+                f"recorded {'none' if wanted is None else f'one at step {wanted[0]!r}'}: the "
+                "checkpoint does not match this log")
 
     def on_run_start(self, ctx: RunContext) -> None:
         for key, offset in self._offsets.items():
@@ -160,8 +193,15 @@ class Evaluation(Callback):
         return {"next_eval": self.next_eval, "last": self.last}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.next_eval = int(state["next_eval"])
-        self.last = to_plain(state["last"]) if state["last"] is not None else None
+        if not isinstance(state, dict) or "next_eval" not in state or "last" not in state:
+            raise ValueError("the evaluation state needs next_eval and last")
+        next_eval = check_int("next_eval", state["next_eval"], 0)
+        last = state["last"]
+        if last is not None and (not isinstance(last, dict) or type(last.get("step")) is not int):
+            raise ValueError(f"last (the last evaluation) must be null or a record with an int "
+                             f"step; got {last!r:.80}")
+        self.next_eval = next_eval
+        self.last = to_plain(last) if last is not None else None
 
     def evaluate_now(self, ctx: RunContext) -> dict[str, Any]:
         ctx.emit("on_evaluation_start", len(ctx.test_set))
@@ -216,7 +256,9 @@ class Checkpointer(Callback):
         return {"next_ckpt": self.next_ckpt}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.next_ckpt = int(state["next_ckpt"])
+        if not isinstance(state, dict) or "next_ckpt" not in state:
+            raise ValueError("the checkpointer's state needs next_ckpt")
+        self.next_ckpt = check_int("next_ckpt", state["next_ckpt"], 1)
 
     def on_episode_end(self, ctx: RunContext, episode: EpisodeRecord) -> None:
         due = ctx.steps >= self.next_ckpt

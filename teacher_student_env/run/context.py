@@ -112,6 +112,8 @@ class RunContext:
         return out
 
     def restore(self, loop_state: dict[str, Any]) -> None:
+        """Counters and callback states from a checkpoint's loop state; a callback whose
+        state does not load gives a ValueError naming it (``callbacks.<name>: ...``)."""
         self.steps = int(loop_state["steps"])
         self.episodes = int(loop_state["episodes"])
         # older checkpoints lack the count: assume training happened (no false warning)
@@ -121,7 +123,11 @@ class RunContext:
         states = loop_state.get("callbacks", {})
         for cb in self.callbacks:
             if cb.name in states:
-                cb.load_state_dict(states[cb.name])
+                try:
+                    cb.load_state_dict(states[cb.name])
+                except (KeyError, IndexError, TypeError, ValueError, OverflowError) as exc:
+                    what = f"the field {exc} is missing" if isinstance(exc, KeyError) else str(exc)
+                    raise ValueError(f"state.callbacks.{cb.name}: {what}") from None
 
     def play_episode(self) -> EpisodeRecord:
         """One turn of the loop: the teacher picks, the student plays, the teacher learns."""

@@ -27,6 +27,7 @@ atomic rename of ``latest.json``.
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import uuid
@@ -207,21 +208,47 @@ def iter_records(path: str | os.PathLike) -> Iterator[dict[str, Any]]:
 
 # ---------------------------------------------------------------------- checkpoints
 def latest_checkpoint(out_dir: str | os.PathLike) -> Path | None:
-    """The directory of the run's last complete checkpoint (None when there is none)."""
+    """The directory of the run's last complete checkpoint (None when there is none).
+
+    ValueError naming ``checkpoints/latest.json`` when it is corrupt: not an object, a
+    ``checkpoint`` that is not a ``ckpt-<step>`` name of that directory, a ``step`` other than
+    the name's, or a checkpoint that does not exist. Read while another process checkpoints
+    and prunes, a pointer whose checkpoint was just pruned is read again (the newer one)."""
     out_dir = Path(out_dir)
     pointer = out_dir / "checkpoints" / "latest.json"
-    if not pointer.exists():
-        return None
+    for attempt in range(5):
+        if not pointer.exists():
+            return None
+        try:
+            data = load_json(pointer)
+        except FileNotFoundError:
+            continue
+        except (OSError, ValueError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{pointer}: not a checkpoint pointer ({exc})") from None
+        if not isinstance(data, dict) or "checkpoint" not in data:
+            raise ValueError(f"{pointer}: not a checkpoint pointer (no 'checkpoint' field)")
+        name = data["checkpoint"]
+        if not isinstance(name, str) or Path(name).name != name or checkpoint_step(Path(name)) is None:
+            raise ValueError(f"{pointer}: corrupt checkpoint pointer: 'checkpoint' must be a "
+                             f"ckpt-<step> name in {pointer.parent}; got {name!r}")
+        step = data.get("step", checkpoint_step(Path(name)))
+        if type(step) is not int or step != checkpoint_step(Path(name)):
+            raise ValueError(f"{pointer}: corrupt checkpoint pointer: 'step' is {step!r} but it "
+                             f"names {name}")
+        ckpt = out_dir / "checkpoints" / name
+        if ckpt.is_dir():
+            return ckpt
+        if attempt == 4 or not _pointer_moved(pointer, name):
+            raise ValueError(f"{pointer} names {name}, which does not exist")
+    return None
+
+
+def _pointer_moved(pointer: Path, name: str) -> bool:
     try:
         data = load_json(pointer)
-    except (OSError, ValueError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{pointer}: not a checkpoint pointer ({exc})") from None
-    if not isinstance(data, dict) or "checkpoint" not in data:
-        raise ValueError(f"{pointer}: not a checkpoint pointer")
-    ckpt = out_dir / "checkpoints" / str(data["checkpoint"])
-    if not ckpt.is_dir():
-        raise ValueError(f"{pointer} names {ckpt.name}, which does not exist")
-    return ckpt
+    except (OSError, ValueError, UnicodeDecodeError):
+        return True
+    return not isinstance(data, dict) or data.get("checkpoint") != name
 
 
 def checkpoint_step(path: Path) -> int | None:
@@ -229,10 +256,8 @@ def checkpoint_step(path: Path) -> int | None:
     name = path.name
     if not name.startswith(CKPT_PREFIX):
         return None
-    try:
-        return int(name[len(CKPT_PREFIX):])
-    except ValueError:
-        return None
+    digits = name[len(CKPT_PREFIX):]
+    return int(digits) if digits.isdigit() and digits.isascii() else None
 
 
 def _accepts(fn: Any, name: str) -> bool:
@@ -252,48 +277,100 @@ def _owner(ckpt: Path) -> str | None:
     return data.get("run_id") if isinstance(data, dict) else None
 
 
+def remove_tree(path: Path) -> None:
+    """Delete a directory so that no kill leaves it half-deleted under its name: it is
+    renamed to a hidden ``.<name>.<hex>.deleting`` first (atomic), then deleted; a kill
+    during the deletion leaves only that hidden name, which :func:`clean_leftovers` removes."""
+    trash = path.parent / f".{path.name}.{uuid.uuid4().hex[:8]}.deleting"
+    os.rename(path, trash)
+    shutil.rmtree(trash, ignore_errors=True)
+
+
+#: Leftovers of an interrupted writer: temporary checkpoints, half-deleted ones and the
+#: temporary files of atomic writes of the files ``train`` owns (never anything else).
+_LEFTOVERS = {
+    ".": [".config.json.*.tmp", ".test_set.json.*.tmp", ".progress.json.*.tmp"],
+    "checkpoints": [f".{CKPT_PREFIX}*.tmp", f".{CKPT_PREFIX}*.deleting", ".latest.json.*.tmp"],
+}
+
+
+def leftovers(out: Path) -> list[Path]:
+    """What an interrupted writer left in the run directory ``out`` (see :func:`clean_leftovers`)."""
+    found = []
+    for sub, patterns in _LEFTOVERS.items():
+        root = out / sub
+        if root.is_dir():
+            for pattern in patterns:
+                found.extend(root.glob(pattern))
+    return sorted(found)
+
+
+def clean_leftovers(out: Path) -> None:
+    """Remove what an interrupted writer (a kill, a full disk) left behind: temporary and
+    half-deleted checkpoint directories, temporary files of atomic writes. Called by the
+    holder of the run directory's lock only (so no other writer's temporary file goes)."""
+    for path in leftovers(out):
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+
+
 def write_checkpoint(
     out: Path, run_id: str, teacher: Any, student: Any, loop_state: dict[str, Any], *,
     save_buffer: bool = True, keep: int = 2,
 ) -> Path:
     """Write ``checkpoints/ckpt-<steps>/`` (teacher, student, ``loop_state``), make it current,
     and delete this run's older checkpoints beyond the last ``keep``. Checkpoints of another
-    run id, and anything else in ``checkpoints/``, are never deleted."""
+    run id, and anything else in ``checkpoints/``, are never deleted. A failure (a full disk:
+    OSError) removes the temporary directory and leaves the previous checkpoint current."""
     root = out / "checkpoints"
     root.mkdir(exist_ok=True)
     name = f"{CKPT_PREFIX}{loop_state['steps']:012d}"
     tmp = root / f".{name}.{uuid.uuid4().hex[:8]}.tmp"
     tmp.mkdir()
-    head = {"format": CKPT_FORMAT, "run_id": run_id, "step": loop_state["steps"]}
-    # large arrays (a neural teacher's weights) go to teacher.npz beside it
-    save_state(tmp / "teacher.json", {**head, "kind": "teacher", "state": teacher.state_dict()})
-    if _accepts(student.state_dict, "include_buffer"):
-        sstate = student.state_dict(include_buffer=save_buffer)
-    else:
-        sstate = student.state_dict()
-    student_file = save_student_state(tmp / "student", {**head, "kind": "student", "state": sstate})
-    save_json(tmp / "loop.json", {**head, "kind": "loop", "student_file": student_file.name,
-                                   "state": loop_state})
-    final = root / name
-    if final.exists():
-        if _owner(final) != run_id:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise ValueError(f"{final} exists and was not written by this run; refusing to replace it")
-        shutil.rmtree(final)
-    os.replace(tmp, final)
+    try:
+        head = {"format": CKPT_FORMAT, "run_id": run_id, "step": loop_state["steps"]}
+        # large arrays (a neural teacher's weights) go to teacher.npz beside it
+        save_state(tmp / "teacher.json", {**head, "kind": "teacher", "state": teacher.state_dict()})
+        if _accepts(student.state_dict, "include_buffer"):
+            sstate = student.state_dict(include_buffer=save_buffer)
+        else:
+            sstate = student.state_dict()
+        student_file = save_student_state(tmp / "student", {**head, "kind": "student",
+                                                            "state": sstate})
+        save_json(tmp / "loop.json", {**head, "kind": "loop", "student_file": student_file.name,
+                                       "state": loop_state})
+        final = root / name
+        if final.exists():
+            if _owner(final) != run_id:
+                raise ValueError(f"{final} exists and was not written by this run; refusing to "
+                                 "replace it")
+            remove_tree(final)
+        os.replace(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     atomic_write_text(root / "latest.json", json.dumps({"checkpoint": name, "step": loop_state["steps"],
                                                         "run_id": run_id}))
+    prune_checkpoints(out, run_id, keep)
+    for stale in leftovers(out):
+        if stale.parent == root and stale.suffix in (".tmp", ".deleting") and stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
+    return final
+
+
+def prune_checkpoints(out: Path, run_id: str, keep: int) -> None:
+    """Delete this run's checkpoints but the last ``keep`` (each renamed, then deleted:
+    :func:`remove_tree`); other runs' checkpoints and other files are never touched."""
+    root = out / "checkpoints"
     ours = sorted(
         (p for p in root.iterdir() if p.is_dir() and checkpoint_step(p) is not None
          and _owner(p) == run_id),
         key=checkpoint_step,
     )
     for old in ours[:-keep]:
-        if old != final:
-            shutil.rmtree(old, ignore_errors=True)
-    for stale in root.glob(f".{CKPT_PREFIX}*.tmp"):
-        shutil.rmtree(stale, ignore_errors=True)
-    return final
+        remove_tree(old)
 
 
 def _check_head(data: Any, path: Path, kind: str, run_id: str) -> dict[str, Any]:
@@ -324,32 +401,155 @@ def read_teacher_file(path: Path) -> Any:
                          f"run ({exc})") from None
 
 
+def _corrupt(path: Path, what: str) -> ValueError:
+    return ValueError(f"{path}: corrupt checkpoint: {what}")
+
+
+def _count(path: Path, state: dict[str, Any], key: str, hi: int | None = None) -> int:
+    if key not in state:
+        raise _corrupt(path, f"state.{key} is missing")
+    value = state[key]
+    if type(value) is not int or value < 0 or (hi is not None and value > hi):
+        bound = "" if hi is None else f" and <= {hi}"
+        raise _corrupt(path, f"state.{key} must be an int >= 0{bound}; got {value!r}")
+    return value
+
+
+def check_loop_state(path: Path, loop: dict[str, Any], ckpt: Path) -> dict[str, Any]:
+    """The loop state of a ``loop.json`` (``path``) of checkpoint directory ``ckpt``, its
+    counters cross-checked: the header's ``step``, the directory name's step and
+    ``state.steps`` agree; ``state.episodes <= state.steps`` (every episode counts a step);
+    ``training_episodes <= episodes``; ``elapsed`` finite and >= 0; ``callbacks`` an object.
+    ValueError naming the file and the field otherwise."""
+    step = loop.get("step")
+    if type(step) is not int or step < 0:
+        raise _corrupt(path, f"the header's step must be an int >= 0; got {step!r}")
+    if checkpoint_step(ckpt) != step:
+        raise _corrupt(path, f"the header's step is {step} but the directory is {ckpt.name}")
+    state = loop.get("state")
+    if not isinstance(state, dict):
+        raise _corrupt(path, "no loop state (state)")
+    steps = _count(path, state, "steps")
+    if steps != step:
+        raise _corrupt(path, f"state.steps is {steps} but the checkpoint is of step {step} "
+                             f"(its header and directory {ckpt.name})")
+    episodes = _count(path, state, "episodes", hi=steps)
+    if "training_episodes" in state:
+        _count(path, state, "training_episodes", hi=episodes)
+    elapsed = state.get("elapsed", 0.0)
+    if isinstance(elapsed, bool) or not isinstance(elapsed, (int, float)) or not (
+            math.isfinite(elapsed) and elapsed >= 0):
+        raise _corrupt(path, f"state.elapsed must be a number of seconds >= 0; got {elapsed!r}")
+    if not isinstance(state.get("callbacks"), dict):
+        raise _corrupt(path, "state.callbacks (the callbacks' states) is missing or not an object")
+    return state
+
+
 def read_checkpoint(ckpt: Path, run_id: str) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any], Path]:
     """``(loop_state, teacher_state, student_state, student_file)`` of a checkpoint of
-    ``run_id``; ValueError naming the file when one is missing, corrupt or of another run."""
-    loop = _check_head(_load_json_file(ckpt / "loop.json"), ckpt / "loop.json", "loop", run_id)
+    ``run_id``; ValueError naming the file (and the field) when one is missing, corrupt, of
+    another run, or its counters disagree (see :func:`check_loop_state`)."""
+    loop_path = ckpt / "loop.json"
+    loop = _check_head(_load_json_file(loop_path), loop_path, "loop", run_id)
+    state = check_loop_state(loop_path, loop, ckpt)
+    sname = loop.get("student_file", "student.pt")
+    if sname not in ("student.pt", "student.json"):
+        raise _corrupt(loop_path, f"student_file must be 'student.pt' or 'student.json'; got {sname!r}")
     tdata = _check_head(read_teacher_file(ckpt / "teacher.json"), ckpt / "teacher.json", "teacher",
                         run_id)
-    spath = ckpt / str(loop.get("student_file", "student.pt"))
+    spath = ckpt / sname
     sdata = _check_head(load_student_state(spath), spath, "student", run_id)
-    for name, data in (("teacher", tdata), ("student", sdata)):
+    for name, data, path in (("teacher", tdata, ckpt / "teacher.json"), ("student", sdata, spath)):
         if data.get("step") != loop.get("step"):
-            raise ValueError(f"{ckpt}: the {name} file is from step {data.get('step')}, not {loop.get('step')}")
-    state = loop.get("state")
-    if not isinstance(state, dict) or not isinstance(state.get("steps"), int):
-        raise ValueError(f"{ckpt / 'loop.json'}: no loop state")  # noqa: TRY004 (a bad file)
+            raise _corrupt(path, f"the {name} file is from step {data.get('step')}, not "
+                                 f"{loop.get('step')} (loop.json)")
+        if "state" not in data:
+            raise _corrupt(path, f"no {name} state (state)")
     return state, tdata["state"], sdata["state"], spath
+
+
+#: What a load_state_dict raises for a state of the wrong shape (missing keys included).
+STATE_ERRORS = (KeyError, IndexError, TypeError, ValueError, OverflowError)
+
+
+def _state_error(path: Path, exc: BaseException) -> ValueError:
+    if isinstance(exc, KeyError):
+        return ValueError(f"{path}: corrupt state: the field {exc} is missing")
+    return ValueError(f"{path}: {exc}")
 
 
 def restore_checkpoint(ckpt: Path, run_id: str, teacher: Any, student: Any) -> dict[str, Any]:
     """Load a checkpoint into ``teacher`` and ``student``; returns the loop state."""
     state, tstate, sstate, spath = read_checkpoint(ckpt, run_id)
+    load_objects(ckpt, teacher, student, tstate, sstate, spath)
+    return state
+
+
+def load_objects(ckpt: Path, teacher: Any, student: Any, tstate: Any, sstate: Any,
+                 spath: Path) -> None:
+    """``load_state_dict`` of both; ValueError naming the file (and a missing field)."""
     try:
         teacher.load_state_dict(tstate)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{ckpt / 'teacher.json'}: {exc}") from None
+    except STATE_ERRORS as exc:
+        raise _state_error(ckpt / "teacher.json", exc) from None
     try:
         student.load_state_dict(sstate)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{spath}: {exc}") from None
-    return state
+    except STATE_ERRORS as exc:
+        raise _state_error(spath, exc) from None
+
+
+# ---------------------------------------------------------------------- logs at a checkpoint
+def _count_lines(path: Path, offset: int) -> tuple[int, bytes]:
+    """``(number of lines, last line)`` of the first ``offset`` bytes of ``path``, which end
+    with a newline."""
+    n = 0
+    with open(path, "rb") as fh:
+        remaining = offset
+        while remaining:
+            chunk = fh.read(min(1 << 20, remaining))
+            if not chunk:
+                break
+            n += chunk.count(b"\n")
+            remaining -= len(chunk)
+        window = 1 << 16
+        while True:  # the last line: read back far enough to hold it whole
+            start = max(0, offset - window)
+            fh.seek(start)
+            lines = fh.read(offset - start).split(b"\n")
+            if len(lines) >= 3 or start == 0:
+                break
+            window *= 4
+    return n, lines[-2] if len(lines) >= 2 else b""
+
+
+def check_log_offset(path: Path, offset: int, *, lines: int | None = None) -> dict[str, Any] | None:
+    """Check that a log can be cut back to ``offset`` (a checkpoint's byte offset): the log
+    is at least that long, ``offset`` ends a line, and (when given) exactly ``lines`` lines
+    come before it. Returns the last record before ``offset`` (None when there is none);
+    ValueError naming the log otherwise. Nothing is changed."""
+    size = path.stat().st_size if path.exists() else 0
+    if size < offset:
+        raise ValueError(
+            f"{path} holds {size} bytes but the checkpoint recorded {offset}: the log lost "
+            "lines written before the checkpoint; restore it or start a new run")
+    if offset == 0:
+        n, last = 0, b""
+    else:
+        with open(path, "rb") as fh:
+            fh.seek(offset - 1)
+            if fh.read(1) != b"\n":
+                raise ValueError(f"{path}: the checkpoint's offset {offset} is not at the end of a "
+                                 "line: the checkpoint does not match this log")
+        n, last = _count_lines(path, offset)
+    if lines is not None and n != lines:
+        raise ValueError(f"{path}: the checkpoint's offset {offset} ends line {n}, but the "
+                         f"checkpoint counts {lines}: the checkpoint does not match this log")
+    if not last:
+        return None
+    try:
+        record = json.loads(last)
+    except json.JSONDecodeError:
+        raise ValueError(f"{path}: line {n} (before the checkpoint's offset) is corrupt") from None
+    if not isinstance(record, dict):
+        raise ValueError(f"{path}: line {n} (before the checkpoint's offset) is not a record")  # noqa: TRY004 (a bad file)
+    return record

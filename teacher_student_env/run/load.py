@@ -21,7 +21,7 @@ from typing import Any
 from ..evaluation import TestSet
 from .builder import build_run
 from .driver import read_config
-from .files import latest_checkpoint, read_checkpoint, read_jsonl
+from .files import latest_checkpoint, load_objects, read_checkpoint, read_jsonl
 from .spec import RunSpec
 
 __all__ = ["LoadedRun", "load_run"]
@@ -34,7 +34,8 @@ class LoadedRun:
     ``curves``: ``{"step": [...], "episode": [...], "percent_mastered": [...],
     "mean_return": [...]}``, one entry per evaluation. ``checkpoint``: the last complete
     checkpoint's directory (None before the first). ``teacher`` / ``student``: restored from
-    it (built fresh when there is none yet).
+    it (built fresh when there is none yet); when a training process pruned that checkpoint
+    since :func:`load_run` read it, from the newer one (and ``checkpoint`` names it).
     """
 
     out_dir: Path
@@ -67,16 +68,20 @@ class LoadedRun:
             built = build_run(self.spec)
             teacher = teacher if teacher is not None else built.teacher
             student = student if student is not None else built.student
-        if self.checkpoint is not None:
-            _, tstate, sstate, spath = read_checkpoint(self.checkpoint, self.config["run_id"])
+        while self.checkpoint is not None:
             try:
-                teacher.load_state_dict(tstate)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"{self.checkpoint / 'teacher.json'}: {exc}") from None
-            try:
-                student.load_state_dict(sstate)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"{spath}: {exc}") from None
+                _, tstate, sstate, spath = read_checkpoint(self.checkpoint, self.config["run_id"])
+            except ValueError:
+                # a training process pruned it since load_run: take the newer one
+                if self.checkpoint.is_dir():
+                    raise
+                newer = latest_checkpoint(self.out_dir)
+                if newer is None or newer == self.checkpoint:
+                    raise
+                self.checkpoint = newer
+                continue
+            load_objects(self.checkpoint, teacher, student, tstate, sstate, spath)
+            break
         self._objects.update(teacher=teacher, student=student, loaded=True)
 
     @property
@@ -100,7 +105,7 @@ def load_run(run_dir: str | os.PathLike, *, teacher: Any = None, student: Any = 
     out = Path(run_dir)
     if not (out / "config.json").exists():
         raise ValueError(f"{out} is not a run directory (no config.json)")
-    config = read_config(out)
+    config = read_config(out)  # every field checked (ValueError naming config.json)
     spec = RunSpec.from_dict(config["spec"])
     ts_path = out / "test_set.json"
     loaded = LoadedRun(
