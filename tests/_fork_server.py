@@ -8,7 +8,8 @@ each it forks a child that runs ``tse`` (``cli.main(argv)``, its output sent to
 (negative: the signal that killed it). With ``die_at = k`` the child's k-th call of
 ``os.open``, ``os.replace``, ``os.rename``, ``os.mkdir``, ``os.unlink`` or ``os.rmdir`` ends
 it at once (``os._exit(17)``, before the call does anything): what a SIGKILL at that point
-leaves on disk. Forking from this fresh, single-threaded interpreter is cheap (no imports per
+leaves on disk. With ``"trace": path`` the child writes every such call (``k name path``)
+to ``path`` when it ends. Forking from this fresh, single-threaded interpreter is cheap (no imports per
 run) and safe (no threads of a test session are copied).
 """
 
@@ -22,16 +23,27 @@ DIE_CODE = 17
 OPS = ("open", "replace", "rename", "mkdir", "unlink", "rmdir")
 
 
-def _die_at(k: int) -> None:
+def _die_at(k: int, trace: str | None) -> None:
     count = [0]
+    log = [] if trace else None
 
     def wrap(fn):
         def inner(*args, **kwargs):
             count[0] += 1
             if count[0] == k:
                 os._exit(DIE_CODE)
+            if log is not None:
+                log.append(f"{count[0]} {fn.__name__} {args[0]!s}")
             return fn(*args, **kwargs)
         return inner
+
+    if trace:
+        import atexit
+
+        def save() -> None:
+            with open(trace, "w") as fh:  # (builtins.open: not counted)
+                fh.write("\n".join(log) + "\n")
+        atexit.register(save)
 
     for name in OPS:
         setattr(os, name, wrap(getattr(os, name)))
@@ -43,9 +55,14 @@ def _child(cmd: dict) -> int:
     os.dup2(devnull, 2)
     from teacher_student_env.cli import main
 
-    if cmd.get("die_at"):
-        _die_at(int(cmd["die_at"]))
-    return int(main(cmd["argv"]))
+    if cmd.get("die_at") or cmd.get("trace"):
+        _die_at(int(cmd.get("die_at") or 0), cmd.get("trace"))
+    code = int(main(cmd["argv"]))
+    if cmd.get("trace"):
+        import atexit
+
+        atexit._run_exitfuncs()
+    return code
 
 
 def serve() -> None:

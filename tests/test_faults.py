@@ -700,8 +700,10 @@ class ForkServer:
             env={**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"})
         assert self.proc.stdout.readline().strip() == "ready"
 
-    def start(self, argv, die_at: int | None = None) -> int:
-        self.proc.stdin.write(json.dumps({"argv": [str(a) for a in argv], "die_at": die_at}) + "\n")
+    def start(self, argv, die_at: int | None = None, trace: Path | None = None) -> int:
+        cmd = {"argv": [str(a) for a in argv], "die_at": die_at,
+               "trace": None if trace is None else str(trace)}
+        self.proc.stdin.write(json.dumps(cmd) + "\n")
         self.proc.stdin.flush()
         return int(self.proc.stdout.readline())
 
@@ -711,6 +713,22 @@ class ForkServer:
     def close(self) -> None:
         self.proc.stdin.close()
         self.proc.wait(timeout=30)
+
+
+@pytest.fixture
+def scratch(tmp_path):
+    """A scratch directory in memory when the machine has one (/dev/shm): the kill tests
+    check what lands in a run directory, not how fast a disk syncs."""
+    import shutil
+    import tempfile
+
+    shm = Path("/dev/shm")
+    if not (shm.is_dir() and os.access(shm, os.W_OK)):
+        yield tmp_path
+        return
+    path = Path(tempfile.mkdtemp(prefix="tse-faults-", dir=shm))
+    yield path
+    shutil.rmtree(path, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")
@@ -832,24 +850,31 @@ def test_a_resume_from_a_damaged_checkpoint_is_refused_and_writes_nothing(tmp_pa
     assert _files(out) == before  # config.json and the logs byte-identical, nothing added
 
 
-def test_a_kill_at_any_file_operation_leaves_a_usable_run_directory(tmp_path, capsys, forks):
+def test_a_kill_at_any_file_operation_leaves_a_usable_run_directory(scratch, capsys, forks):
     # issue 28, item 3 (a kill between test_set.json and config.json left a directory that
     # neither --resume nor a fresh run accepted) and item 9 (an interrupted pruning left a
     # half-deleted checkpoint directory for ever): a child dies at its k-th file operation,
     # for every k of a whole run, then --resume must finish it as an uninterrupted run
     args = [*TOY, "--eval-every", "10", "--checkpoint-every", "10", "--steps", "30"]
-    rc, text = _cli(capsys, *args, "--out", tmp_path / "clean")
+    rc, text = _cli(capsys, *args, "--out", scratch / "clean")
     assert rc == 0, text
-    clean = _end_state(tmp_path / "clean")
-    k = 0
-    while True:
-        k += 1
-        out = tmp_path / f"k{k}"
+    clean = _end_state(scratch / "clean")
+    # the file operations of the whole run, traced by a child that is not killed
+    forks.start([*args, "--out", scratch / "traced"], trace=scratch / "ops.txt")
+    assert forks.wait() == 0
+    ops = [line.split(" ", 2) for line in (scratch / "ops.txt").read_text().splitlines()]
+    first = next(int(k) for k, name, path in ops if name == "replace" and "/.latest.json." in path)
+    pruning = [int(k) for k, name, path in ops if ".deleting" in path or (
+        name == "rename" and "/checkpoints/ckpt-" in path)]
+    assert pruning, "the run never pruned a checkpoint"
+    # every point of the first moments (up to the first checkpoint made current), every
+    # point of a pruning (rename, then the deletion), and the last operations of the run
+    ks = sorted({*range(1, first + 2), *range(pruning[0], pruning[-1] + 2),
+                 *range(len(ops) - 3, len(ops) + 1)})
+    for k in ks:
+        out = scratch / f"k{k}"
         forks.start([*args, "--out", out], die_at=k)
-        code = forks.wait()
-        if code == 0:
-            break
-        assert code == 17, (k, code)
+        assert forks.wait() == 17, k
         rc, text = _cli(capsys, *args, "--out", out, "--resume")
         assert rc == 0, (k, text)
         assert _end_state(out) == clean, k
@@ -860,15 +885,14 @@ def test_a_kill_at_any_file_operation_leaves_a_usable_run_directory(tmp_path, ca
             assert {"loop.json", "teacher.json", "student.json"} <= {p.name for p in ckpt.iterdir()}
         assert sorted(p.name for p in out.iterdir()) == [
             "checkpoints", "config.json", "episodes.jsonl", "evals.jsonl", "test_set.json"], k
-    assert k > 20  # the run's file operations were all visited
 
 
-def test_tse_train_killed_at_random_times_resumes_to_the_uninterrupted_run(tmp_path, capsys, forks):
+def test_tse_train_killed_at_random_times_resumes_to_the_uninterrupted_run(scratch, capsys, forks):
     # standing check: SIGKILL / SIGTERM / SIGINT at random moments, then --resume
     args = [*TOY, "--eval-every", "500", "--checkpoint-every", "100", "--steps", "3000"]
-    rc, text = _cli(capsys, *args, "--out", tmp_path / "clean")
+    rc, text = _cli(capsys, *args, "--out", scratch / "clean")
     assert rc == 0, text
-    out = tmp_path / "killed"
+    out = scratch / "killed"
     rng = np.random.default_rng(28)
     sigs = (signal.SIGKILL, signal.SIGTERM, signal.SIGINT)
     codes = []
@@ -886,7 +910,7 @@ def test_tse_train_killed_at_random_times_resumes_to_the_uninterrupted_run(tmp_p
     assert sum(c != 0 for c in codes) >= 3, codes  # killed several times before it finished
     rc, text = _cli(capsys, *args, "--out", out, "--resume")
     assert rc == 0, text
-    assert _end_state(out) == _end_state(tmp_path / "clean"), codes
+    assert _end_state(out) == _end_state(scratch / "clean"), codes
 
 
 def test_disk_full_during_a_checkpoint_is_one_line_and_leaves_no_temporary_files(

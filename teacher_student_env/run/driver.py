@@ -121,10 +121,10 @@ def read_config(out_dir: Path) -> dict[str, Any]:
         raise ValueError(f"{path}: not a readable run config ({exc})") from None
     if not isinstance(cfg, dict) or cfg.get("format") != RUN_FORMAT:
         raise ValueError(f"{path}: not a teacher_student_env run config")
-    if cfg.get("version") != RUN_VERSION or not isinstance(cfg.get("spec"), dict):
-        if "version" in cfg and cfg.get("version") != RUN_VERSION:
-            raise ValueError(f"{path}: a run config of version {cfg.get('version')!r}; this "
-                             f"version reads version {RUN_VERSION} (start a new run)")
+    if cfg.get("version") != RUN_VERSION:
+        raise ValueError(f"{path}: a run config of version {cfg.get('version')!r}; this "
+                         f"version reads version {RUN_VERSION} (start a new run)")
+    if not isinstance(cfg.get("spec"), dict):
         raise ValueError(f"{path}: corrupt run config: spec (the RunSpec) is missing or not an "
                          "object")
 
