@@ -35,6 +35,7 @@ from .files import (
     save_student_state,
 )
 from .load import LoadedRun, load_run
+from .lock import RunLocked
 from .spec import ENVS, WALKER_ENVS, RunSpec, component_seeds, parse_test_set
 
 __all__ = [
@@ -50,6 +51,7 @@ __all__ = [
     "ProgressFile",
     "Run",
     "RunContext",
+    "RunLocked",
     "RunResult",
     "RunSpec",
     "Snapshots",

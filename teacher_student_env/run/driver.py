@@ -125,7 +125,7 @@ def read_config(out_dir: Path) -> dict[str, Any]:
         raise ValueError(f"{path}: a run config of version {cfg.get('version')!r}; this "
                          f"version reads version {RUN_VERSION} (start a new run)")
     if not isinstance(cfg.get("spec"), dict):
-        raise ValueError(f"{path}: corrupt run config: spec (the RunSpec) is missing or not an "
+        raise ValueError(f"{path}: corrupt run config: spec (the RunSpec) is missing or not an "  # noqa: TRY004 (a bad file)
                          "object")
 
     def bad(field: str, what: str) -> ValueError:
