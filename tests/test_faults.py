@@ -892,22 +892,38 @@ def test_tse_train_killed_at_random_times_resumes_to_the_uninterrupted_run(scrat
     args = [*TOY, "--eval-every", "500", "--checkpoint-every", "100", "--steps", "3000"]
     rc, text = _cli(capsys, *args, "--out", scratch / "clean")
     assert rc == 0, text
+    whole = (scratch / "clean" / "episodes.jsonl").stat().st_size
     out = scratch / "killed"
+    log = out / "episodes.jsonl"
     rng = np.random.default_rng(28)
     sigs = (signal.SIGKILL, signal.SIGTERM, signal.SIGINT)
     codes = []
-    for i in range(12):
-        pid = forks.start([*args, "--out", out, "--resume"])
-        time.sleep(float(rng.uniform(0.05, 0.5)))
-        sig = sigs[i % 3]
+
+    def alive(pid: int) -> bool:
         try:
-            os.kill(pid, sig)
+            os.kill(pid, 0)  # (the fork server reaps its children at once)
+        except ProcessLookupError:
+            return False
+        return True
+
+    for i in range(12):
+        start = log.stat().st_size if log.exists() else 0
+        pid = forks.start([*args, "--out", out, "--resume"])
+        # a random moment, measured in the run's progress (not in seconds: the machine is busy)
+        target = start + float(rng.uniform(0.05, 0.4)) * whole
+        deadline = time.time() + 60
+        while alive(pid) and (not log.exists() or log.stat().st_size < target):
+            assert time.time() < deadline, "the run made no progress"
+            time.sleep(0.001)
+        time.sleep(float(rng.uniform(0.0, 0.01)))
+        try:
+            os.kill(pid, sigs[i % 3])
         except ProcessLookupError:
             pass
         codes.append(forks.wait())
         if codes[-1] == 0:
             break
-    assert sum(c != 0 for c in codes) >= 3, codes  # killed several times before it finished
+    assert sum(c != 0 for c in codes) >= 2, codes  # killed several times before it finished
     rc, text = _cli(capsys, *args, "--out", out, "--resume")
     assert rc == 0, text
     assert _end_state(out) == _end_state(scratch / "clean"), codes

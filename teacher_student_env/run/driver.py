@@ -16,7 +16,15 @@ student) counts one step per episode.
 
 Run directories (see :mod:`teacher_student_env.run.files` for the files):
 
-* a fresh run (``resume=False``) needs a missing or empty ``out_dir``; a directory that holds
+* one writer: ``train`` holds ``out_dir/.lock`` (:func:`~teacher_student_env.run.lock.hold_lock`,
+  the lock ``tse bench`` takes for its runs) for the whole run; a second writer is refused
+  at once with :class:`~teacher_student_env.run.lock.RunLocked` naming the holder's pid (a
+  dead holder's lock is taken over);
+* a resume validates everything (``config.json`` field by field, the checkpoint's counters
+  against its header, its directory name and the logs) before it writes anything: a refused
+  resume leaves every file as it was;
+* a fresh run (``resume=False``) needs a missing or empty ``out_dir`` (a stale ``.lock`` and
+  the temporary files of a kill do not count); a directory that holds
   anything else is refused with a ValueError naming it (nothing there is overwritten or
   deleted);
 * ``resume=True`` continues the run in ``out_dir`` from its last checkpoint (a missing or

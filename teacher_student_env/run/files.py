@@ -3,8 +3,10 @@
 Layout (written by :func:`teacher_student_env.run.train`)::
 
     out_dir/
+      .lock                while a process writes the run: its pid (run.lock.hold_lock)
       config.json          what was run: format, run id, the RunSpec, resolved threshold,
-                           checkpoint interval and teacher parameters, teacher/student classes
+                           checkpoint interval and teacher parameters, teacher/student classes,
+                           the test set's SHA-256 (written first: the run's identity)
       test_set.json        the test set (plain data)
       episodes.jsonl       one line per episode: episode, step, task, return, length, duration, time
       evals.jsonl          one line per evaluation: step, episode, time, returns, threshold,
@@ -21,7 +23,9 @@ Layout (written by :func:`teacher_student_env.run.train`)::
 Durability: each log line goes to disk in a single ``write`` to an append-only file, so a
 killed run leaves whole lines; the logs are fsynced before each checkpoint. A checkpoint is
 written into a temporary directory (files fsynced), renamed, and only then made current by an
-atomic rename of ``latest.json``.
+atomic rename of ``latest.json``. Pruning renames a checkpoint to ``.ckpt-*.deleting`` before
+deleting it; the lock holder removes such leftovers of a kill when it starts
+(:func:`clean_leftovers`).
 """
 
 from __future__ import annotations
