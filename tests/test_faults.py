@@ -830,6 +830,14 @@ CKPT_DAMAGE = [
     ("next-eval-str", _loop_edit(lambda d, o: d["state"]["callbacks"]["evaluation"].__setitem__(
         "next_eval", "x")), ["loop.json", "next_eval"]),
     ("directory-name", _rename_ckpt, ["ckpt-000000000030", "40"]),
+    ("no-student-file", _loop_edit(lambda d, o: d.pop("student_file")),
+     ["loop.json", "student_file"]),
+    ("no-pointer", lambda o, c: (o / "checkpoints" / "latest.json").unlink(),
+     ["latest.json", "missing", "2 checkpoints"]),
+    ("pointer-outside", lambda o, c: (o / "checkpoints" / "latest.json").write_text(
+        json.dumps({"checkpoint": "../../x", "step": 40})), ["latest.json", "../../x"]),
+    ("pointer-step", lambda o, c: (o / "checkpoints" / "latest.json").write_text(
+        json.dumps({"checkpoint": c.name, "step": 20})), ["latest.json", "step", "20"]),
     # item 5: a refused resume rewrote config.json (total_steps 4000)
     ("teacher-garbage", lambda o, c: (c / "teacher.json").write_text("{nope"), ["teacher.json"]),
 ]

@@ -456,7 +456,9 @@ def read_checkpoint(ckpt: Path, run_id: str) -> tuple[dict[str, Any], dict[str, 
     loop_path = ckpt / "loop.json"
     loop = _check_head(_load_json_file(loop_path), loop_path, "loop", run_id)
     state = check_loop_state(loop_path, loop, ckpt)
-    sname = loop.get("student_file", "student.pt")
+    if "student_file" not in loop:
+        raise _corrupt(loop_path, "student_file (the student's file name) is missing")
+    sname = loop["student_file"]
     if sname not in ("student.pt", "student.json"):
         raise _corrupt(loop_path, f"student_file must be 'student.pt' or 'student.json'; got {sname!r}")
     tdata = _check_head(read_teacher_file(ckpt / "teacher.json"), ckpt / "teacher.json", "teacher",
