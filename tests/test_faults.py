@@ -862,7 +862,8 @@ def test_a_kill_at_any_file_operation_leaves_a_usable_run_directory(scratch, cap
     # issue 28, item 3 (a kill between test_set.json and config.json left a directory that
     # neither --resume nor a fresh run accepted) and item 9 (an interrupted pruning left a
     # half-deleted checkpoint directory for ever): a child dies at its k-th file operation,
-    # for every k of a whole run, then --resume must finish it as an uninterrupted run
+    # for every k of its first moments and of a pruning, then --resume must finish it as an
+    # uninterrupted run would and leave no leftovers
     args = [*TOY, "--eval-every", "10", "--checkpoint-every", "10", "--steps", "30"]
     rc, text = _cli(capsys, *args, "--out", scratch / "clean")
     assert rc == 0, text
@@ -874,12 +875,15 @@ def test_a_kill_at_any_file_operation_leaves_a_usable_run_directory(scratch, cap
     first = next(int(k) for k, name, path in ops if name == "replace" and "/.latest.json." in path)
     pruning = [int(k) for k, name, path in ops if ".deleting" in path or (
         name == "rename" and "/checkpoints/ckpt-" in path)]
-    assert pruning, "the run never pruned a checkpoint"
-    # every point of the first moments (up to the first checkpoint made current), every
-    # point of a pruning (rename, then the deletion), and the last operations of the run
-    ks = sorted({*range(1, first + 2), *range(pruning[0], pruning[-1] + 2),
-                 *range(len(ops) - 3, len(ops) + 1)})
-    for k in ks:
+    # every point of the first moments (up to the first checkpoint made current), then every
+    # point of a pruning (rename, then the deletion) and the last operations of the run
+    first_moments = list(range(1, first + 2))
+    rest = sorted({*range(pruning[0], pruning[-1] + 2), *range(len(ops) - 3, len(ops) + 1)}
+                  - set(first_moments)) if pruning else []
+    for k in first_moments + [None] + rest:
+        if k is None:
+            assert pruning, "the run never pruned a checkpoint by renaming it first"
+            continue
         out = scratch / f"k{k}"
         forks.start([*args, "--out", out], die_at=k)
         assert forks.wait() == 17, k
