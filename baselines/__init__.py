@@ -12,7 +12,8 @@ name            class                                   paper
 ``spdl``        :class:`baselines.SPDL`                 Klink et al. (self-paced)
 ``target``      :class:`baselines.TargetTeacher`        the target distribution ("Default")
 ``currot``      :class:`baselines.CURROT`               Klink et al. 2022 (optimal transport)
-``robust-plr``  :class:`baselines.RobustPLR`            Jiang et al. 2021 (level replay)
+``robust-plr``  :class:`baselines.RobustPLR`            Jiang et al. 2021 (robust level replay)
+``plr``         spec over :class:`baselines.RobustPLR`  Jiang et al. 2021 (level replay)
 ``accel``       :class:`baselines.ACCEL`                Parker-Holder et al. 2022
 ``sfl``         :class:`baselines.SFL`                  Rutherford et al. 2024
 ==============  ======================================  =========================

@@ -21,7 +21,7 @@ walkers' raw returns).
 Knowledge (TeachMyAgent's levels): the thresholds are always needed (TeachMyAgent refuses
 ADR without expert knowledge), so the lowest level ADR runs at is *low*: thresholds and a
 random starting point (``start="random"``); *high* adds the starting point, here the mean of
-``initial_distribution`` or an explicit ``start``.
+``initial_distribution`` (of its heaviest component for a mixture) or an explicit ``start``.
 """
 
 from __future__ import annotations
@@ -53,7 +53,9 @@ class ADR(Teacher):
         (TeachMyAgent's ``max_reward_thr``, 180 on the walkers). Required.
     failure_threshold: raw return, ``< success_threshold``; a bound narrows when the mean of
         its queue is ``<=`` it (``min_reward_thr``, 0 on the walkers). Required.
-    initial_distribution: a task distribution (or its dict); its mean is the starting point.
+    initial_distribution: a task distribution (or its dict); the starting point is its mean,
+        for a Gaussian mixture the mean of its heaviest component (first on ties): the
+        mixture's mean can lie between the components, on no easy task at all.
     start: the starting point (``d`` numbers inside the task space), or ``"random"`` (uniform
         in the task space, TeachMyAgent's low-knowledge setting). Give this or
         ``initial_distribution``, not both.
@@ -112,7 +114,7 @@ class ADR(Teacher):
             dist = as_distribution(initial_distribution, self.task_space, "initial_distribution")
             self.initial_distribution = dist.to_dict()
             self.start = None
-            point = np.clip(dist.mean(), low, high)
+            point = np.clip(_start_of(dist), low, high)
         elif isinstance(start, str):
             if start != "random":
                 raise ValueError(f"start must be d numbers or 'random'; got {start!r}")
@@ -262,3 +264,13 @@ class ADR(Teacher):
         self._low, self._high, self._start_point = low.copy(), high.copy(), start.copy()
         self._low_queues, self._high_queues = queues
         self._n_changes = n_changes
+
+
+def _start_of(dist: Any) -> np.ndarray:
+    """ADR's starting point: the mean of the heaviest component of a Gaussian mixture (first
+    on ties), else the distribution's mean."""
+    means = getattr(dist, "means", None)
+    weights = getattr(dist, "weights", None)
+    if means is not None and weights is not None and np.asarray(means).ndim == 2:
+        return np.asarray(means[int(np.argmax(np.asarray(weights)))], dtype=np.float64)
+    return np.asarray(dist.mean(), dtype=np.float64)

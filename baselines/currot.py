@@ -62,6 +62,9 @@ from scipy.spatial import cKDTree
 from teacher_student_env.checks import check_float, check_int
 from teacher_student_env.distributions import as_distribution
 from teacher_student_env.teacher import Teacher
+from teacher_student_env.units import check_unit
+
+from ._value_fn import UnitsMixin
 
 __all__ = ["CURROT", "nadaraya_watson"]
 
@@ -104,7 +107,7 @@ def nadaraya_watson(x: np.ndarray, y: np.ndarray, query: np.ndarray, bandwidth: 
     return np.einsum("ij,ij->i", w, yy) / w.sum(axis=1)
 
 
-class CURROT(Teacher):
+class CURROT(UnitsMixin, Teacher):
     """CURROT (source: psclklnk/currot deep_sprl/teachers/spl/currot.py and
     wasserstein_interpolation.py; defaults from deep_sprl/experiments/point_mass_2d_experiment.py
     and deep_sprl/teachers/spl/currot_tma.py).
@@ -119,6 +122,10 @@ class CURROT(Teacher):
     target_distribution: distribution (or its dict) to move to; sampled at every update.
         Required.
     success_threshold: delta, raw return. Required.
+    success_threshold_unit: its unit, ``"undiscounted"`` (default) or
+        ``"discounted(gamma=g)"`` (currot's point mass, 0.95); it must be the unit of the
+        returns ``update`` receives (declared by the run builder from the student's
+        ``return_unit``), else the first update raises a ValueError naming both.
     n_samples: number of particles and success-buffer size, >= 2 (100).
     update_interval: episodes between updates, in [1, n_samples - 1] (20).
     epsilon: squared step bound in task units, > 0 (None: ``0.05 * ||high - low||``).
@@ -141,9 +148,12 @@ class CURROT(Teacher):
         update_interval: int = 20,
         epsilon: float | None = None,
         wait_until_threshold: bool = True,
+        success_threshold_unit: str = "undiscounted",
         **hyperparameters: Any,
     ) -> None:
         super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        self.success_threshold_unit = check_unit("success_threshold_unit", success_threshold_unit)
+        self._units_checked = False
         missing = [n for n, v in (("initial_distribution", initial_distribution),
                                   ("target_distribution", target_distribution),
                                   ("success_threshold", success_threshold)) if v is None]
@@ -205,7 +215,15 @@ class CURROT(Teacher):
         return self.update_interval - len(self._new_y)
 
     # ------------------------------------------------------------------ learning
+    def compared_units(self) -> dict[str, str]:
+        """The returns (their estimated performance) and delta: one unit."""
+        return {"the observed returns": self.returns_unit,
+                "success_threshold (delta)": self.success_threshold_unit}
+
     def _update(self, task: np.ndarray, episodic_return: float) -> None:
+        if not self._units_checked:
+            self.check_units()
+            self._units_checked = True
         self._new_x.append(task.tolist())
         self._new_y.append(float(episodic_return))
         if len(self._new_y) >= self.update_interval:

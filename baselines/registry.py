@@ -49,6 +49,12 @@ BUILTIN: dict[str, str] = {
     "setter-solver": "baselines.setter_solver:SetterSolver",
 }
 
+#: Variants registered as specs: an entry point and keyword defaults over it (a lazy
+#: ``"module:NAME"`` dict), as gymnasium registers env ids; not subclasses.
+BUILTIN_SPECS: dict[str, tuple[str, str]] = {
+    "plr": ("baselines.plr:RobustPLR", "baselines.plr:PLR_DEFAULTS"),  # Jiang et al. 2021
+}
+
 
 def _key(name: Any) -> str:
     if not isinstance(name, str) or not name.strip():
@@ -59,17 +65,26 @@ def _key(name: Any) -> str:
 class TeacherRegistry:
     """A name -> teacher-class table with lazy ``"module:Class"`` entries."""
 
-    def __init__(self, entries: dict[str, type | str] | None = None) -> None:
+    def __init__(self, entries: dict[str, type | str] | None = None,
+                 specs: dict[str, tuple[type | str, dict[str, Any] | str]] | None = None) -> None:
         self._entries: dict[str, type | str] = {}
+        self._defaults: dict[str, dict[str, Any] | str] = {}
         for name, target in (entries or {}).items():
             self.register(name, target)
+        for name, (target, defaults) in (specs or {}).items():
+            self.register(name, target, defaults=defaults)
 
-    def register(self, name: str, cls: type | str, *, overwrite: bool = False) -> None:
-        """Add ``cls`` (a Teacher subclass or a ``"module:Class"`` string) under ``name``.
+    def register(self, name: str, cls: type | str, *, overwrite: bool = False,
+                 defaults: dict[str, Any] | str | None = None) -> None:
+        """Add ``cls`` (a Teacher subclass or a ``"module:Class"`` string) under ``name``,
+        with optional keyword ``defaults`` (a dict, or a lazy ``"module:NAME"`` dict): a
+        variant of a class registered as a spec, whose instances carry ``name``.
 
         Raises ValueError when the name is taken (unless ``overwrite``) or a string is not of
         the ``"module:Class"`` form, TypeError when ``cls`` is neither a class nor a string.
         """
+        if defaults is not None and not isinstance(defaults, (dict, str)):
+            raise TypeError(f"defaults must be a dict, a 'module:NAME' string or None; got {defaults!r}")
         key = _key(name)
         if key in self._entries and not overwrite:
             raise ValueError(
@@ -85,6 +100,20 @@ class TeacherRegistry:
                 f"string; got {cls!r}"
             )
         self._entries[key] = cls
+        if defaults is None:
+            self._defaults.pop(key, None)
+        else:
+            self._defaults[key] = defaults
+
+    def defaults(self, name: str) -> dict[str, Any]:
+        """The keyword defaults registered with ``name`` (a copy; {} for a plain class)."""
+        key = _key(name)
+        d = self._defaults.get(key)
+        if isinstance(d, str):
+            module, _, attr = d.partition(":")
+            d = dict(getattr(importlib.import_module(module), attr))
+            self._defaults[key] = d
+        return dict(d or {})
 
     def names(self) -> list[str]:
         """The registered names, sorted."""
@@ -121,7 +150,12 @@ class TeacherRegistry:
         ``seed`` seeds the teacher's generator (0 by default, so runs are reproducible);
         ``hyperparameters`` are passed to its constructor (unknown ones: ValueError).
         """
-        return self.teacher_class(name)(task_space, seed=seed, **hyperparameters)
+        key = _key(name)
+        teacher = self.teacher_class(name)(task_space, seed=seed,
+                                           **{**self.defaults(name), **hyperparameters})
+        if key in self._defaults:
+            teacher.name = key  # a spec: its snapshots and state name the variant
+        return teacher
 
     def __contains__(self, name: object) -> bool:
         try:
@@ -131,7 +165,7 @@ class TeacherRegistry:
 
 
 #: The process-wide registry used by :func:`make`, :func:`names` and :func:`register`.
-default_registry = TeacherRegistry(BUILTIN)
+default_registry = TeacherRegistry(BUILTIN, BUILTIN_SPECS)
 
 
 def make(name: str, task_space: Any, seed: int | None = 0, **hyperparameters: Any) -> Teacher:
@@ -147,10 +181,11 @@ def names() -> list[str]:
     return default_registry.names()
 
 
-def register(name: str, cls: type | str, *, overwrite: bool = False) -> None:
-    """Register a Teacher subclass (or a lazy ``"module:Class"`` string) under ``name``;
-    :func:`make` then builds it like a baseline."""
-    default_registry.register(name, cls, overwrite=overwrite)
+def register(name: str, cls: type | str, *, overwrite: bool = False,
+             defaults: dict[str, Any] | str | None = None) -> None:
+    """Register a Teacher subclass (or a lazy ``"module:Class"`` string) under ``name``, with
+    optional keyword ``defaults`` (a spec); :func:`make` then builds it like a baseline."""
+    default_registry.register(name, cls, overwrite=overwrite, defaults=defaults)
 
 
 def teacher_class(name: str) -> type[Teacher]:

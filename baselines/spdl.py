@@ -62,6 +62,7 @@ from teacher_student_env.checks import check_choice, check_float, check_int, che
 from teacher_student_env.distributions import GaussianMixture, TaskDistribution, as_distribution
 from teacher_student_env.teacher import Teacher
 from teacher_student_env.threads import single_threaded
+from teacher_student_env.units import check_unit
 
 from ._value_fn import ValueFnMixin
 
@@ -164,6 +165,10 @@ class SPDL(ValueFnMixin, Teacher):
     kl_threshold: see ``std_lower_bound``.
     use_value_fn: use ``value_fn`` when one is set (True), or always the observed returns
         (False: currot's ``SelfPacedWrapper``).
+    success_threshold_unit: the unit of ``success_threshold``, ``"undiscounted"`` (a raw
+        return, the default) or ``"discounted(gamma=g)"`` (currot's point mass: 0.95). J is
+        compared with delta only in one unit (:meth:`compared_units`): a critic's discounted
+        values against an undiscounted delta raise a ValueError naming both.
     """
 
     name = "spdl"
@@ -182,10 +187,12 @@ class SPDL(ValueFnMixin, Teacher):
         std_lower_bound: Any = None,
         kl_threshold: float | None = None,
         use_value_fn: bool = True,
+        success_threshold_unit: str = "undiscounted",
         **hyperparameters: Any,
     ) -> None:
         super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
         d = self.task_space.shape[0]
+        self.success_threshold_unit = check_unit("success_threshold_unit", success_threshold_unit)
         missing = [n for n, v in (("initial_distribution", initial_distribution),
                                   ("target_distribution", target_distribution),
                                   ("success_threshold", success_threshold)) if v is None]
@@ -257,6 +264,15 @@ class SPDL(ValueFnMixin, Teacher):
         self._value_source = "none"
         self._last_perf = float("nan")
         self.value_fn = None  # see ValueFnMixin
+
+    def compared_units(self) -> dict[str, str]:
+        """J's unit (the critic's values when they are used, else the returns') and delta's.
+        A value function without a declared unit is refused by :meth:`set_value_fn`."""
+        if self.use_value_fn and self.value_fn is not None:
+            j = ("J (the student's values)", str(self.value_unit))
+        else:
+            j = ("J (the observed returns)", self.returns_unit)
+        return {j[0]: j[1], "success_threshold (delta)": self.success_threshold_unit}
 
     @property
     def value_source(self) -> str:
@@ -344,6 +360,7 @@ class SPDL(ValueFnMixin, Teacher):
                 self._self_paced_update()
 
     def _values(self, tasks: np.ndarray) -> np.ndarray:
+        self.check_units()  # J and delta in one unit, or a ValueError naming both
         if self.value_fn is None or not self.use_value_fn:
             self._n_mc += 1
             self._value_source = "monte_carlo"

@@ -32,21 +32,26 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .distributions import GaussianMixture
+from .distributions import GaussianMixture, SampleSet, TaskDistribution
 from .spaces import as_task_space, dim_names
 
 __all__ = [
+    "PLR_FAMILY",
     "SFL_SMALL_BUDGET",
     "easy_corner_distribution",
     "knowledge",
     "merge_declared",
     "point_mass_knowledge",
+    "stump_tracks_easy_distribution",
     "toy_knowledge",
     "uniform_target",
     "walker_knowledge",
 ]
 
 _UNIFORM_STD = 1.0 / math.sqrt(12.0)
+
+#: The registry names of the PLR family (Robust PLR, ACCEL, the original PLR).
+PLR_FAMILY: tuple[str, ...] = ("robust-plr", "accel", "plr")
 
 #: SFL's probing for budgets of thousands of episodes, declared by the toy students and the
 #: point mass with a gate. Its JaxNav defaults probe 5,000 candidates x 10 rollouts (50,000
@@ -111,27 +116,56 @@ def toy_knowledge(task_space: spaces.Box, success_threshold: float = 0.765,
     mean = np.where(relevant, space.low, target.means[0])
     std = np.where(relevant, 0.1 * (space.high - space.low), np.sqrt(np.diag(target.covariances[0])))
     initial = GaussianMixture.gaussian(space, mean, std=std)
-    return knowledge(space, success_threshold=success_threshold, initial=initial, target=target,
-                     failure_threshold=failure_threshold)
+    entries = knowledge(space, success_threshold=success_threshold, initial=initial, target=target,
+                        failure_threshold=failure_threshold)
+    # the toy student has no critic: the PLR family scores by |R - R_prev|, named as such
+    for name in PLR_FAMILY:
+        entries[name] = {"score": "learning_progress"}
+    return entries
 
 
 def walker_knowledge(task_space: spaces.Box, easy_corner: Sequence[float],
                      std_fraction: float | Sequence[float] = 0.1,
-                     success_threshold: float = 230.0) -> dict[str, dict[str, Any]]:
+                     success_threshold: float = 230.0,
+                     easy_distribution: TaskDistribution | None = None) -> dict[str, dict[str, Any]]:
     """A walker env's knowledge (high level), from TeachMyAgent
     (``TeachMyAgent/run_utils/environment_args_handler.py`` and ``teacher_args_handler.py``).
 
     Success: return above 230 (the paper's mastery). Initial: the easy corner (Stump Tracks:
     no stumps, widest spacing; Hexagon Tracks: the flat hexagon) with std 10% of each range.
     Target: the uniform distribution's moments (the test set is uniform). ADR: TeachMyAgent's
-    thresholds on the raw walker return, widen at 180 and narrow at 0.
+    thresholds on the raw walker return, widen at 180 and narrow at 0. SPDL: the observed
+    returns (``use_value_fn=False``; a SAC or PPO critic's values are discounted, delta is
+    not). ACCEL: new tasks from ``easy_distribution`` when given (dcd's easy generator mapped
+    to the env's task space; :func:`stump_tracks_easy_distribution`), else uniform.
     """
     space = as_task_space(task_space)
     entries = knowledge(space, success_threshold=success_threshold,
                         initial=easy_corner_distribution(space, easy_corner, std_fraction),
                         target=uniform_target(space), failure_threshold=0.0)
     entries["adr"]["success_threshold"] = 180.0
+    # SPDL: the observed (undiscounted) returns against delta = 230, as currot compares
+    # Monte-Carlo returns with its delta; a critic's discounted values would be refused
+    entries["spdl"] = {"use_value_fn": False}
+    if easy_distribution is not None:
+        entries["accel"] = {"new_level_distribution": easy_distribution.to_dict()}
     return entries
+
+
+def stump_tracks_easy_distribution(task_space: spaces.Box, n: int = 1000) -> SampleSet:
+    """ACCEL's new levels on Stump Tracks (``(stump_height, obstacle_spacing)``): dcd's
+    ``PARAM_RANGES_EASY`` of the bipedal walker (``envs/bipedalwalker/adversarial.py``) gives
+    stump heights in [0, 0.4] (of [0, 5]); on Stump Tracks the stump height (the mean of the
+    stumps' heights) is uniform on [0, 0.4] (clipped to the task space). dcd's walker has no
+    spacing parameter (its easy levels keep the default stump widths), so the spacing is
+    uniform over its whole range. As plain data: ``n`` (1000) such draws from a fixed
+    generator (seed 0), a sample set (the library has no uniform-box distribution)."""
+    space = as_task_space(task_space)
+    low = space.low.astype(np.float64).copy()
+    high = space.high.astype(np.float64).copy()
+    high[0] = min(float(high[0]), max(float(low[0]), 0.4))
+    rng = np.random.default_rng(0)
+    return SampleSet(space, rng.uniform(low, high, (int(n), space.shape[0])))
 
 
 def point_mass_knowledge(task_space: spaces.Box, success_threshold: float = 50.0) -> dict[str, dict[str, Any]]:
@@ -142,9 +176,12 @@ def point_mass_knowledge(task_space: spaces.Box, success_threshold: float = 50.0
     (no progress towards the goal)."""
     space = as_task_space(task_space)
     corner = np.array([space.low[0], space.high[1]]) if space.shape[0] == 2 else space.low
-    return knowledge(space, success_threshold=success_threshold,
-                     initial=easy_corner_distribution(space, corner), target=uniform_target(space),
-                     failure_threshold=0.0)
+    entries = knowledge(space, success_threshold=success_threshold,
+                        initial=easy_corner_distribution(space, corner), target=uniform_target(space),
+                        failure_threshold=0.0)
+    # SPDL: the observed (undiscounted) returns against the undiscounted threshold 50
+    entries["spdl"] = {"use_value_fn": False}
+    return entries
 
 
 def merge_declared(*declared: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:

@@ -182,7 +182,7 @@ def test_spdl_trust_region_and_value_fn():
         calls.append(tasks.shape)
         return _perf(tasks)
 
-    t.set_value_fn(value_fn)
+    t.set_value_fn(value_fn, unit="undiscounted")
     old_mu, old_cov = t.mean(), t.covariance()
     x = t.sample_tasks(40)
     t.update_many(x, np.zeros(40))  # the returns are ignored: the value function decides
@@ -197,7 +197,7 @@ def test_spdl_trust_region_and_value_fn():
     assert 0.05 < kl <= 0.1 * 1.001
     state = from_json(to_json(t.state_dict()))
     assert state["algorithm"]["n_value_fn_updates"] == 1
-    t.set_value_fn(lambda tasks: np.full(3, 1.0))
+    t.set_value_fn(lambda tasks: np.full(3, 1.0), unit="undiscounted")
     with pytest.raises(ValueError, match="value_fn"):
         t.update_many(t.sample_tasks(40), np.zeros(40))
 
@@ -254,7 +254,9 @@ def _point_mass_spdl(seed=0, **kw):
     space = gate_task_space(None)
     defaults = PointMassGateEnv.teacher_defaults(space)
     params = {**defaults["*"], **defaults["spdl"], **kw}
-    return SPDL(space, seed=seed, **params)
+    t = SPDL(space, seed=seed, **params)
+    t.declare_units(returns="discounted(gamma=0.95)")  # what the PPO student's returns are
+    return t
 
 
 def test_spdl_moves_towards_a_narrow_mixture_target_at_every_update():
@@ -338,12 +340,12 @@ def test_spdl_use_value_fn_false_keeps_the_returns_and_rejections_are_counted():
     assert not t.use_value_fn  # the point mass declares currot's Monte-Carlo returns
     assert SPDL(make_task_space([0.0], [1.0]), initial_distribution="random", target_distribution="wide",
                 success_threshold=0.5).update_interval == 20  # currot's EP_PER_UPDATE
-    t.set_value_fn(lambda tasks: np.zeros(len(tasks)))  # a critic that would say "fail"
+    t.set_value_fn(lambda tasks: np.zeros(len(tasks)), unit="discounted(gamma=0.95)")  # "fail"
     x = t.sample_tasks(20)
     t.update_many(x, np.full(20, 10.0))
     assert t.value_source == "monte_carlo" and t.snapshot()["performance_reached"]
     t2 = _point_mass_spdl(seed=1, use_value_fn=True)
-    t2.set_value_fn(lambda tasks: np.zeros(len(tasks)))
+    t2.set_value_fn(lambda tasks: np.zeros(len(tasks)), unit="discounted(gamma=0.95)")
     t2.update_many(t2.sample_tasks(20), np.full(20, 10.0))
     assert t2.value_source == "value_fn" and not t2.snapshot()["performance_reached"]
     with pytest.raises(TypeError, match="use_value_fn"):
@@ -377,3 +379,47 @@ def test_spdl_keeps_moving_when_already_close_to_the_narrow_target():
     assert t.snapshot()["n_accepted"] == 3, t.rejections
     assert kls[-1] < 0.5 * kls[0]
     assert np.all(np.sqrt(np.diag(t.covariance())) < 0.038)
+
+
+def test_spdl_refuses_to_compare_discounted_values_with_an_undiscounted_delta():
+    """Defect 1 of issue 26: with a critic's values (discounted, about r / (1 - gamma)) and the
+    walkers' delta of 230 (undiscounted) SPDL compared numbers of different units and could
+    stay in its first phase for ever; now the mix raises, naming both, and the knowledge the
+    walkers and the point mass declare keeps SPDL on the observed returns."""
+    space = make_task_space([0.0, 0.0], [3.0, 6.0])
+    kw = {"initial_distribution": "random", "target_distribution": "wide", "success_threshold": 230.0}
+    t = SPDL(space, seed=0, **kw)
+    assert t.compared_units() == {"J (the observed returns)": "undiscounted",
+                                  "success_threshold (delta)": "undiscounted"}
+    with pytest.raises(ValueError, match=r"discounted\(gamma=0.99\).*undiscounted"):
+        t.set_value_fn(lambda tasks: np.zeros(len(tasks)), unit="discounted(gamma=0.99)")
+    assert t.value_fn is None  # refused, nothing connected
+    # a delta declared in the critic's unit is compared with the critic's values
+    d = SPDL(space, seed=0, success_threshold_unit="discounted(gamma=0.99)", **kw)
+    d.set_value_fn(lambda tasks: np.zeros(len(tasks)), unit="discounted(gamma=0.99)")
+    d.update_many(d.sample_tasks(20), np.zeros(20))
+    assert d.value_source == "value_fn"
+    # observed returns (undiscounted) against a discounted delta: refused at the update
+    m = SPDL(space, seed=0, success_threshold_unit="discounted(gamma=0.95)", use_value_fn=False, **kw)
+    with pytest.raises(ValueError, match=r"undiscounted.*discounted\(gamma=0.95\)"):
+        m.update_many(m.sample_tasks(20), np.zeros(20))
+    from teacher_student_env.envs.walkers.stump_tracks import StumpTracksEnv
+
+    assert StumpTracksEnv.teacher_defaults(space)["spdl"]["use_value_fn"] is False
+    with pytest.raises(ValueError, match="success_threshold_unit"):
+        SPDL(space, success_threshold_unit="discounted", **kw)
+
+
+def test_adr_starts_at_the_heaviest_component_of_a_mixture():
+    """Defect 8 of issue 26: with a mixture initial_distribution ADR started at the mixture's
+    mean, which can lie between the components (a start-anywhere student: on no easy task)."""
+    space = make_task_space([0.0, 0.0], [1.0, 1.0])
+    mix = GaussianMixture(space, [[0.1, 0.1], [0.9, 0.9], [0.5, 0.1]],
+                          np.stack([np.eye(2) * 1e-3] * 3), weights=[0.3, 0.5, 0.2])
+    t = ADR(space, seed=0, initial_distribution=mix, success_threshold=1.0, failure_threshold=0.0)
+    np.testing.assert_allclose(t.snapshot()["start"], [0.9, 0.9])
+    np.testing.assert_allclose(t.snapshot()["low"], [0.9, 0.9])
+    np.testing.assert_allclose(t.snapshot()["high"], [0.9, 0.9])
+    one = ADR(space, seed=0, initial_distribution=GaussianMixture.gaussian(space, [0.2, 0.3], std=0.1),
+              success_threshold=1.0, failure_threshold=0.0)
+    np.testing.assert_allclose(one.snapshot()["start"], [0.2, 0.3])

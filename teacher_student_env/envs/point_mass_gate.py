@@ -54,6 +54,7 @@ from gymnasium import spaces
 from ..checks import check_int, check_vector
 from ..knowledge import SFL_SMALL_BUDGET
 from ..spaces import make_task_space
+from ..units import discounted
 from .parametric import ParametricEnv
 
 __all__ = ["PointMassGateEnv", "render_gate"]
@@ -189,12 +190,17 @@ class PointMassGateEnv(ParametricEnv):
         mass stays far from the goal: 0.5 is about the return of a policy that never moves). CURROT:
         currot's 100 uniform initial samples, epsilon 0.5, 20 episodes per update. SFL: its
         probing scaled to the budget (100 candidates x 4 rollouts, 10 saved, 520 training
-        episodes per round; its defaults would spend the whole run probing).
+        episodes per round; its defaults would spend the whole run probing). GoalGAN: currot's
+        noise 0.1, fit rate 200, replay 0.2 and 1,000 uniform pretraining tasks. The threshold's
+        unit is declared (``success_threshold_unit``, discounted with gamma 0.95), so SPDL and
+        CURROT compare it only with returns of that unit.
         """
         entries: dict[str, dict[str, Any]] = {
             "*": {
                 "reward_bounds": tuple(cls.teacher_reward_bounds),
                 "success_threshold": float(cls.success_threshold),
+                # delta is a discounted return, as the returns teachers see (return_gamma)
+                "success_threshold_unit": discounted(cls.return_gamma),
                 "initial_distribution": cls.initial_distribution(task_space).to_dict(),
                 "target_distribution": cls.target_distribution(task_space).to_dict(),
             },
@@ -214,6 +220,11 @@ class PointMassGateEnv(ParametricEnv):
             "currot": {"initial_distribution": cls._uniform_samples(task_space, 100).to_dict(),
                        "epsilon": 0.5, "update_interval": SPDL_EPISODES_PER_UPDATE,
                        "wait_until_threshold": True},
+            # GoalGAN (currot's experiment, PPO): GG_NOISE_LEVEL 0.1, GG_FIT_RATE 200,
+            # GG_P_OLD 0.2, pretrained on 1,000 uniform tasks (not SPDL's Gaussian)
+            "goal-gan": {"noise_level": 0.1, "update_size": 200, "replay_ratio": 0.2,
+                         "initial_distribution": cls._uniform_samples(task_space, 1000).to_dict(),
+                         "pretrain_size": 1000},
         }
         return entries
 

@@ -20,8 +20,11 @@ The walkers declare the original implementation's return scaling ``reward_bounds
 paper's threshold 230 and its expert direction (Stump Tracks: ``(+1, -1)``, from low stumps
 far apart towards high stumps close together).
 
-A teacher with ``set_value_fn`` (SPDL, Robust PLR, ACCEL) gets the student's value estimate
-(:func:`teacher_student_env.student.value_function`) when the student has one.
+A teacher with ``set_value_fn`` (SPDL, Robust PLR, ACCEL, PLR) gets the student's value estimate
+(:func:`teacher_student_env.student.value_function`) when the student has one, the PLR family
+also its per-step values (``last_episode_values``), and every teacher with ``declare_units``
+the units of the student's returns and values; numbers of different units are never
+compared (:mod:`teacher_student_env.units`).
 """
 
 from __future__ import annotations
@@ -325,12 +328,39 @@ def build_run(spec: RunSpec) -> Run:
 
 
 def _connect_value_fn(teacher: Any, student: Any) -> None:
-    """A teacher that can use value estimates (``set_value_fn``, e.g. SPDL) gets the
-    student's optional ``value(tasks)`` when it has one (SACStudent: its critic); otherwise it
-    keeps its fallback (SPDL: the observed returns, a Monte-Carlo estimate)."""
-    from ..student import value_function
+    """Connect the student's units and values to a teacher that compares them.
 
+    * ``declare_units(returns=...)``: the unit of the student's returns (``return_unit``,
+      :mod:`teacher_student_env.units`);
+    * ``set_value_fn(fn, unit=...)`` (SPDL, the PLR family): the student's optional
+      ``value(tasks)`` with its ``value_unit``;
+    * ``set_episode_values_fn(fn, unit=...)`` (the PLR family): its optional
+      ``last_episode_values()`` (per-step rewards and values, for dcd's GAE scores).
+
+    A teacher that compares numbers of different units raises a ValueError naming both (e.g.
+    SPDL told to use a SAC critic's discounted values against the walkers' undiscounted
+    threshold of 230). A teacher whose score needs values (``needs_values``) from a student
+    without any raises a ValueError here, before training."""
+    from ..student import episode_values_function, value_function
+    from ..units import return_unit, value_unit
+
+    declare = getattr(teacher, "declare_units", None)
+    if callable(declare):
+        declare(returns=return_unit(student))
     setter = getattr(teacher, "set_value_fn", None)
     fn = value_function(student)
-    if callable(setter) and fn is not None:
-        setter(fn)
+    v_unit = value_unit(student) if fn is not None else None
+    if callable(setter) and fn is not None and v_unit is not None:
+        setter(fn, unit=v_unit)
+    ep_setter = getattr(teacher, "set_episode_values_fn", None)
+    ep_fn = episode_values_function(student)
+    if callable(ep_setter) and ep_fn is not None and v_unit is not None:
+        ep_setter(ep_fn, unit=v_unit)
+    if getattr(teacher, "needs_values", False) and getattr(teacher, "value_fn", None) is None \
+            and getattr(teacher, "episode_values_fn", None) is None:
+        raise ValueError(
+            f"teacher {getattr(teacher, 'name', type(teacher).__name__)!r} scores with "
+            f"score={getattr(teacher, 'score', None)!r}, which needs the student's values; "
+            f"{type(student).__name__} gives none with a declared unit (value_unit). Pass "
+            "teacher_params={'score': 'learning_progress'} (|R - R_prev|), or a student with a "
+            "critic")

@@ -264,6 +264,7 @@ class PPOStudent:
         self.n_updates = 0  # rollouts trained on
         self.n_gradient_steps = 0
         self.last_episode_length = 0
+        self._trace: tuple[Any, ...] | None = None  # the last run_episode's (task, obs, rewards, terminated)
         self.last_episode_success: bool | None = None
         self.last_losses: dict[str, float] = {}
         cap = self.n_steps + (vector_env.num_envs if vector_env is not None else 1)
@@ -418,8 +419,10 @@ class PPOStudent:
         obs, _ = self.env.reset(seed=self._episode_seed(), options=options)
         obs = np.asarray(obs, np.float32).reshape(1, -1)
         rewards: list[float] = []
+        trace_obs = [obs[0]]
         prev = -1
         info: dict[str, Any] = {}
+        term = False
         while True:
             action = self._sample(obs, False, self.rng)
             next_obs, reward, term, trunc, info = self.env.step(self._to_env(action[0]))
@@ -429,6 +432,7 @@ class PPOStudent:
                                    bool(trunc), prev)
             rewards.append(float(reward))
             obs = next_obs
+            trace_obs.append(obs[0])
             if learn and self._n >= self.n_steps:
                 self._update()
                 prev = -1
@@ -438,6 +442,8 @@ class PPOStudent:
             self.n_episodes += 1
         self.last_episode_length = len(rewards)
         self.last_episode_success = bool(info["success"]) if "success" in info else None
+        self._trace = (None if t is None else t.copy(), np.stack(trace_obs), np.asarray(rewards),
+                       bool(term))
         return self._episode_return(rewards)
 
     def run_episodes(self, tasks: Any) -> np.ndarray:
@@ -451,6 +457,7 @@ class PPOStudent:
         if self.vector_env is None:
             return np.array([self.run_episode(t) for t in task_arr])
         out = self._play_vector(task_arr, learn=True, deterministic=False, rng=self.rng)
+        self._trace = None  # a batch has no single last episode
         self.n_episodes += len(task_arr)
         return out["returns_teacher"]
 
@@ -588,6 +595,39 @@ class PPOStudent:
     @property
     def has_value(self) -> bool:
         return True
+
+    @property
+    def return_unit(self) -> str:
+        """The unit of the returns :meth:`run_episode` hands back: ``"undiscounted"``, or
+        ``"discounted(gamma=return_gamma)"`` when ``return_gamma`` is given."""
+        from ..units import UNDISCOUNTED, discounted
+
+        return UNDISCOUNTED if self.return_gamma is None else discounted(self.return_gamma)
+
+    @property
+    def value_unit(self) -> str:
+        """The unit of :meth:`value`: ``"discounted(gamma=gamma)"``."""
+        from ..units import discounted
+
+        return discounted(self.gamma)
+
+    has_episode_values = True
+
+    def last_episode_values(self) -> Any:
+        """The last :meth:`run_episode`'s rewards and the critic's values at its states (an
+        :class:`~teacher_student_env.student.EpisodeValues`, discounted with ``gamma``; one
+        batched forward now, with the critic after the episode); None before the first
+        episode and after :meth:`run_episodes` (a batch has no single last episode)."""
+        from ..student import EpisodeValues
+
+        trace = self._trace
+        if trace is None:
+            return None
+        task, obs, rewards, terminated = trace
+        v = self._values(obs)
+        return EpisodeValues(task=np.zeros(0) if task is None else task, rewards=rewards,
+                             values=v[:-1], bootstrap=0.0 if terminated else float(v[-1]),
+                             gamma=self.gamma)
 
     def value(self, tasks: Any) -> np.ndarray:
         """The critic's value (discounted with ``gamma``) at each task's initial observation

@@ -258,6 +258,7 @@ class SACStudent(TorchRLStudent):
             seed=seed,
             device=dev,
             num_threads=num_threads,
+            gamma=self.gamma,  # the unit of the critic's values (value_unit)
         )
 
     # The loss module holds the actor's parameters functionally; in torchrl they are the very

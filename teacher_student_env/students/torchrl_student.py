@@ -56,7 +56,7 @@ except ImportError as exc:  # pragma: no cover - depends on the installation
 import gymnasium as gym
 from gymnasium import spaces
 
-from ..checks import check_int, check_seed
+from ..checks import check_float, check_int, check_seed
 from ..envs.parametric import get_task_space, is_parametric
 from ..serialization import rng_from_state, rng_state
 from ..spaces import check_task, check_tasks
@@ -184,6 +184,11 @@ class TorchRLStudent:
         it has them (torchrl's ``SACLoss``, ``TD3Loss``, ...: ``qvalue_network`` and
         ``qvalue_network_params``), at the policy's deterministic action, minimum over the
         Q networks; a student with neither has no :meth:`value` (``has_value`` is False).
+    gamma:
+        The discount in [0, 1] the critic's values are in (the loss module's), or None
+        (unknown). It declares :attr:`value_unit` (``"discounted(gamma=...)"``) and enables
+        :meth:`last_episode_values`; without it a teacher cannot compare the values with
+        anything and refuses them.
     """
 
     def __init__(
@@ -209,8 +214,11 @@ class TorchRLStudent:
         device: Any = "cpu",
         num_threads: int | None = 1,
         value_fn: Callable[[torch.Tensor], torch.Tensor] | None = None,
+        gamma: float | None = None,
     ) -> None:
         self.batch_size = check_int("batch_size", batch_size, 1)
+        self.gamma = None if gamma is None else check_float("gamma", gamma, 0.0, 1.0)
+        self._trace: tuple[Any, ...] | None = None  # the last run_episode's (task, obs, rewards, terminated)
         if value_fn is not None and not callable(value_fn):
             raise TypeError(f"value_fn must be callable or None; got {type(value_fn).__name__}")
         self.value_fn = value_fn
@@ -483,6 +491,7 @@ class TorchRLStudent:
         options = None if t is None else {"task": t}
         obs, _ = self.env.reset(seed=self._episode_seed(), options=options)
         total, length = 0.0, 0
+        trace_obs, trace_rew = [np.asarray(obs, np.float32).reshape(-1)], []
         while True:
             action = self.act(obs)
             next_obs, reward, terminated, truncated, _ = self.env.step(action)
@@ -491,11 +500,15 @@ class TorchRLStudent:
             total += float(reward)
             length += 1
             obs = next_obs
+            trace_obs.append(np.asarray(obs, np.float32).reshape(-1))
+            trace_rew.append(float(reward))
             if terminated or truncated:
                 break
         if learn:
             self.n_episodes += 1
         self.last_episode_length = length
+        self._trace = (None if t is None else t.copy(), np.stack(trace_obs), np.asarray(trace_rew),
+                       bool(terminated))
         return total
 
     def learn(self, total_steps: int) -> list[float]:
@@ -578,7 +591,47 @@ class TorchRLStudent:
             raise NotImplementedError(
                 "this TorchRLStudent has no critic: pass value_fn=... or a loss module with Q "
                 "networks (qvalue_network, qvalue_network_params)")
-        obs_np = self.initial_observations(tasks)
+        return self._values_of(self.initial_observations(tasks))
+
+    @property
+    def return_unit(self) -> str:
+        """The unit of :meth:`run_episode`'s returns: ``"undiscounted"``."""
+        return "undiscounted"
+
+    @property
+    def value_unit(self) -> str | None:
+        """The unit of :meth:`value`: ``"discounted(gamma=...)"`` with :attr:`gamma`; None
+        when the student has no critic or no declared gamma."""
+        from ..units import discounted
+
+        return discounted(self.gamma) if self.has_value and self.gamma is not None else None
+
+    @property
+    def has_episode_values(self) -> bool:
+        """Whether :meth:`last_episode_values` can report values (a critic and a gamma)."""
+        return self.value_unit is not None
+
+    def last_episode_values(self) -> Any:
+        """The last :meth:`run_episode`'s rewards and the critic's values at its states, an
+        :class:`~teacher_student_env.student.EpisodeValues` (values by one batched forward
+        now, with the critic as it is after the episode); None before the first episode.
+        Raises NotImplementedError without a critic or a gamma."""
+        from ..student import EpisodeValues
+
+        if not self.has_episode_values:
+            raise NotImplementedError(
+                "this TorchRLStudent reports no per-step values: it needs a critic (value_fn or "
+                "Q networks) and gamma=... (the discount its values are in)")
+        if self._trace is None:
+            return None
+        task, obs, rewards, terminated = self._trace
+        v = self._values_of(obs)
+        return EpisodeValues(task=np.zeros(0) if task is None else task, rewards=rewards,
+                             values=v[:-1], bootstrap=0.0 if terminated else float(v[-1]),
+                             gamma=float(self.gamma))
+
+    def _values_of(self, obs_np: np.ndarray) -> np.ndarray:
+        """The critic's values at observations ``(n, obs_dim)``, float64 ``(n,)``."""
         n = obs_np.shape[0]
         if n == 0:
             return np.zeros(0)

@@ -9,6 +9,8 @@ stump spacing ``delta_s`` (world units, default bounds ``[0, 6]``); see
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .tracks import Track, stump_track
@@ -25,6 +27,14 @@ class StumpTracksEnv(WalkerTrackEnv):
     dim_names = ("stump_height", "stump_spacing")
     #: the paper's expert curriculum: from low stumps far apart to high stumps close together
     oracle_direction = (1.0, -1.0)
+
+    @classmethod
+    def easy_distribution(cls, task_space: Any) -> Any:
+        """ACCEL's new levels: dcd's easy stump heights, [0, 0.4], any spacing
+        (:func:`teacher_student_env.knowledge.stump_tracks_easy_distribution`)."""
+        from ...knowledge import stump_tracks_easy_distribution
+
+        return stump_tracks_easy_distribution(task_space)
 
     def _make_track(self, task: np.ndarray, rng: np.random.Generator) -> Track:
         return stump_track(task, rng, self.fidelity)

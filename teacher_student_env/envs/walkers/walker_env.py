@@ -121,7 +121,8 @@ class WalkerTrackEnv(ParametricEnv):
         (:func:`teacher_student_env.knowledge.walker_knowledge`): ``success_threshold`` 230,
         an ``initial_distribution`` at the easy corner (where the Oracle starts) with std
         :attr:`knowledge_std_fraction` of each range, the uniform ``target_distribution``, and
-        ADR's thresholds 180 / 0 (TeachMyAgent's)."""
+        ADR's thresholds 180 / 0 (TeachMyAgent's); SPDL the observed returns (delta is
+        undiscounted); ACCEL's new levels from :meth:`easy_distribution` where it is not None."""
         d = int(task_space.shape[0])
         direction = list(cls.oracle_direction) if len(cls.oracle_direction) == d else [1.0] * d
         from ...knowledge import merge_declared, walker_knowledge
@@ -135,7 +136,14 @@ class WalkerTrackEnv(ParametricEnv):
              "oracle": {"reward_bounds": None, "threshold": float(cls.mastered_threshold),
                         "direction": direction}},
             walker_knowledge(task_space, corner, cls.knowledge_std_fraction,
-                             float(cls.mastered_threshold)))
+                             float(cls.mastered_threshold),
+                             easy_distribution=cls.easy_distribution(task_space)))
+
+    @classmethod
+    def easy_distribution(cls, task_space: spaces.Box) -> Any:
+        """ACCEL's new levels: dcd's easy generator mapped to this env's task space, or None
+        (uniform) where dcd has no counterpart (Hexagon Tracks)."""
+        return None
 
     def __init__(
         self,
