@@ -25,13 +25,15 @@ class UnitsMixin:
     #: the unit of the returns ``update`` receives (the Student protocol's default)
     returns_unit: str = UNDISCOUNTED
 
-    def declare_units(self, *, returns: str | None = None) -> None:
+    def declare_units(self, *, returns: str | None = None, check: bool = True) -> None:
         """Declare the unit of the returns ``update`` will receive (the student's
         ``return_unit``; the run builder calls this). ValueError when the teacher would then
-        compare quantities of different units."""
+        compare quantities of different units (``check=False``: checked later, once the values
+        are connected too)."""
         if returns is not None:
             self.returns_unit = check_unit("returns", returns)
-        self.check_units()
+        if check:
+            self.check_units()
 
     def compared_units(self) -> dict[str, str]:
         """``{quantity: unit}`` of every number this teacher compares (none by default)."""

@@ -252,7 +252,10 @@ class RobustPLR(ValueFnMixin, Teacher):
             return None
         ep = self.episode_values_fn()
         if ep is None:
-            return None
+            raise ValueError(
+                f"{type(self).__name__}: the student reports no per-step values for this episode "
+                "(none played yet, or a batched run_episodes): score each task right after its "
+                "run_episode")
         if ep.task.shape != task.shape or np.any(np.abs(ep.task - task) > 1e-6 * np.maximum(self._span, 1e-12)):
             raise ValueError(
                 f"{type(self).__name__}: the student's last episode was played on {ep.task.tolist()}, "

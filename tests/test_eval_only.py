@@ -39,7 +39,7 @@ class LoggingPLR(RobustPLR):
 
 def plr(space, seed=0):
     t = LoggingPLR(space, seed=seed, buffer_size=6)
-    t.set_value_fn(lambda tasks: np.zeros(len(tasks)))
+    t.set_value_fn(lambda tasks: np.zeros(len(tasks)), unit="undiscounted")
     return t
 
 

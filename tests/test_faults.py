@@ -57,7 +57,9 @@ SMALL = {"alp-gmm": {"fit_rate": 20}, "covar-gmm": {"fit_rate": 20},
                                             "stds": [[0.1, 0.1]]},
                     "success_threshold": 0.5, "n_samples": 20, "update_interval": 10,
                     "wait_until_threshold": False},
-         "robust-plr": {"buffer_size": 20}, "accel": {"buffer_size": 20},
+         "robust-plr": {"buffer_size": 20, "score": "learning_progress"},
+         "accel": {"buffer_size": 20, "score": "learning_progress"},
+         "plr": {"buffer_size": 20, "score": "learning_progress"},
          "sfl": {"success_threshold": 0.5, "n_candidates": 10, "n_rollouts": 2, "n_to_save": 4,
                  "update_interval": 15}}
 

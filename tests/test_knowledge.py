@@ -137,9 +137,23 @@ def test_the_run_builder_gives_spdl_the_students_value_when_it_has_one():
     toy = build_run(RunSpec(env="toy", teacher="spdl", total_steps=10))
     assert toy.teacher.value_fn is None  # the toy student has no critic: Monte Carlo
     assert toy.teacher.success_threshold == 0.765
+    small = {"hidden_sizes": [8, 8], "buffer_size": 100}
     sac = build_run(RunSpec(env="point-mass", teacher="spdl", student="sac", total_steps=10,
-                            student_params={"hidden_sizes": [8, 8], "buffer_size": 100}))
+                            student_params=small))
     assert sac.teacher.value_fn == sac.student.value
+    assert sac.teacher.value_unit == "discounted(gamma=0.99)"
+    # the point mass's threshold (50) is an undiscounted return: SPDL keeps the observed
+    # returns (declared use_value_fn=False), and a request for the critic is refused
     tasks = sac.teacher.sample_tasks(40)
     sac.teacher.update_many(tasks, np.zeros(40))
-    assert sac.teacher.value_source == "value_fn"
+    assert sac.teacher.value_source == "monte_carlo"
+    with pytest.raises(ValueError, match=r"discounted\(gamma=0.99\).*undiscounted"):
+        build_run(RunSpec(env="point-mass", teacher="spdl", student="sac", total_steps=10,
+                          student_params=small, teacher_params={"use_value_fn": True}))
+    # in the critic's unit the critic is used
+    disc = build_run(RunSpec(env="point-mass", teacher="spdl", student="sac", total_steps=10,
+                             student_params=small,
+                             teacher_params={"use_value_fn": True, "success_threshold": 5.0,
+                                             "success_threshold_unit": "discounted(gamma=0.99)"}))
+    disc.teacher.update_many(disc.teacher.sample_tasks(40), np.zeros(40))
+    assert disc.teacher.value_source == "value_fn"

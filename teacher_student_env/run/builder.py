@@ -346,16 +346,20 @@ def _connect_value_fn(teacher: Any, student: Any) -> None:
 
     declare = getattr(teacher, "declare_units", None)
     if callable(declare):
-        declare(returns=return_unit(student))
-    setter = getattr(teacher, "set_value_fn", None)
+        declare(returns=return_unit(student), check=False)  # checked once all are connected
     fn = value_function(student)
     v_unit = value_unit(student) if fn is not None else None
-    if callable(setter) and fn is not None and v_unit is not None:
-        setter(fn, unit=v_unit)
+    # the per-step values first: with them the PLR family never compares R with V(s_0)
     ep_setter = getattr(teacher, "set_episode_values_fn", None)
     ep_fn = episode_values_function(student)
     if callable(ep_setter) and ep_fn is not None and v_unit is not None:
         ep_setter(ep_fn, unit=v_unit)
+    setter = getattr(teacher, "set_value_fn", None)
+    if callable(setter) and fn is not None and v_unit is not None:
+        setter(fn, unit=v_unit)
+    check = getattr(teacher, "check_units", None)
+    if callable(check):
+        check()
     if getattr(teacher, "needs_values", False) and getattr(teacher, "value_fn", None) is None \
             and getattr(teacher, "episode_values_fn", None) is None:
         raise ValueError(
