@@ -111,6 +111,27 @@ def test_teacher_defaults_declare_target_and_initial():
     assert d["alp-gmm"]["random_task_ratio"] == 0.1 and d["alp-gmm"]["fit_rate"] == 100
 
 
+def test_goal_gan_gets_currots_point_mass_settings():
+    """Defect 7 of issue 26: GoalGAN on the point mass ran with TeachMyAgent's settings (noise
+    0.01, fit rate 100, pretrained on SPDL's Gaussian); currot's point_mass_2d_experiment.py
+    uses GG_NOISE_LEVEL 0.1, GG_FIT_RATE 200, GG_P_OLD 0.2 and 1,000 uniform pretraining tasks."""
+    import baselines
+    from teacher_student_env.run.builder import teacher_params_for
+
+    env = PointMassGateEnv()
+    space = env.task_space
+    declared = PointMassGateEnv.teacher_defaults(space)
+    params = teacher_params_for("goal-gan", baselines.teacher_class("goal-gan"), declared, {})
+    assert (params["noise_level"], params["update_size"], params["replay_ratio"]) == (0.1, 200, 0.2)
+    init = distribution_from_dict(params["initial_distribution"], space)
+    assert init.kind == "sample_set" and len(init) == 1000 and params["pretrain_size"] == 1000
+    # uniform over the whole space, not SPDL's Gaussian around (0, 4.25)
+    np.testing.assert_allclose(init.mean(), (space.low + space.high) / 2, atol=0.25)
+    np.testing.assert_allclose(np.sqrt(np.diag(init.covariance())),
+                               (space.high - space.low) / np.sqrt(12), rtol=0.05)
+    assert declared["*"]["success_threshold_unit"] == "discounted(gamma=0.95)"
+
+
 def test_vector_env_is_identical_to_scalar_envs():
     n, seed = 24, 11
     rng = np.random.default_rng(5)
