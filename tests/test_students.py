@@ -329,6 +329,34 @@ def test_value_is_min_q_at_the_initial_observation_and_changes_nothing():
     assert value_function(object()) is None
 
 
+def test_students_report_their_units_and_the_last_episodes_values():
+    """Issue 26: the optional per-step values (``last_episode_values``) and units
+    (``return_unit``, ``value_unit``) of the Student protocol, on SACStudent (a
+    TorchRLStudent that passes its gamma)."""
+    from teacher_student_env.student import episode_values_function
+
+    s = small_student()
+    assert s.last_episode_values() is None  # no episode yet
+    assert s.return_unit == "undiscounted" and s.value_unit == f"discounted(gamma={s.gamma:g})"
+    task = np.array([1.5, 0.5])
+    r = s.run_episode(task)
+    ep = episode_values_function(s)()
+    assert ep.gamma == s.gamma and ep.rewards.shape == ep.values.shape == (s.last_episode_length,)
+    assert ep.rewards.sum() == pytest.approx(r) and np.array_equal(ep.task, task)
+    # the critic (as value() computes it) at the episode's own first observation
+    first = s._trace[1][:1]
+    assert ep.values[0] == pytest.approx(float(s._values_of(first)[0]), rel=1e-6)
+    assert ep.bootstrap == (0.0 if s._trace[3] else pytest.approx(float(s._values_of(s._trace[1][-1:])[0])))
+    s.value_fn = lambda obs: obs[:, 4] * 10.0
+    ep = s.last_episode_values()
+    np.testing.assert_allclose(ep.values, 10.0 * 0.5, rtol=1e-6)  # the drag coordinate
+    s.gamma = None  # a TorchRLStudent whose values' unit is unknown reports none
+    assert s.value_unit is None and not s.has_episode_values
+    assert episode_values_function(s) is None
+    with pytest.raises(NotImplementedError, match="gamma"):
+        s.last_episode_values()
+
+
 def test_td3_student_has_a_value():
     ns = runpy.run_path(str(ROOT / "docs" / "examples" / "td3_student.py"), run_name="not_main")
     student = ns["make_td3_student"](PM, seed=0, hidden_sizes=(32, 32), batch_size=32,
