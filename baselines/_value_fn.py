@@ -76,6 +76,15 @@ class ValueFnMixin(UnitsMixin):
             self.value_fn, self.value_unit = old
             raise
 
+    def _declared_value_unit(self) -> str:
+        """``value_unit``; ValueError when a value function was set without one (assigned to
+        ``value_fn`` directly instead of through :meth:`set_value_fn`)."""
+        if self.value_unit is None:
+            raise ValueError(
+                f"{type(self).__name__} has a value_fn without a declared unit: connect it with "
+                "set_value_fn(fn, unit=...) ('undiscounted' or 'discounted(gamma=g)')")
+        return self.value_unit
+
     def _scaled_values(self, tasks: np.ndarray) -> np.ndarray:
         """``value_fn(tasks)`` as ``(n,)`` float64 after ``reward_bounds`` scaling; ValueError
         unless it gives one finite value per task."""

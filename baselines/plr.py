@@ -244,7 +244,7 @@ class RobustPLR(ValueFnMixin, Teacher):
             unit = self.episode_values_unit
             return {} if unit is None else {"per-step rewards and values (GAE)": unit}
         if self.value_fn is not None:
-            return {"returns (R)": self.returns_unit, "values (V(s_0))": str(self.value_unit)}
+            return {"returns (R)": self.returns_unit, "values (V(s_0))": self._declared_value_unit()}
         return {}
 
     def _episode(self, task: np.ndarray) -> Any:

@@ -21,8 +21,8 @@ reason. When ``kl_threshold`` is set and ``KL(p || target) > kl_threshold``, the
 log-diagonal of ``L`` is bounded below by ``log(std_lower_bound)`` (the start point clipped
 to it; which phase runs is decided at that start point, as in the reference).
 
-**Values.** With a value function (``teacher.value_fn = student.value``, or
-:meth:`SPDL.set_value_fn`, called on the buffered tasks at update time: a critic's estimate
+**Values.** With a value function (:meth:`SPDL.set_value_fn` ``(student.value,
+unit=student.value_unit)``, called on the buffered tasks at update time: a critic's estimate
 at each task's initial observation, as in TeachMyAgent's and spdl's value estimator), the
 values are the student's estimates; without one, or with ``use_value_fn=False``, the
 episodic returns observed on those tasks (a one-sample Monte-Carlo estimate, what currot's
@@ -269,7 +269,7 @@ class SPDL(ValueFnMixin, Teacher):
         """J's unit (the critic's values when they are used, else the returns') and delta's.
         A value function without a declared unit is refused by :meth:`set_value_fn`."""
         if self.use_value_fn and self.value_fn is not None:
-            j = ("J (the student's values)", str(self.value_unit))
+            j = ("J (the student's values)", self._declared_value_unit())
         else:
             j = ("J (the observed returns)", self.returns_unit)
         return {j[0]: j[1], "success_threshold (delta)": self.success_threshold_unit}
