@@ -55,6 +55,7 @@ COLOURS = {
     "goal-gan": "tab:olive",
     "setter-solver": "tab:cyan",
     "robust-plr": "gold",
+    "plr": "darkgoldenrod",
     "accel": "navy",
     "sfl": "magenta",
     "rl-teacher": "teal",
