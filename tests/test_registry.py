@@ -125,3 +125,24 @@ def test_import_baselines_is_light():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_a_variant_is_a_spec_with_keyword_defaults():
+    """A spec (issue 26's ``"plr"``): an entry point and keyword defaults, not a subclass; the
+    caller's hyperparameters win, and the instance carries the spec's name."""
+    reg = TeacherRegistry({"corner": CornerTeacher},
+                          {"far": (CornerTeacher, {"offset": 1.0}),
+                           "plr": ("baselines.plr:RobustPLR", "baselines.plr:PLR_DEFAULTS")})
+    assert reg.names() == ["corner", "far", "plr"]
+    far = reg.make("far", SPACE)
+    assert type(far) is CornerTeacher and far.name == "far" and far.offset == 1.0
+    assert reg.make("far", SPACE, offset=0.5).offset == 0.5
+    assert reg.make("corner", SPACE).name == CornerTeacher.name
+    d = reg.defaults("far")
+    d["offset"] = 9.0
+    assert reg.defaults("far") == {"offset": 1.0} and reg.defaults("corner") == {}
+    assert reg.defaults("plr")["replay_prob"] == 0.85
+    with pytest.raises(TypeError, match="defaults"):
+        reg.register("bad", CornerTeacher, defaults=[1])
+    reg.register("far", CornerTeacher, overwrite=True)  # re-registered without defaults
+    assert reg.defaults("far") == {} and reg.make("far", SPACE).name == CornerTeacher.name
