@@ -15,6 +15,7 @@ name            class                                   paper
 ``robust-plr``  :class:`baselines.RobustPLR`            Jiang et al. 2021 (level replay)
 ``accel``       :class:`baselines.ACCEL`                Parker-Holder et al. 2022
 ``sfl``         :class:`baselines.SFL`                  Rutherford et al. 2024
+``cell-lp``     :class:`baselines.CellLP`               a reference LP bandit over cells
 ==============  ======================================  =========================
 
 TeachMyAgent's neural teachers (torch; ``baselines.GoalGAN``, ``baselines.SetterSolver``,
@@ -39,6 +40,7 @@ __all__ = [
     "RIAC",
     "SFL",
     "SPDL",
+    "CellLP",
     "CovarGMM",
     "OracleTeacher",
     "RandomTeacher",
@@ -58,6 +60,7 @@ _LAZY = {
     "RIAC": "baselines.riac",
     "CovarGMM": "baselines.covar_gmm",
     "ALPGMM": "baselines.alp_gmm",
+    "CellLP": "baselines.cell_lp",
     "ADR": "baselines.adr",
     "SPDL": "baselines.spdl",
     "TargetTeacher": "baselines.target_teacher",

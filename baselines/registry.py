@@ -35,6 +35,7 @@ BUILTIN: dict[str, str] = {
     "riac": "baselines.riac:RIAC",
     "covar-gmm": "baselines.covar_gmm:CovarGMM",
     "alp-gmm": "baselines.alp_gmm:ALPGMM",
+    "cell-lp": "baselines.cell_lp:CellLP",
     "rl-teacher": "baselines.rl_teacher:RLTeacher",
     "rl-teacher-v1": "baselines.rl_teacher:RLTeacherV1",
     "rl-teacher-v2": "baselines.rl_teacher:RLTeacherV2",
