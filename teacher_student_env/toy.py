@@ -50,7 +50,16 @@ from gymnasium import spaces
 from .checks import check_int, check_seed
 from .serialization import rng_from_state, rng_state
 from .spaces import check_task, check_tasks, make_task_space
-from .toy_profiles import SkillProfile, Structure, draw_structure, hash_normal_keyed, noise_key
+from .toy_profiles import (
+    SkillProfile,
+    Structure,
+    draw_structure,
+    edge_index,
+    hash_normal_keyed,
+    noise_key,
+    rotate_pairs,
+    unrotate_pairs,
+)
 
 __all__ = ["MASTERED_COUNT", "MAX_COUNT", "UNLOCK_COUNT", "ToyStudent", "VectorToyStudent"]
 
@@ -193,8 +202,9 @@ class ToyStudent:
         weights). Per relevant task column the mean is the space's low (high) end when the
         start cube touches it, else the cube's centre, with std 10% of the range (the paper
         toy's rule, whose origin cube gives the low corner); on the other columns the uniform
-        distribution's mean and std. Follows the profile's mirrored axes, permuted columns
-        and shuffled (rugged) cube order."""
+        distribution's mean and std. Follows the profile's mirrored axes, permuted columns,
+        shuffled (rugged) cube order and uneven boundaries; on a rotated grid the mean is the
+        task whose latent point is the start cube's centre."""
         from .distributions import GaussianMixture
         from .knowledge import uniform_target
 
@@ -218,9 +228,25 @@ class ToyStudent:
             if st is not None and st.mirror.any():
                 cube[st.mirror] = k - 1 - cube[st.mirror]
             mean, std = centre.copy(), other_std.copy()
-            for col, c in zip(relevant.tolist(), cube.tolist()):
+            # the cube's centre in (rotated) grid coordinates, per relevant axis
+            if st is not None and st.edges is not None:
+                mid = [(np.r_[0.0, st.edges[i]][c] + np.r_[st.edges[i], 1.0][c]) / 2
+                       for i, c in enumerate(cube.tolist())]
+            else:
+                mid = [(c + 0.5) / k for c in cube.tolist()]
+            if st is not None and st.rot is not None:
+                # rotated grid: the task whose latent point is the cube's centre
+                unit = unrotate_pairs(np.asarray(mid), st.rot[0], st.rot[1])
+                for col, x in zip(relevant.tolist(), unit.tolist()):
+                    lo, hi = space.low[col], space.high[col]
+                    mean[col] = lo + x * (hi - lo)
+                    std[col] = 0.1 * (hi - lo)
+                means.append(mean)
+                stds.append(std)
+                continue
+            for col, c, x in zip(relevant.tolist(), cube.tolist(), mid):
                 lo, hi = space.low[col], space.high[col]
-                mean[col] = lo if c == 0 else hi if c == k - 1 else lo + (c + 0.5) / k * (hi - lo)
+                mean[col] = lo if c == 0 else hi if c == k - 1 else lo + x * (hi - lo)
                 std[col] = 0.1 * (hi - lo)
             means.append(mean)
             stds.append(std)
@@ -415,13 +441,23 @@ class ToyStudent:
         if st is None:
             return self._keys(self._index(tasks))
         k = self.cubes_per_dim
-        idx = np.floor(tasks[:, st.relevant] * k).astype(np.int64)
-        np.minimum(idx, k - 1, out=idx)
+        x = tasks[:, st.relevant]
+        off = None
+        if st.rot is not None:
+            x, off = rotate_pairs(x, st.rot[0], st.rot[1])
+            np.clip(x, 0.0, 1.0, out=x)
+        if st.edges is not None:
+            idx = edge_index(x, st.edges)
+        else:
+            idx = np.floor(x * k).astype(np.int64)
+            np.minimum(idx, k - 1, out=idx)
         if st.mirror.any():
             idx[:, st.mirror] = k - 1 - idx[:, st.mirror]
         keys = self._keys(idx)
         if st.relabel is not None:
             keys = st.relabel[np.asarray(keys, dtype=np.int64)].tolist()
+        if off is not None and off.any():  # off the rotated grid: key -1, never unlocked
+            keys = [-1 if o else key for key, o in zip(keys, off.tolist())]
         return keys
 
     def _unlock_latent(self, key: int) -> None:
@@ -764,6 +800,11 @@ class VectorToyStudent:
             self._lo = np.zeros(B)
             self._span = np.ones(B)
             self._spread_all = np.zeros(B, dtype=bool)
+            self._rotated = np.zeros(B, dtype=bool)
+            self._rot_a = np.ones(B)
+            self._rot_b = np.zeros(B)
+            self._uneven = np.zeros(B, dtype=bool)
+            self._edges = np.full((B, n, max(int(self.cubes_per_dim.max()) - 1, 0)), np.inf)
             self._starts: list[np.ndarray] = [np.zeros(1, dtype=np.int64)] * B
             self._trivial: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * B
             init, rows = rows, self._rows  # tables for all rows, initial state for `rows`
@@ -791,11 +832,24 @@ class VectorToyStudent:
             lo, hi = prof.return_range
             self._lo[b], self._span[b] = lo, hi - lo
             self._spread_all[b] = prof.spread == "all"
+            rot = None if st is None else st.rot
+            self._rotated[b] = rot is not None
+            self._rot_a[b], self._rot_b[b] = (1.0, 0.0) if rot is None else rot
+            edges = None if st is None else st.edges
+            self._uneven[b] = edges is not None
+            if self._edges.shape[2] < k - 1:  # a reset to more cubes than at allocation
+                pad = ((0, 0), (0, 0), (0, k - 1 - self._edges.shape[2]))
+                self._edges = np.pad(self._edges, pad, constant_values=np.inf)
+            self._edges[b] = np.inf
+            if edges is not None:
+                self._edges[b, :, : k - 1] = edges
             self._starts[b] = np.zeros(1, dtype=np.int64) if st is None else st.starts
             self._trivial[b] = np.zeros(0, dtype=np.int64) if st is None else st.trivial
         self._any_permuted = bool((self._rel != np.arange(n)).any())
         self._any_mirror = bool(self._mirror.any())
         self._any_relabel = any(p.rugged for p in self._profiles)
+        self._any_rot = bool(self._rotated.any())
+        self._any_edges = bool(self._uneven.any())
         self._noisy = np.flatnonzero(self._noise)
         self._any_every = bool(self._every.any())
         self._sync_forget()
@@ -857,8 +911,15 @@ class VectorToyStudent:
         """:meth:`run_episodes_batch` for dense rows with profiles (see ToyStudent)."""
         n = self.n_dims
         x = arr[self._rows[:, None], self._rel] if self._any_permuted else arr[:, :n]
+        if self._any_rot:
+            xr, off = rotate_pairs(x, self._rot_a, self._rot_b)
+            np.clip(xr, 0.0, 1.0, out=xr)
+            x = np.where(self._rotated[:, None], xr, x)
+            off &= self._rotated
         idx = (x * self._k_col).astype(np.int64)
         np.minimum(idx, self._kmax_col, out=idx)
+        if self._any_edges:
+            idx = np.where(self._uneven[:, None], edge_index(x, self._edges), idx)
         if self._any_mirror:
             idx = np.where(self._mirror, self._kmax_col - idx, idx)
         strides = self._strides
@@ -870,6 +931,8 @@ class VectorToyStudent:
         g = flat + self._row_offsets
         counts = self._counts.reshape(-1)
         u = self._unlocked.reshape(-1).take(g)
+        if self._any_rot:
+            u &= ~off  # off the rotated grid: nothing counted, the floor return
         c = counts.take(g)
         c += u
         counts[g] = c
@@ -1014,10 +1077,10 @@ class VectorToyStudent:
             assert self._students is not None
             out = np.stack([s.evaluate(t) for s, t in zip(self._students, arr3)])
         elif self._profiled:
-            flat = self._latent3(arr3)
+            flat, on = self._latent3(arr3)
             rows = self._rows[:, None]
             mc = self._mc[:, None]
-            c = np.minimum(self._counts[rows, flat] + 1, mc) * self._unlocked[rows, flat]
+            c = np.minimum(self._counts[rows, flat] + 1, mc) * (self._unlocked[rows, flat] & on)
             out = self._lo[:, None] + self._span[:, None] * (c / mc)
         else:
             flat = self._index(arr3)
@@ -1026,16 +1089,26 @@ class VectorToyStudent:
             out = c / MAX_COUNT
         return out if arr.ndim == 3 else out[:, 0]
 
-    def _latent3(self, tasks: np.ndarray) -> np.ndarray:
-        """Latent flat cube of tasks ``(B, m, d)`` under each row's layout: ``(B, m)``."""
+    def _latent3(self, tasks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Latent flat cube of tasks ``(B, m, d)`` under each row's layout, ``(B, m)``, and
+        whether each task is on the grid (False off a rotated grid), bool ``(B, m)``."""
         n = self.n_dims
         rel = np.broadcast_to(self._rel[:, None, :], tasks.shape[:2] + (n,))
         x = np.take_along_axis(tasks, rel, axis=2)
+        on = np.ones(x.shape[:2], dtype=bool)
+        if self._any_rot:
+            xr, off = rotate_pairs(x, self._rot_a[:, None], self._rot_b[:, None])
+            np.clip(xr, 0.0, 1.0, out=xr)
+            x = np.where(self._rotated[:, None, None], xr, x)
+            on = ~(off & self._rotated[:, None])
         idx = np.floor(x * self._k_col[:, :, None]).astype(np.int64)
         np.minimum(idx, self._kmax_col[:, :, None], out=idx)
+        if self._any_edges:
+            ie = edge_index(x, self._edges[:, None, :, :])
+            idx = np.where(self._uneven[:, None, None], ie, idx)
         idx = np.where(self._mirror[:, None, :], self._kmax_col[:, :, None] - idx, idx)
         flat = (idx * self._strides[:, None, :]).sum(axis=2)
-        return np.take_along_axis(self._relabel, flat, axis=1)
+        return np.take_along_axis(self._relabel, flat, axis=1), on
 
     # ------------------------------------------------------------------ metrics
     def percent_unlocked(self) -> np.ndarray:

@@ -40,6 +40,19 @@ raw returns:
     ``(lo, hi)``: the [0, 1] return ``r`` is reported as ``lo + (hi - lo) * r``.
     ``walker-scale`` uses ``(-150, 350)``: a mastered cube's returns (>= 0.76) are >= 230,
     the walkers' success threshold.
+``rotation``
+    degrees in [0, 90): the latent grid is rotated against the task axes, so that cube
+    boundaries and the learning frontier are not axis-aligned. In each plane of consecutive
+    relevant dimensions ``(0, 1), (2, 3), ...`` (an odd last one stays as it is) the latent
+    coordinates are ``u = 0.5 + s R(theta) (x - 0.5)`` with ``s = cos theta + sin theta``, the
+    smallest scale at which every latent point has a task. Tasks whose ``u`` leaves [0, 1] are
+    *off the grid*: the floor return, nothing counted (at 30 degrees 46% of the plane, at 45
+    degrees 50%). Cubes are then ``1 / (s k)`` wide in task units.
+``uneven``
+    in [0, 1]: cube boundaries at random offsets and widths. On each relevant latent axis the
+    ``k - 1`` inner boundaries are ``(1 - uneven) * j / k + uneven * U_(j)``, ``U_(j)`` the
+    sorted draws of ``k - 1`` uniforms (a fresh generator stream of the student's seed, so the
+    other layout draws do not move); 1: fully random boundaries, so that some cubes are thin.
 
 Every random choice comes from the student's seed, so a profile plus a seed is a student.
 Named profiles are in :data:`PROFILES` (:func:`get_profile`); :class:`ProfileDistribution`
@@ -62,11 +75,15 @@ __all__ = [
     "PROFILES",
     "ProfileDistribution",
     "SkillProfile",
+    "edge_index",
     "get_profile",
     "hash_normal",
     "hash_normal_keyed",
     "noise_key",
     "profile_names",
+    "rotate_pairs",
+    "rotation_coefficients",
+    "unrotate_pairs",
 ]
 
 #: The paper's toy: unlock at 75 counted tasks, saturate at 100.
@@ -92,6 +109,8 @@ class SkillProfile:
     noise: float = 0.0
     unlock_count: int = REFERENCE_UNLOCK
     return_range: tuple[float, float] = (0.0, 1.0)
+    rotation: float = 0.0
+    uneven: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -118,6 +137,9 @@ class SkillProfile:
         object.__setattr__(self, "unfeasible_share", u)
         object.__setattr__(self, "trivial_share", t)
         object.__setattr__(self, "noise", float(self.noise))
+        rot = check_float("rotation", self.rotation, 0.0, 90.0, hi_open=True)
+        object.__setattr__(self, "rotation", rot)
+        object.__setattr__(self, "uneven", check_float("uneven", self.uneven, 0.0, 1.0))
 
     # ------------------------------------------------------------------ derived
     @property
@@ -197,6 +219,9 @@ PROFILES: dict[str, SkillProfile] = {
         SkillProfile(name="slow", unlock_count=150),
         SkillProfile(name="fast", unlock_count=25),
         SkillProfile(name="walker-scale", return_range=(-150.0, 350.0)),
+        SkillProfile(name="rotated", rotation=30.0),
+        SkillProfile(name="uneven", uneven=1.0),
+        SkillProfile(name="rotated-uneven", rotation=30.0, uneven=1.0),
     )
 }
 
@@ -312,6 +337,8 @@ class Structure:
     starts: np.ndarray  # (m,) latent start cubes
     trivial: np.ndarray  # (t,) latent cubes mastered from the start
     noise_seed: int
+    rot: tuple[float, float] | None = None  # (s cos theta, s sin theta) of the rotation
+    edges: np.ndarray | None = None  # (n_dims, k - 1) inner cube boundaries (uneven), or None
 
 
 def bfs_order(n_dims: int, k: int) -> np.ndarray:
@@ -356,5 +383,59 @@ def draw_structure(profile: SkillProfile, seed: int, n_dims: int, k: int, d: int
     else:
         starts = np.zeros(1, dtype=np.int64)
     noise_seed = int(rng.integers(0, 1 << 63))
+    # the new layouts draw from their own stream: the draws above stay as they were
+    rot = rotation_coefficients(profile.rotation) if profile.rotation else None
+    edges = None
+    if profile.uneven:
+        rng2 = np.random.default_rng([int(seed), 0x70F2])
+        g = profile.uneven
+        regular = np.arange(1, k, dtype=np.float64) / k
+        edges = np.stack([(1.0 - g) * regular + g * np.sort(rng2.random(k - 1))
+                          for _ in range(n_dims)])
     return Structure(relevant, mirror, relabel, feasible, starts.astype(np.int64), trivial,
-                     noise_seed)
+                     noise_seed, rot, edges)
+
+
+def rotation_coefficients(degrees: float) -> tuple[float, float]:
+    """``(a, b) = (s cos theta, s sin theta)`` with ``s = cos theta + sin theta``: the
+    rotation-and-scale of :func:`rotate_pairs` for an angle in [0, 90) degrees."""
+    th = math.radians(degrees)
+    c, s = math.cos(th), math.sin(th)
+    return ((c + s) * c, (c + s) * s)
+
+
+def rotate_pairs(x: np.ndarray, a: Any, b: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Latent coordinates of relevant task coordinates ``x`` (``(..., n)``, in [0, 1]) under
+    a rotation: in each plane ``(2i, 2i + 1)``, ``u = 0.5 + [[a, -b], [b, a]] (x - 0.5)``
+    (an odd last axis is copied). ``a``, ``b``: floats or arrays broadcasting against
+    ``x[..., 0]`` (one per vector row). Returns ``(u, off)``: ``u`` of ``x``'s shape (not
+    clipped) and ``off`` (``x.shape[:-1]``, bool), True where ``u`` leaves [0, 1]^n. The same
+    elementwise operations in every caller, so scalar and vector students agree exactly."""
+    u = np.array(x, dtype=np.float64, copy=True)
+    for i in range(0, x.shape[-1] - 1, 2):
+        d0 = x[..., i] - 0.5
+        d1 = x[..., i + 1] - 0.5
+        u[..., i] = 0.5 + (a * d0 - b * d1)
+        u[..., i + 1] = 0.5 + (b * d0 + a * d1)
+    off = ((u < 0.0) | (u > 1.0)).any(axis=-1)
+    return u, off
+
+
+def unrotate_pairs(u: np.ndarray, a: float, b: float) -> np.ndarray:
+    """The inverse of :func:`rotate_pairs` (task coordinates of latent ones, ``(..., n)``)."""
+    x = np.array(u, dtype=np.float64, copy=True)
+    q = a * a + b * b
+    for i in range(0, u.shape[-1] - 1, 2):
+        d0 = u[..., i] - 0.5
+        d1 = u[..., i + 1] - 0.5
+        x[..., i] = 0.5 + (a * d0 + b * d1) / q
+        x[..., i + 1] = 0.5 + (a * d1 - b * d0) / q
+    return x
+
+
+def edge_index(u: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Cube indices of latent coordinates ``u`` (``(..., n)``, in [0, 1]) between inner
+    boundaries ``edges`` (``(n, k - 1)``, or ``(B, n, k - 1)`` against ``u`` of ``(B, n)``,
+    padded with +inf): the number of boundaries ``<= u`` (bins closed on the left, 1.0 in the
+    last bin), int64 of ``u``'s shape."""
+    return (u[..., None] >= edges).sum(axis=-1).astype(np.int64)

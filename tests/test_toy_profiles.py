@@ -304,7 +304,8 @@ def test_vector_teacher_env_draws_profiles_per_sub_env_and_episode():
     assert returns.min() == -150.0  # walker-scale students return raw walker-like returns
 
 
-@pytest.mark.parametrize("name", ["mirrored", "start-anywhere", "permuted", "rugged"])
+@pytest.mark.parametrize("name", ["mirrored", "start-anywhere", "permuted", "rugged", "rotated",
+                                  "uneven", "rotated-uneven"])
 def test_declared_easy_tasks_are_where_this_student_starts(name):
     """The expert's initial distribution follows the profile's layout: each component's mean
     lies in one of the student's start cubes (before, every profile got the paper toy's origin
@@ -321,3 +322,154 @@ def test_declared_easy_tasks_are_where_this_student_starts(name):
         assert set(s._latent_keys(means)) == starts
     ref = ToyStudent(n_dims=2, cubes_per_dim=5, seed=0)
     assert ref.teacher_defaults(ref.task_space) == ToyStudent.teacher_defaults(ref.task_space)
+
+
+# ---------------------------------------------------------------------- rotated and uneven grids
+def grid_curriculum(student, rng, n_tasks, per_cube=120, uniform=0.25):
+    """Tasks that walk the student's latent cubes in index-sum order (``per_cube`` tasks
+    uniform inside each, mapped back through the layout: uneven boundaries, mirror, rotation,
+    permuted columns), mixed with uniform tasks, so that cubes unlock on any grid."""
+    from teacher_student_env.toy_profiles import bfs_order, unrotate_pairs
+
+    st, k, n = student._structure, student.cubes_per_dim, student.n_dims
+    d = student.task_space.shape[0]
+    edges = st.edges if st.edges is not None else np.tile(np.arange(1, k) / k, (n, 1))
+    lo_e = np.concatenate([np.zeros((n, 1)), edges], axis=1)
+    hi_e = np.concatenate([edges, np.ones((n, 1))], axis=1)
+    out = []
+    for latent in bfs_order(n, k).tolist():
+        idx = np.asarray([(latent // k**i) % k for i in range(n)])
+        idx[st.mirror] = k - 1 - idx[st.mirror]
+        lo, hi = lo_e[np.arange(n), idx], hi_e[np.arange(n), idx]
+        u = lo + rng.uniform(0.02, 0.98, (per_cube, n)) * (hi - lo)
+        x = u if st.rot is None else np.clip(unrotate_pairs(u, *st.rot), 0.0, 1.0)
+        t = rng.random((per_cube, d))
+        t[:, st.relevant] = x
+        out.append(t)
+        if sum(len(o) for o in out) >= n_tasks:
+            break
+    tasks = np.concatenate(out)[:n_tasks]
+    uni = rng.random(n_tasks) < uniform
+    tasks[uni] = rng.random((int(uni.sum()), d))
+    return tasks
+
+
+NEW_LAYOUTS = {
+    "rotated": (2, 0, "rotated"),
+    "uneven": (2, 0, "uneven"),
+    "rotated-uneven": (2, 0, "rotated-uneven"),
+    # 3 relevant of 5 dims (odd last axis unrotated), mirrored, noisy, half-uneven, 45 degrees
+    "combined": (3, 2, SkillProfile(name="combined", rotation=45.0, uneven=0.5, mirror=True,
+                                    permuted=True, noise=0.1)),
+}
+
+
+@pytest.mark.parametrize("name", list(NEW_LAYOUTS))
+def test_rotated_and_uneven_grids_batch_sequential_and_vector_rows_agree(name):
+    """On grids where cubes do unlock: batch = sequential play, vector rows (mixed with a
+    reference row and another seed) = their scalar twins, evaluate too, and boundaries hit
+    exactly (tasks on an uneven boundary) stay consistent."""
+    n, irr, prof = NEW_LAYOUTS[name]
+    d = n + irr
+    seeds = [3, 11, 12]
+    profs = [prof, "reference", prof]
+    twins = [ToyStudent(n, K, irr, seed=s, profile=p) for s, p in zip(seeds, profs)]
+    m = 2000
+    streams = [grid_curriculum(ToyStudent(n, K, irr, seed=s, profile=prof),
+                               np.random.default_rng(s), m) for s in seeds]
+    st = twins[0]._structure
+    if st.edges is not None:  # tasks exactly on boundaries
+        on_edge = np.random.default_rng(0).random((20, d))
+        on_edge[:, st.relevant] = st.edges[np.arange(n), np.arange(20)[:, None] % (K - 1)]
+        if st.rot is None:
+            streams[0][100:120] = on_edge
+    seq = ToyStudent(n, K, irr, seed=3, profile=prof)
+    r_seq = np.array([seq.run_episode(t) for t in streams[0]])
+    bat = ToyStudent(n, K, irr, seed=3, profile=prof)
+    r_bat = np.concatenate([bat.run_episodes(streams[0][:900]), bat.run_episodes(streams[0][900:])])
+    np.testing.assert_array_equal(r_seq, r_bat)
+    assert seq.n_unlocked >= 6 and seq.n_mastered >= 3  # the stream does exercise the grid
+    vec = VectorToyStudent(3, n, K, irr, profiles=profs, structure_seeds=np.array(seeds))
+    vt = np.stack(streams, axis=1)
+    for t in range(m):
+        np.testing.assert_array_equal(vec.run_episodes_batch(vt[t]),
+                                      [tw.run_episode(vt[t, b]) for b, tw in enumerate(twins)])
+    np.testing.assert_array_equal(vec.percent_mastered(), [tw.percent_mastered() for tw in twins])
+    np.testing.assert_array_equal(vec.percent_unlocked(), [tw.percent_unlocked() for tw in twins])
+    np.testing.assert_array_equal(twins[0].run_episodes(np.zeros((0, d))), [])
+    probe = np.stack([np.random.default_rng(5).random((400, d))] * 3)
+    np.testing.assert_array_equal(vec.evaluate(probe),
+                                  np.stack([tw.evaluate(probe[0]) for tw in twins]))
+    copy = vec.student(2)
+    more = grid_curriculum(copy, np.random.default_rng(9), 300)
+    np.testing.assert_array_equal(copy.run_episodes(more), twins[2].run_episodes(more))
+
+
+def test_rotated_grid_boundaries_are_not_axis_aligned_and_every_cube_is_reachable():
+    """At 30 degrees: a task's cube is that of its latent point 0.5 + s R (x - 0.5)
+    (s = cos + sin); stepping along a task axis changes both latent indices, stepping along
+    the rotated axis only one; tasks whose latent point leaves the grid (1 - 1/s^2 = 46% of
+    the plane) return the floor and count nothing; yet a patient teacher masters every cube."""
+    s = ToyStudent(2, 10, seed=0, profile="rotated")
+    th = np.radians(30.0)
+    scale = np.cos(th) + np.sin(th)
+    rot = scale * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    x = np.random.default_rng(0).random((20000, 2))
+    u = 0.5 + (x - 0.5) @ rot.T
+    off = ((u < 0) | (u > 1)).any(axis=1)
+    assert abs(off.mean() - (1 - 1 / scale**2)) < 0.01
+    keys = np.asarray(s._latent_keys(x))
+    np.testing.assert_array_equal(keys == -1, off)
+    iu = np.minimum(np.floor(u[~off] * 10), 9).astype(int)
+    np.testing.assert_array_equal(keys[~off], iu[:, 0] + 10 * iu[:, 1])
+    # along the task axis x0 both latent indices change; along R^T e0 only the first
+    line = np.stack([np.linspace(0.3, 0.7, 200), np.full(200, 0.5)], axis=1)
+    k_line = np.asarray(s._latent_keys(line))
+    assert len(set(k_line % 10)) > 1 and len(set(k_line // 10)) > 1
+    along = 0.5 + np.outer(np.linspace(-0.25, 0.25, 200), rot[0] / scale**2) + [0, 0.0123]
+    k_along = np.asarray(s._latent_keys(along))
+    assert len(set(k_along % 10)) > 1 and len(set(k_along // 10)) == 1
+    # off the grid: the floor, nothing counted, even next to the unlocked start cube
+    far = x[off][:50]
+    before = s.state_dict()
+    assert np.all(s.run_episodes(far) == 0.0)
+    after = s.state_dict()
+    np.testing.assert_array_equal(before["counts"], after["counts"])
+    # every latent cube has tasks: the curriculum masters all 100
+    rng = np.random.default_rng(1)
+    s.run_episodes(grid_curriculum(s, rng, 100 * 100, per_cube=100, uniform=0.0))
+    assert s.percent_mastered() == 100.0
+
+
+def test_uneven_boundaries_have_random_offsets_and_widths_and_keep_the_other_draws():
+    """uneven=1: each axis's inner boundaries are sorted uniforms (per seed), so widths vary
+    widely (some cubes thin); a task on a boundary belongs to the upper cube; uneven=0.5 is
+    midway to the regular grid; the other layout draws (mirror, starts, noise) do not move."""
+    widths = []
+    for seed in range(6):
+        s = ToyStudent(2, 10, seed=seed, profile="uneven")
+        e = s._structure.edges
+        assert e.shape == (2, 9) and np.all(np.diff(e, axis=1) > 0) and 0 < e.min() and e.max() < 1
+        w = np.diff(np.concatenate([np.zeros((2, 1)), e, np.ones((2, 1))], axis=1), axis=1)
+        widths.append(w)
+        # a task exactly on boundary j of axis 0 is in cube j + 1 there
+        t = np.array([[e[0, 3], 0.0], [np.nextafter(e[0, 3], 0), 0.0]])
+        np.testing.assert_array_equal(np.asarray(s._latent_keys(t)) % 10, [4, 3])
+    widths = np.asarray(widths)
+    assert widths.min() < 0.03 and widths.max() > 0.2  # regular: all 0.1
+    assert not np.allclose(widths[0], widths[1])
+    half = ToyStudent(2, 10, seed=0, profile=SkillProfile(uneven=0.5))._structure.edges
+    full = ToyStudent(2, 10, seed=0, profile="uneven")._structure.edges
+    np.testing.assert_allclose(half, 0.5 * np.arange(1, 10) / 10 + 0.5 * full)
+    plain = ToyStudent(2, 10, seed=4, profile=SkillProfile(mirror=True, noise=0.1))._structure
+    both = ToyStudent(2, 10, seed=4, profile=SkillProfile(mirror=True, noise=0.1, uneven=1.0,
+                                                         rotation=20.0))._structure
+    np.testing.assert_array_equal(plain.mirror, both.mirror)
+    np.testing.assert_array_equal(plain.starts, both.starts)
+    assert plain.noise_seed == both.noise_seed
+    with pytest.raises(ValueError):
+        SkillProfile(rotation=90.0)
+    with pytest.raises(ValueError):
+        SkillProfile(uneven=1.5)
+    with pytest.raises(TypeError):
+        SkillProfile(rotation="30")
