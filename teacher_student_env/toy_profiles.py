@@ -222,6 +222,7 @@ PROFILES: dict[str, SkillProfile] = {
         SkillProfile(name="rotated", rotation=30.0),
         SkillProfile(name="uneven", uneven=1.0),
         SkillProfile(name="rotated-uneven", rotation=30.0, uneven=1.0),
+        SkillProfile(name="disguised", rotation=30.0, uneven=1.0, permuted=True),
     )
 }
 
