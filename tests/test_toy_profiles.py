@@ -473,3 +473,25 @@ def test_uneven_boundaries_have_random_offsets_and_widths_and_keep_the_other_dra
         SkillProfile(uneven=1.5)
     with pytest.raises(TypeError):
         SkillProfile(rotation="30")
+
+
+def test_toy_validity_experiment_poses_the_new_structures():
+    """The toy_validity study (issue 27 item 8) runs the paper's teachers, the Oracle and
+    Cell-LP (5 and 7 cells) on the reference toy, the rotated / uneven grids and 10 irrelevant
+    dimensions; every configuration builds a student whose layout is the one named."""
+    from teacher_student_env.experiments import load_experiment
+
+    exp = load_experiment("toy_validity")
+    runs = exp.expand(1.0)
+    assert {"random", "riac", "covar-gmm", "alp-gmm", "cell-lp", "cell-lp+7"} <= set(exp.teachers)
+    assert {r.teacher_kwargs.get("n_cells") for r in runs if r.teacher == "cell-lp+7"} == {7}
+    seen = {}
+    for r in runs:
+        toy = r.config["toy"]
+        s = ToyStudent(toy["n_dims"], toy["cubes_per_dim"], toy["irrelevant_dims"], seed=0,
+                       profile=toy.get("profile"))
+        seen[r.config_id] = (s.profile.rotation, s.profile.uneven, s.irrelevant_dims)
+    assert seen["reference"] == (0.0, 0.0, 0)
+    assert seen["rotated"] == (30.0, 0.0, 0) and seen["uneven"] == (0.0, 1.0, 0)
+    assert seen["disguised-10"] == (30.0, 1.0, 10)
+    assert {v[2] for v in seen.values()} == {0, 10}
