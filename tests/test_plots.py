@@ -86,7 +86,7 @@ def test_report_writes_pngs_and_tables_and_leaves_out_corrupt_runs(results):
                  "test_map_height-0-3.png"):
         assert (results / name).read_bytes()[:8] == PNG_MAGIC, name
     md = (results / "unfeasibility_table.md").read_text()
-    assert "| alp-gmm |" in md and "p=" in md
+    assert "| alp-gmm |" in md and ("(p = " in md or "(p < " in md)
     with open(results / "unfeasibility_table.csv") as fh:
         rows = {r["teacher"]: r for r in csv.DictReader(fh)}
     assert int(rows["alp-gmm"]["height-0-4 n"]) == 2  # the damaged run is not counted
@@ -122,3 +122,30 @@ def test_every_registered_teacher_has_its_own_colour():
     assert len(names) >= 15 and set(names) <= set(COLOURS)
     colours = [_colour(t, i) for i, t in enumerate(names)]
     assert len(set(colours)) == len(colours)
+
+
+def test_p_values_print_three_significant_figures_and_flag_few_seeds():
+    from teacher_student_env.experiments.analysis import PValue, format_markdown, format_p
+
+    # one format for every p-value of a table (it printed 0.00, 0.01 and 9.122e-05 side by side)
+    assert format_p(PValue(9.122e-05, 5)) == "< 0.001"
+    assert format_p(PValue(0.0123456, 5)) == "0.0123"
+    assert format_p(PValue(0.5, 8)) == "0.500"
+    assert format_p(PValue(1.0, 5)) == "1.00"
+    assert format_p(PValue(float("nan"), 1)) == "n/a"
+    # fewer than 5 seeds on a side: flagged, and the table says what the flag means
+    assert format_p(PValue(0.0312, 3)) == "0.0312†"
+    md = format_markdown([{"teacher": "a", "p vs random": PValue(0.0312, 3), "mean": 0.004}])
+    assert "0.0312†" in md and "fewer than 5 seeds" in md
+    assert "0.004" in md  # other small numbers keep their own format
+    assert "fewer than" not in format_markdown([{"p": PValue(0.2, 5)}])
+
+
+def test_tables_carry_p_values_with_their_seed_counts(results):
+    rs = load_results(results)
+    pw = {r["teacher"]: r for r in pairwise_table(rs, "height-0-4")}
+    assert pw["alp-gmm"]["random"].n == 3  # alp-gmm has 3 seeds there, random 5
+    rows = {r["teacher"]: r for r in unfeasibility_table(rs)}
+    assert "†" in rows["alp-gmm"]["height-0-4"]  # 4 and 3 seeds
+    make_report(results, figures=False)
+    assert "fewer than 5 seeds" in (results / "unfeasibility_table.md").read_text()

@@ -34,6 +34,7 @@ from .spec import BenchRun
 from .store import CorruptResult, read_json_object, read_result_file, read_spec_file
 
 __all__ = [
+    "PValue",
     "ResultSet",
     "Run",
     "aligned_curves",
@@ -42,6 +43,7 @@ __all__ = [
     "final_table",
     "final_values",
     "format_markdown",
+    "format_p",
     "load_results",
     "mean_sem",
     "pairwise_table",
@@ -201,6 +203,31 @@ def welch_p(a: Sequence[float], b: Sequence[float]) -> float:
         return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
 
 
+#: Fewer seeds than this on either side of a comparison: its p-value is printed flagged (†).
+MIN_SEEDS_FOR_P = 5
+
+
+class PValue(float):
+    """A p-value (a float) that remembers ``n``, the fewer seeds of its two samples, so that a
+    table can print it as a p-value (3 significant figures or ``< 0.001``) and flag one that
+    rests on fewer than :data:`MIN_SEEDS_FOR_P` seeds. CSV files keep the full float."""
+
+    n: int
+
+    def __new__(cls, value: float, n: int):  # returns a PValue
+        obj = super().__new__(cls, value)
+        obj.n = int(n)
+        return obj
+
+    def __reduce__(self):  # copy/pickle keep n
+        return (PValue, (float(self), self.n))
+
+
+def _welch(a: Sequence[float], b: Sequence[float]) -> PValue:
+    """:func:`welch_p` as a :class:`PValue` (n = the smaller sample)."""
+    return PValue(welch_p(a, b), min(len(a), len(b)))
+
+
 def _std(v: np.ndarray) -> float:
     return float(v.std(ddof=1)) if v.size > 1 else 0.0
 
@@ -257,10 +284,11 @@ def unfeasibility_table(
             row[f"{cid} std"] = _std(v) if v.size else float("nan")
             row[f"{cid} n"] = int(v.size)
             if cid != ref:
-                p = welch_p(ref_v, v)
+                p = _welch(ref_v, v)
                 row[f"{cid} p"] = p
                 if v.size:
-                    row[cid] += f" (p={_fmt_p(p)})"
+                    text = format_p(p)
+                    row[cid] += f" (p {text})" if text.startswith("<") else f" (p = {text})"
         rows.append(row)
     return rows
 
@@ -275,7 +303,8 @@ def pairwise_table(rs: ResultSet, config_id: str) -> list[dict[str, Any]]:
     for a in teachers:
         row: dict[str, Any] = {"teacher": a, "mean": float(final_values(rs, config_id, a).mean())}
         for b in teachers:
-            row[b] = "" if a == b else welch_p(final_values(rs, config_id, a), final_values(rs, config_id, b))
+            row[b] = "" if a == b else _welch(final_values(rs, config_id, a),
+                                              final_values(rs, config_id, b))
         rows.append(row)
     return rows
 
@@ -319,7 +348,7 @@ def baseline_comparison_table(
                 v = final_metric_values(rs, cid, t, m)
                 row[f"median {m}"] = float(np.median(v)) if v.size and np.all(np.isfinite(v)) else float("nan")
                 for ref in refs:
-                    row[f"p vs {ref} ({m})"] = "" if ref == t else welch_p(
+                    row[f"p vs {ref} ({m})"] = "" if ref == t else _welch(
                         v, final_metric_values(rs, cid, ref, m))
             rows.append(row)
     return rows
@@ -354,17 +383,32 @@ def toy_median_table(
     return rows
 
 
-def _fmt_p(p: float) -> str:
+#: The mark of a p-value from fewer than :data:`MIN_SEEDS_FOR_P` seeds, and its footnote.
+FEW_SEEDS_MARK = "†"
+FEW_SEEDS_NOTE = (f"{FEW_SEEDS_MARK} fewer than {MIN_SEEDS_FOR_P} seeds on a side: too few for "
+                  "the p-value to decide anything")
+
+
+def format_p(p: float) -> str:
+    """A p-value as printed in every table: ``< 0.001``, else 3 significant figures
+    (``0.0312``, ``0.500``, ``1.00``); ``n/a`` for NaN (a side with fewer than 2 seeds);
+    followed by ``†`` for a :class:`PValue` from fewer than :data:`MIN_SEEDS_FOR_P` seeds."""
     if isinstance(p, str):
         return p
     if math.isnan(p):
         return "n/a"
-    if p < 1e-4:
-        return f"{p:.1e}"
-    return f"{p:.3f}" if p < 0.1 else f"{p:.2f}"
+    text = "< 0.001" if p < 0.001 else f"{p:#.3g}"
+    if isinstance(p, PValue) and p.n < MIN_SEEDS_FOR_P:
+        text += FEW_SEEDS_MARK
+    return text
+
+
+_fmt_p = format_p
 
 
 def _fmt(v: Any) -> str:
+    if isinstance(v, PValue):
+        return format_p(v)
     if isinstance(v, float):
         if math.isnan(v):
             return "n/a"
@@ -378,8 +422,13 @@ def format_markdown(rows: Sequence[dict[str, Any]], columns: Sequence[str] | Non
         return "(no rows)\n"
     cols = list(columns) if columns else list(rows[0].keys())
     lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    flagged = False
     for r in rows:
-        lines.append("| " + " | ".join(_fmt(r.get(c, "")) for c in cols) + " |")
+        cells = [_fmt(r.get(c, "")) for c in cols]
+        flagged = flagged or any(FEW_SEEDS_MARK in c for c in cells)
+        lines.append("| " + " | ".join(cells) + " |")
+    if flagged:
+        lines += ["", FEW_SEEDS_NOTE]
     return "\n".join(lines) + "\n"
 
 
