@@ -42,3 +42,23 @@ def test_bench_errors_are_one_line_with_status_2(tmp_path, capsys):
     assert "unknown teacher" in capsys.readouterr().err
     assert main(["bench", str(path), "--out", str(tmp_path / "o"), "--scale", "2"]) == 2
     assert main(["plot", str(tmp_path / "empty")]) == 2
+
+
+def test_bench_list_builds_no_teacher_and_imports_no_torch():
+    # `tse bench --list` took 4-9 s: counting skill_profiles' runs built every registered
+    # teacher (GoalGAN imports torch and pre-trains). It must count without building.
+    import subprocess
+    import sys
+
+    code = ("import sys; from teacher_student_env.cli import main; main(['bench', '--list']); "
+            "print('TORCH' if 'torch' in sys.modules else 'NO-TORCH')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip().endswith("NO-TORCH")
+    line = next(x for x in out.splitlines() if x.startswith("skill_profiles"))
+    import baselines
+    from teacher_student_env.experiments import load_experiment
+
+    exp = load_experiment("skill_profiles")
+    expected = len(baselines.names()) * len(exp.configs) * exp.seeds
+    assert f" {expected} runs" in line

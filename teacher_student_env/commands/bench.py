@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     if args.list or not args.experiment:
         for name in list_experiments():
             exp = load_experiment(name)
-            n = len(exp.expand(1.0))
+            n = exp.count_runs(1.0)  # builds no teacher: --list starts in under a second
             print(f"{name:24s} {exp.kind:8s} {n:5d} runs at scale 1  {exp.paper}")
         return 0 if args.list else 2
     exp = load_experiment(args.experiment)

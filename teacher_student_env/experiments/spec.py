@@ -300,6 +300,18 @@ class Experiment:
             out.extend(ok if n == "registry" else [n])
         return out
 
+    def count_runs(self, scale: float = 1.0) -> int:
+        """The number of runs at ``scale`` without building any teacher (``tse bench
+        --list`` must start in under a second): ``"registry"`` counts every registered
+        teacher, so for those experiments this is an upper bound of ``len(expand(scale))``,
+        which leaves out a teacher that cannot be built (none of the built-in ones today)."""
+        if "registry" not in self.teachers:
+            return len(self.expand(scale))
+        import baselines
+
+        names = [t for t in self.teachers if t != "registry"] + baselines.names()
+        return len(self.expand(scale, teachers=list(dict.fromkeys(names))))
+
     def expand(
         self,
         scale: float = 1.0,
