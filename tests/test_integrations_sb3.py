@@ -187,3 +187,37 @@ def test_vec_normalize_on_top_and_batched_observations():
     write_batch_item(batch, 1, {"a": np.ones(3), "b": (5.0, [7.0])})
     assert batch["a"][1].tolist() == [1, 1, 1] and batch["a"][0].tolist() == [0, 0, 0]
     assert batch["b"][0].tolist() == [0, 5] and batch["b"][1].tolist() == [[0], [7]]
+
+
+def test_sb3_vec_env_over_the_vector_toy_teacher_env():
+    # SB3 refused VectorToyTeacherEnv ("not a Gymnasium environment"); SB3VecEnv adapts it
+    from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
+    from teacher_student_env.integrations.sb3 import SB3VecEnv
+
+    raw = SB3VecEnv(VectorToyTeacherEnv(4, budget=3, seed=0))
+    raw.seed(5)
+    obs = raw.reset()
+    assert obs.shape == (4, raw.observation_space.shape[0])
+    dones_seen = 0
+    for t in range(7):
+        raw.step_async(np.zeros((4, 2), dtype=np.float32))
+        obs, rewards, dones, infos = raw.step_wait()
+        assert rewards.shape == (4,) and len(infos) == 4
+        if dones.any():
+            dones_seen += 1
+            for i in np.flatnonzero(dones):
+                assert infos[i]["TimeLimit.truncated"] is True
+                assert infos[i]["n_episodes"] == 3  # the finished episode's info, not the new one's
+                assert infos[i]["terminal_observation"].shape == obs[i].shape
+            assert not obs[dones].any()  # the restarted sub-envs' first observation
+    assert dones_seen == 2  # steps 3 and 6 end the 3-episode budget
+    with pytest.raises(NotImplementedError, match="venv"):
+        raw.env_method("reset")
+    with pytest.raises(ValueError, match="same_step"):
+        SB3VecEnv(VectorToyTeacherEnv(2, budget=3, autoreset_mode="disabled"))
+    with pytest.raises(TypeError, match="VectorEnv"):
+        SB3VecEnv(object())
+    venv = VecMonitor(SB3VecEnv(VectorToyTeacherEnv(8, budget=16, seed=0)))
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(256)
+    assert model.num_timesteps == 256 and len(model.ep_info_buffer) == 16

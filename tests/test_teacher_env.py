@@ -127,7 +127,7 @@ def test_vector_toy_env_agrees_with_teacher_env(reward):
 
 
 def test_vector_toy_autoreset_modes_and_bad_actions():
-    vec = VectorToyTeacherEnv(4, budget=(2, 3), seed=0)  # disabled (default)
+    vec = VectorToyTeacherEnv(4, budget=(2, 3), seed=0, autoreset_mode="disabled")
     vec.reset(seed=1)
     a = np.zeros((4, 2))
     trunc = np.zeros(4, dtype=bool)
@@ -152,6 +152,20 @@ def test_vector_toy_autoreset_modes_and_bad_actions():
     assert not trunc.any() and (r == 0).all() and not obs.any() and not info["_task"].any()
     _, r, _, _, _ = nxt.step(np.full((2, 2), -1.0))
     assert r == pytest.approx([0.01, 0.01])  # a fresh student
+
+
+def test_vector_toy_steps_by_hand_past_the_budget_by_default():
+    # the default used to be "disabled": a plain loop of step() raised ResetNeeded after one
+    # budget unless autoreset_mode="same_step" was given
+    vec = VectorToyTeacherEnv(3, budget=4, seed=0)
+    vec.reset()
+    ends = 0
+    for _ in range(10):
+        _, _, _, trunc, info = vec.step(np.zeros((3, 2)))
+        if trunc.any():
+            ends += 1
+            assert "final_obs" in info and (info["final_info"]["n_episodes"][trunc] == 4).all()
+    assert ends == 2 and (vec.loop.n == 2).all()
 
 
 def test_vector_toy_random_configs_per_reset_and_options():

@@ -23,11 +23,13 @@ Infos (arrays over sub-envs, each with its ``"_key"`` mask as gymnasium's vector
 entries describe its new teacher episode and ``infos["final_info"]`` holds the finished
 one's (its ``"percent_mastered"`` at the end of the budget is the score to report).
 
-Autoreset: ``autoreset_mode="disabled"`` (default; what torchrl's ``GymWrapper`` prefers:
-reset finished sub-envs with ``reset(options={"reset_mask": mask})``; stepping a finished
-sub-env raises), ``"same_step"`` (finished sub-envs restart in the same step; their last
-observation is in ``infos["final_obs"]``) or ``"next_step"`` (gymnasium's default: the step
-after the end restarts them, with reward 0).
+Autoreset: ``autoreset_mode="same_step"`` (default: finished sub-envs restart in the same
+step, their last observation in ``infos["final_obs"]``, so a loop of ``step`` calls by hand
+runs on past the budget; torchrl's ``GymWrapper`` and
+:class:`~teacher_student_env.integrations.sb3.SB3VecEnv` take it), ``"disabled"`` (reset
+finished sub-envs yourself with ``reset(options={"reset_mask": mask})``; stepping a finished
+sub-env raises ``ResetNeeded``: the RL teacher's trainer does this) or ``"next_step"``
+(gymnasium's default: the step after the end restarts them, with reward 0).
 """
 
 from __future__ import annotations
@@ -154,7 +156,8 @@ class VectorToyTeacherEnv(VectorEnv):
     clip_actions:
         Clip actions outside [-1, 1] instead of raising ValueError.
     autoreset_mode:
-        ``"disabled"`` (default), ``"same_step"`` or ``"next_step"``.
+        ``"same_step"`` (default), ``"disabled"`` or ``"next_step"`` (see the module
+        docstring).
     seed:
         Default seed of the first :meth:`reset`.
     profiles:
@@ -178,7 +181,7 @@ class VectorToyTeacherEnv(VectorEnv):
         history: int = 10,
         return_bounds: tuple[float, float] | None = None,
         clip_actions: bool = False,
-        autoreset_mode: str | AutoresetMode = AutoresetMode.DISABLED,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.SAME_STEP,
         seed: int | None = None,
         profiles: Any = None,
     ) -> None:

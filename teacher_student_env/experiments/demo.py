@@ -25,14 +25,25 @@ the default walker, one seed) into ``OUT/stump_tracks``: far too few steps to ma
 
 from __future__ import annotations
 
+import textwrap
 import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CURRICULUM", "TOY_SLICE", "run_demo"]
+__all__ = ["CURRICULUM", "TOY_READING", "TOY_SLICE", "run_demo"]
 
 #: The toy-space slice of part 3: (config ids, scale, seeds).
 TOY_SLICE = (("reference", "cubes-20"), 0.2, 3)
+#: Printed under part 3's tables: why ALP-GMM, the teacher of part 2, comes third there.
+TOY_READING = (
+    "Reading: ALP-GMM third (below Covar-GMM and RIAC) is the expected order on this 2-D space "
+    "without irrelevant dimensions: the paper's Appendix A has Covar-GMM best and RIAC between "
+    "ALP-GMM and Covar-GMM there; ALP-GMM's strength is irrelevant dimensions (with +10 and +20 "
+    "of them it leads: the Appendix A reproduction, 'Toy-space Appendix A grid' in the source "
+    "repository's benchmarks/RESULTS.md; run it with tse bench toy_space --seeds 3 --configs "
+    "reference,irrelevant-10 --scale 0.25: 24 runs, about 2 CPU minutes; at 25,000 episodes "
+    "ALP-GMM unlocks 82% with +10 irrelevant dimensions, Covar-GMM 74%, RIAC 37%, Random 16%)."
+)
 #: Part 2: (teachers, snapshot episode counts).
 CURRICULUM = (("alp-gmm", "random"), (1000, 4000, 10000, 20000))
 
@@ -105,6 +116,7 @@ def run_demo(
                        workers=workers, log=log)
         result["toy"] = make_report(out / "toy")
         print(result["toy"]["text"], flush=True)
+        print("\n" + textwrap.fill(TOY_READING, 96), flush=True)
     if stump_steps > 0:
         exp = load_experiment("stump_tracks_walkers")
         full = exp.configs[0]["budget"]["total_steps"]

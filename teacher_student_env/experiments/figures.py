@@ -41,7 +41,7 @@ __all__ = [
 
 #: Teacher colours: the paper's (Random grey, Oracle black, RIAC orange, Covar-GMM green,
 #: ALP-GMM blue), then one distinct colour for each other registered teacher, so a figure of
-#: all of them never repeats a colour; other (user) teachers get the light half of tab20.
+#: all of them never repeats a colour; other (user) teachers get :data:`USER_COLOURS` in turn.
 COLOURS = {
     "random": "grey",
     "oracle": "black",
@@ -62,8 +62,11 @@ COLOURS = {
     "rl-teacher-v2": "cadetblue",
 }
 
-_LIGHT_TAB20 = [f"#{c}" for c in ("aec7e8", "ffbb78", "98df8a", "ff9896", "c5b0d5", "c49c94",
-                                   "f7b6d2", "c7c7c7", "dbdb8d", "9edae5")]
+#: Colours of teachers not in :data:`COLOURS` (yours), the first unknown teacher first: dark,
+#: saturated and unlike the built-in ones (they were the light half of tab20, so the user's
+#: own teacher, often listed first, was the palest line of the figure).
+USER_COLOURS = ("crimson", "darkorange", "forestgreen", "royalblue", "darkviolet",
+                "saddlebrown", "deeppink", "olive", "dodgerblue", "indigo")
 
 
 def _plt():
@@ -79,9 +82,14 @@ def _plt():
     return plt
 
 
-def _colour(teacher: str, i: int) -> str:
-    """The teacher's colour (:data:`COLOURS`); the ``i``-th unknown teacher's otherwise."""
-    return COLOURS.get(teacher, _LIGHT_TAB20[i % len(_LIGHT_TAB20)])
+def _colour(teacher: str, i: int, teachers: Sequence[str] | None = None) -> str:
+    """The teacher's colour (:data:`COLOURS`); otherwise, with the figure's ``teachers``, the
+    colour of its rank among the unknown ones there (:data:`USER_COLOURS`), else the ``i``-th."""
+    if teacher in COLOURS:
+        return COLOURS[teacher]
+    if teachers is not None and teacher in teachers:
+        i = [t for t in teachers if t not in COLOURS].index(teacher)
+    return USER_COLOURS[i % len(USER_COLOURS)]
 
 
 def _grid(n: int, max_cols: int = 3) -> tuple[int, int]:
@@ -122,7 +130,7 @@ def plot_learning_curves(rs: ResultSet, path: str | Path) -> Path:
                 continue
             x, Y = aligned_curves(runs)
             m, se = mean_sem(Y)
-            c = _colour(t, i)
+            c = _colour(t, i, rs.teachers)
             ax.plot(x, m, color=c, linewidth=2, label=f"{t} (n={len(runs)})")
             ax.fill_between(x, m - k * se, m + k * se, color=c, alpha=0.12 if many else 0.25,
                             linewidth=0)
@@ -167,7 +175,7 @@ def plot_toy_medians(rs: ResultSet, path: str | Path) -> Path:
                 if not runs:
                     continue
                 x, Y = aligned_curves(runs)
-                col = _colour(t, i)
+                col = _colour(t, i, rs.teachers)
                 for row in Y:
                     ax.plot(x, row, color=col, alpha=0.15, linewidth=0.7)
                 ax.plot(x, np.median(Y, axis=0), color=col, linewidth=2.2, label=f"{t} (n={len(runs)})")
@@ -178,9 +186,19 @@ def plot_toy_medians(rs: ResultSet, path: str | Path) -> Path:
             ax.grid(alpha=0.3)
             if c == 0:
                 ax.set_ylabel(f"{_metric_label(rs)} (median)")
-    axes[0][0].legend(fontsize=7, loc="lower right")
+    # one legend for the figure, beside the panels: inside one (lower right) it covered the
+    # curves that end low, Random's and ALP-GMM's
+    handles, labels = [], []
+    for ax in axes.flat:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
     fig.suptitle("toy space (Appendix A): median, each run faint")
-    return _save(fig, path, plt)
+    fig.tight_layout()
+    fig.legend(handles, labels, fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5),
+               frameon=False)
+    return _save(fig, path, plt, tight=False)
 
 
 def plot_final_boxplots(rs: ResultSet, path: str | Path) -> Path:
@@ -193,10 +211,10 @@ def plot_final_boxplots(rs: ResultSet, path: str | Path) -> Path:
     for ax, cid in zip(axes.flat, cids):
         teachers = [t for t in rs.teachers if final_values(rs, cid, t).size]
         data = [final_values(rs, cid, t) for t in teachers]
-        bp = ax.boxplot(data, whis=1.5, patch_artist=True, medianprops={"color": "gold", "linewidth": 2})
+        bp = ax.boxplot(data, whis=1.5, patch_artist=True, medianprops={"color": "black", "linewidth": 2})  # gold vanished on orange
         ax.set_xticks(range(1, len(teachers) + 1), teachers, rotation=30, fontsize=8)
         for patch, t in zip(bp["boxes"], teachers):
-            patch.set_facecolor(_colour(t, rs.teachers.index(t)))
+            patch.set_facecolor(_colour(t, rs.teachers.index(t), rs.teachers))
             patch.set_alpha(0.5)
         ax.set_title(cid)
         ax.set_ylabel(f"final {_metric_label(rs)}")
@@ -446,10 +464,13 @@ def plot_test_map(rs: ResultSet, path: str | Path, config_id: str, teachers: Seq
     return _save(fig, path, plt)
 
 
-def _save(fig, path: str | Path, plt) -> Path:
+def _save(fig, path: str | Path, plt, tight: bool = True) -> Path:
+    """Write ``fig`` as a PNG (110 dpi; ``bbox_inches="tight"`` so that a legend placed beside
+    the panels is kept) and close it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    if tight:
+        fig.tight_layout()
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path

@@ -57,14 +57,24 @@ def profile_table(rs: ResultSet, reference: str = "random") -> tuple[list[dict[s
     return med_rows, ratio_rows
 
 
-#: Default radius cap of the radar charts (larger ratios are drawn on the rim, marked).
-MAX_RATIO = 6.0
+#: Ratios above this are drawn at the rim, labelled with their value (none of the studies so
+#: far: the radius is logarithmic, so a ratio of 13 fits beside ratios near 1).
+MAX_RATIO = 64.0
+
+
+def _radius(ratio: np.ndarray | float) -> np.ndarray:
+    """The radar's radius of a ratio: ``log2(1 + ratio)`` (0 -> 0, Random's 1 -> 1, 3 -> 2,
+    7 -> 3, 15 -> 4), so that one teacher's large ratio neither leaves the chart nor squashes
+    the differences near 1."""
+    return np.log2(1.0 + np.asarray(ratio, dtype=np.float64))
 
 
 def plot_profile_radars(rs: ResultSet, path: str | Path, reference: str = "random",
                         max_ratio: float = MAX_RATIO) -> Path:
     """One radar chart per teacher: the ratio of its median to ``reference``'s on every
-    profile; ratios above ``max_ratio`` are drawn on the rim and labelled."""
+    profile, on a logarithmic radius (:func:`_radius`; the rings are labelled with ratios);
+    the charts share the scale, up to the largest ratio; ratios above ``max_ratio`` are drawn
+    on the rim and labelled with their value."""
     from .figures import _colour, _grid, _plt, _save
 
     plt = _plt()
@@ -74,8 +84,9 @@ def plot_profile_radars(rs: ResultSet, path: str | Path, reference: str = "rando
     values = {t: np.array([ratios[t].get(c, {}).get("ratio", math.nan) for c in profiles])
               for t in teachers}
     finite = [v[np.isfinite(v)] for v in values.values()]
-    top = max([2.0, *[float(v.max()) for v in finite if v.size]])
-    rmax = min(float(max_ratio), top * 1.05)
+    top = min(float(max_ratio), max([2.0, *[float(v.max()) for v in finite if v.size]]))
+    rmax = float(_radius(top)) * 1.08
+    rings = [r for r in (1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0) if _radius(r) < rmax]
     rows, cols = _grid(len(teachers), 4)
     fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.8 * rows),
                              subplot_kw={"projection": "polar"}, squeeze=False)
@@ -83,24 +94,26 @@ def plot_profile_radars(rs: ResultSet, path: str | Path, reference: str = "rando
     closed = np.concatenate([angles, angles[:1]])
     for i, t in enumerate(teachers):
         ax = axes[i // cols][i % cols]
-        v = np.clip(np.nan_to_num(values[t], nan=0.0), 0, rmax)
-        colour = _colour(t, i)
+        raw = values[t]
+        v = np.minimum(_radius(np.clip(np.nan_to_num(raw, nan=0.0), 0, None)), _radius(top))
+        colour = _colour(t, i, teachers)
         ax.plot(closed, np.concatenate([v, v[:1]]), color=colour, lw=1.8)
         ax.fill(closed, np.concatenate([v, v[:1]]), color=colour, alpha=0.25)
         ax.plot(np.linspace(0, 2 * np.pi, 200), np.ones(200), "k--", lw=0.8)  # Random = 1
-        raw = values[t]
         for a, r in zip(angles, raw):
-            if np.isfinite(r) and r > rmax:
-                ax.annotate(f"{r:.0f}", (a, rmax), fontsize=7, color=colour, ha="center")
+            if np.isfinite(r) and r > top:
+                ax.annotate(f"{r:.0f}", (a, _radius(top)), fontsize=7, color=colour,
+                            ha="center", annotation_clip=False)
         ax.set_xticks(angles)
         ax.set_xticklabels(profiles, fontsize=7)
         ax.set_ylim(0, rmax)
-        ax.set_yticks([r for r in (1.0, 2.0, 4.0) if r < rmax])
+        ax.set_yticks(_radius(rings))
+        ax.set_yticklabels([f"{r:g}" for r in rings])
         ax.tick_params(axis="y", labelsize=6)
         ax.set_title(t, fontsize=10, pad=12)
     for j in range(len(teachers), rows * cols):
         axes[j // cols][j % cols].set_visible(False)
-    fig.suptitle(f"median final {rs.metric} / {reference}'s (dashed: {reference} = 1)",
-                 fontsize=10)
+    fig.suptitle(f"median final {rs.metric} / {reference}'s (dashed: {reference} = 1; "
+                 f"rings: ratios, on a log2(1 + ratio) radius)", fontsize=10)
     fig.tight_layout()
     return _save(fig, path, plt)

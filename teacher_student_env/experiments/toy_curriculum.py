@@ -128,9 +128,17 @@ def curriculum_figure(records: Sequence[dict[str, Any]]):
     curve_ax.legend(fontsize=7)
     curve_ax.tick_params(labelsize=7)
     for row in axes[1:]:
-        row[-1].set_visible(False)
+        row[-1].axis("off")
     if sc is not None:
-        fig.colorbar(sc, ax=[row[-2] for row in axes], fraction=0.05, label="ALP of the task")
+        # the colourbar goes under the curve, in the column's free cell (beside the last
+        # snapshot column it was squeezed between the panels and read as the curve's scale)
+        if len(axes) > 1:
+            cax = axes[1][-1].inset_axes((0.05, 0.55, 0.9, 0.09))
+        else:
+            cax = curve_ax.inset_axes((0.05, -0.55, 0.9, 0.07))
+        cb = fig.colorbar(sc, cax=cax, orientation="horizontal")
+        cb.set_label("ALP of the task (snapshot panels)", fontsize=8)
+        cb.ax.tick_params(labelsize=7)
     fig.suptitle("the curriculum on the toy space: the last 250 tasks before each snapshot, "
                  "coloured by ALP; unlocked cubes green (mastered darker); ALP-GMM's Gaussians red",
                  fontsize=9)

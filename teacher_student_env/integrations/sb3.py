@@ -55,7 +55,7 @@ except ImportError:  # pragma: no cover - depends on the installation
 from ..envs.curriculum import check_outermost, sample_for, update_then_sample, write_batch_item
 from ..teacher import Teacher
 
-__all__ = ["CurriculumVecEnv", "curriculum_env_fn"]
+__all__ = ["CurriculumVecEnv", "SB3VecEnv", "curriculum_env_fn"]
 
 
 def _make_curriculum_env(env_id: str, monitor: bool, make_kwargs: dict[str, Any]) -> gym.Env:
@@ -161,3 +161,125 @@ class CurriculumVecEnv(VecEnvWrapper):
                 reset_infos[int(i)] = reset_info
             self.tasks[i] = new[int(i)]
         return obs, rewards, dones, infos
+
+
+class SB3VecEnv(VecEnv):
+    """A gymnasium ``VectorEnv`` (``VectorToyTeacherEnv``, say) as a stable-baselines3
+    ``VecEnv``, so that SB3's algorithms and ``VecEnv`` wrappers take it::
+
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.vec_env import VecMonitor
+        from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
+        from teacher_student_env.integrations.sb3 import SB3VecEnv
+
+        venv = VecMonitor(SB3VecEnv(VectorToyTeacherEnv(64, budget=100, seed=0)))
+        PPO("MlpPolicy", venv, n_steps=100).learn(12_800)
+
+    SB3 refuses a gymnasium vector env ("not a Gymnasium environment": it is no
+    ``gymnasium.Env``). The vector env must restart its finished sub-envs itself in the step
+    that ends them (``metadata["autoreset_mode"]`` ``SAME_STEP``, ``VectorToyTeacherEnv``'s
+    default); anything else is refused, naming the mode. Per step, SB3's conventions: ``dones
+    = terminated | truncated``; each sub-env's info dict holds the vector infos' entries whose
+    ``"_key"`` mask is set for it, and a finished one gets ``"terminal_observation"`` (from
+    ``infos["final_obs"]``), ``"TimeLimit.truncated"`` (truncated, not terminated) and its
+    finished episode's entries from ``infos["final_info"]`` (e.g. ``"percent_mastered"`` at
+    the end of the budget). Seeding: :meth:`seed` (or ``seed`` of the vector env) feeds the
+    next :meth:`reset`.
+
+    ``get_attr``/``set_attr`` reach the vector env itself (one object serves every index);
+    ``env_method`` is refused (there is no per-sub-env object to call).
+    """
+
+    def __init__(self, venv: Any) -> None:
+        from gymnasium.vector import AutoresetMode, VectorEnv
+
+        if not isinstance(venv, VectorEnv):
+            raise TypeError(f"venv must be a gymnasium.vector.VectorEnv; got {type(venv).__name__}")
+        mode = (getattr(venv, "metadata", None) or {}).get("autoreset_mode",
+                                                            AutoresetMode.NEXT_STEP)
+        if mode != AutoresetMode.SAME_STEP:
+            raise ValueError(
+                f"SB3VecEnv needs a vector env that restarts finished sub-envs in the same step "
+                f"(autoreset_mode SAME_STEP, e.g. VectorToyTeacherEnv(..., "
+                f"autoreset_mode='same_step')); got {mode!r}"
+            )
+        self.venv = venv
+        super().__init__(int(venv.num_envs), venv.single_observation_space,
+                         venv.single_action_space)
+        self._actions: np.ndarray | None = None
+        self._reset_seed: int | None = None
+
+    def _split(self, infos: dict[str, Any]) -> list[dict[str, Any]]:
+        """gymnasium's dict of arrays with ``"_key"`` masks -> one dict per sub-env."""
+        out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for key, value in infos.items():
+            if key.startswith("_") or key in ("final_obs", "final_info"):
+                continue
+            mask = infos.get("_" + key)
+            for i in range(self.num_envs):
+                if mask is None or bool(mask[i]):
+                    out[i][key] = value[i]
+        return out
+
+    def reset(self) -> np.ndarray:
+        seed, self._reset_seed = self._reset_seed, None
+        obs, infos = self.venv.reset(seed=seed)
+        self.reset_infos = self._split(infos)
+        return np.asarray(obs)
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """The seed of the next :meth:`reset` (one generator serves the vector env)."""
+        self._reset_seed = None if seed is None else int(seed)
+        return [self._reset_seed] * self.num_envs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> Any:
+        if self._actions is None:
+            raise RuntimeError("SB3VecEnv.step_wait() without step_async(actions)")
+        actions, self._actions = self._actions, None
+        obs, rewards, terminated, truncated, infos = self.venv.step(actions)
+        dones = np.asarray(terminated, dtype=bool) | np.asarray(truncated, dtype=bool)
+        per_env = self._split(infos)
+        if dones.any():
+            final_obs = infos.get("final_obs")
+            if final_obs is None:
+                raise RuntimeError("the vector env ended sub-envs without infos['final_obs']: "
+                                   "it does not follow gymnasium's same-step autoreset")
+            final = self._split(infos.get("final_info") or {})
+            for i in np.flatnonzero(dones):
+                per_env[i] = {**per_env[i], **final[i]}
+                per_env[i]["terminal_observation"] = np.asarray(final_obs[i])
+                per_env[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        return (np.asarray(obs), np.asarray(rewards, dtype=np.float32), dones, per_env)
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def _indices(self, indices: Any) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, (int, np.integer)):
+            return [int(indices)]
+        return [int(i) for i in indices]
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        value = getattr(self.venv, attr_name)
+        return [value for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        if indices is not None and len(self._indices(indices)) != self.num_envs:
+            raise ValueError("SB3VecEnv.set_attr sets the vector env's attribute for every "
+                             "sub-env at once; pass indices=None")
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: Any = None,
+                   **method_kwargs: Any) -> list[Any]:
+        raise NotImplementedError(
+            f"SB3VecEnv wraps one gymnasium vector env, not one object per sub-env: call "
+            f"{method_name!r} on .venv instead"
+        )
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False for _ in self._indices(indices)]

@@ -117,8 +117,11 @@ def stump_tracks_grid(
     return stack(strips, columns=len(spacings))
 
 
-def walkers_image(width: int = 1000, height: int = 280):
-    """The short, default and quadrupedal walkers standing on flat ground (a PIL image)."""
+def walkers_image(width: int = 1000, height: int = 280, zoom: int = 2):
+    """The short, default and quadrupedal walkers standing on flat ground (a PIL image,
+    ``520 * zoom`` pixels wide: 1040x360 by default)."""
+    if isinstance(zoom, bool) or not isinstance(zoom, int) or not 1 <= zoom <= 8:
+        raise ValueError(f"zoom must be an int in [1, 8]; got {zoom!r}")
     Image, _ = _pil()
     renderer = _renderer(width, height)
     track = dataclasses.replace(hexagon_track(np.zeros(12), 0), obstacles=())
@@ -135,7 +138,17 @@ def walkers_image(width: int = 1000, height: int = 280):
         renderer.close()
     ground_row = int(renderer.height - TERRAIN_HEIGHT * SCALE)
     img = Image.fromarray(frame).crop((0, 30, 520, ground_row + GROUND_KEPT))
+    # twice the rendered size (it was 520x180, too small to read beside the other pictures),
+    # then the labels, drawn at the final size
+    img = img.resize((img.width * zoom, img.height * zoom), Image.LANCZOS)
+    _, ImageDraw = _pil()
+    draw = ImageDraw.Draw(img)
+    try:
+        from PIL import ImageFont
+
+        font = ImageFont.load_default(size=11 * zoom)
+    except (TypeError, AttributeError, OSError):  # Pillow < 10.1: the fixed bitmap font
+        font = None
     for text, x in (("short", 40), ("default", 170), ("quadruped", 330)):
-        _, ImageDraw = _pil()
-        ImageDraw.Draw(img).text((x, 4), text, fill=(0, 0, 0))
+        draw.text((x * zoom, 4), text, fill=(0, 0, 0), font=font)
     return img
