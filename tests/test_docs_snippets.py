@@ -76,3 +76,29 @@ def test_integration_snippets_define_what_they_use():
                    "## Ray: a curriculum service"):
         code = _snippet_after(DOCS / "integrations.md", marker)
         assert _undefined_names(code) == set(), marker
+
+
+def _run_snippet(doc: str, marker: str, tmp_path, capsys) -> str:
+    code = _snippet_after(DOCS / doc, marker)
+    assert _undefined_names(code) == set(), marker
+    script = tmp_path / "snippet.py"
+    script.write_text(code)
+    runpy.run_path(str(script), run_name="__main__")
+    return capsys.readouterr().out
+
+
+def test_rl_teacher_torchrl_ppo_example_runs(tmp_path, capsys):
+    import pytest
+
+    pytest.importorskip("torchrl")
+    out = _run_snippet("rl_teacher.md", "torchrl PPO (extra", tmp_path, capsys)
+    assert out.count("mean teacher reward (ALP)") == 2  # two PPO iterations
+
+
+def test_rl_teacher_sb3_ppo_example_runs(tmp_path, capsys):
+    # stable-baselines3 refused VectorToyTeacherEnv ("not a Gymnasium environment")
+    import pytest
+
+    pytest.importorskip("stable_baselines3")
+    out = _run_snippet("rl_teacher.md", "stable-baselines3 PPO (", tmp_path, capsys)
+    assert "6400 teacher steps; 64 teacher episodes" in out
