@@ -6,6 +6,7 @@ Examples::
     tse bench stump_tracks_walkers --scale 0.01 --out runs/st --teachers alp-gmm,random
     tse bench unfeasibility --out /shared/unf --executor ray --address auto   # full budget
     tse bench toy_space --teachers mine,random --import my_teachers.py --out runs/mine
+    tse bench point_mass_gate --student my_students.py:make_student --teachers currot,random
     tse bench --list
 
 Finished runs are skipped, interrupted ones resumed, corrupt results redone, runs locked by
@@ -54,15 +55,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="comma-separated config ids to run (default: all)")
     parser.add_argument("--evals", type=int, default=None,
                         help="evaluations per run (default: the experiment's schedule, scaled)")
+    parser.add_argument("--student", default=None, metavar="NAME_OR_FACTORY",
+                        help="the student of every config of a student experiment: sac, ppo, or "
+                             "your own factory module:callable or file.py:callable (called as "
+                             "callable(env_factory, seed=..., **kwargs); kwargs from the "
+                             "experiment file's student entry are dropped)")
     parser.add_argument("--import", dest="imports", action="append", default=[],
                         metavar="MODULE_OR_FILE",
-                        help="a module or .py file that registers your teacher (repeatable; "
-                             "imported here and in every worker)")
+                        help="a module or .py file that registers your teacher or holds your "
+                             "student factory (repeatable; imported here and in every worker)")
     parser.add_argument("--progress-every", type=float, default=30.0, metavar="SECONDS",
                         help="log the steps, rate and time left of the runs in flight this often "
                              "(default 30; 0: only one line per finished run)")
     parser.add_argument("--dry-run", action="store_true",
                         help="print what would run (done, partial, missing) and exit")
+
+
+def set_student(exp, student: str) -> None:
+    """Every config of the student experiment ``exp`` gets ``student`` (a built-in name or a
+    ``module:callable`` factory), without the file's student kwargs (they were the other
+    student's)."""
+    if exp.kind != "student":
+        raise ValueError(f"--student applies to student experiments; {exp.name} is a {exp.kind} "
+                         "experiment (its students are the toy's)")
+    entry = {"factory": student} if ":" in student else {"name": student}
+    for cfg in exp.configs:
+        cfg["student"] = dict(entry)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -75,6 +93,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name:24s} {exp.kind:8s} {n:5d} runs at scale 1  {exp.paper}")
         return 0 if args.list else 2
     exp = load_experiment(args.experiment)
+    if args.student is not None:
+        set_student(exp, args.student)
     out = args.out or f"runs/{exp.name}-s{args.scale:g}"
     if args.dry_run:
         from teacher_student_env.experiments.bench import plan

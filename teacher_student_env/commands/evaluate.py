@@ -16,15 +16,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threshold", type=float, default=None, help="mastery threshold (default: the run's)")
     p.add_argument("--device", default=None, help="student device (default: the run's)")
     p.add_argument("--json", action="store_true", help="print the evaluation as JSON")
+    p.add_argument("--import", dest="imports", action="append", default=[],
+                   metavar="MODULE_OR_FILE",
+                   help="a module or .py file the run needs (your teacher's registration, your "
+                        "student factory's module; repeatable), as given to tse train")
 
 
 def run(args: argparse.Namespace) -> int:
     from teacher_student_env.evaluation import evaluate
     from teacher_student_env.run import build_run, load_run, parse_test_set
+    from teacher_student_env.run.user_modules import import_user_modules
     from teacher_student_env.serialization import save_json
 
+    import_user_modules(args.imports)
     loaded = load_run(args.run_dir)
     spec = loaded.spec
+    if spec.env is None:  # Run.from_objects: nothing in the run directory can rebuild it
+        raise ValueError(
+            f"{args.run_dir} was trained on Python objects of your own (Run.from_objects), "
+            "which tse cannot rebuild. Either evaluate it in Python, with "
+            "load_run(run_dir, teacher=..., student=...), or train it with tse train --student "
+            "module:factory (plus --teacher NAME --import FILE for your teacher), so that "
+            "tse evaluate RUN_DIR --import FILE can rebuild it")
     if args.device is not None:
         spec = spec.replace(device=args.device)
         loaded = load_run(args.run_dir, **_built(spec))

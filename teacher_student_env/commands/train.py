@@ -7,6 +7,8 @@ Example (the paper's Stump Tracks setting)::
     tse train --config run.toml --seed 3 --out runs/y      # a spec file, flags override it
     tse train --out runs/x --resume --steps 4e6            # continue (and extend) runs/x
     tse train --import my_teachers.py --teacher mine --env toy --steps 2e4 --out runs/m
+    tse train --env point-mass --student teacher_student_env.students.td3:make_td3_student \
+        --student-param hidden_sizes=[64,64] --steps 3000 --out runs/td3   # about a CPU minute
 
 Quick runs: ``--env point-mass`` (small parametric env, SAC) and ``--env toy`` (toy space,
 ``--student toy``). Hyperparameters: ``--teacher-param fit_rate=100``,
@@ -55,10 +57,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--teacher", default=None, help="teacher name in baselines (default: alp-gmm)")
     p.add_argument("--teacher-param", action="append", metavar="NAME=VALUE",
                    help="teacher hyperparameter (repeatable), e.g. fit_rate=100")
-    p.add_argument("--student", default=None, help="student: sac (default) or toy (--env toy)")
+    p.add_argument("--student", default=None,
+                   help="student: sac (default), ppo, toy (--env toy), or your own factory as "
+                        "module:callable or file.py:callable, called as callable(env_factory, "
+                        "seed=..., **student params), e.g. "
+                        "teacher_student_env.students.td3:make_td3_student")
     p.add_argument("--student-param", action="append", metavar="NAME=VALUE",
                    help="student hyperparameter (repeatable), e.g. batch_size=256")
-    p.add_argument("--steps", default=None, help="budget in student steps, e.g. 2e6")
+    p.add_argument("--steps", default=None,
+                   help="budget in student steps, e.g. 2e6; the episode under way when the "
+                        "budget is reached is finished, never cut, so a run plays up to one "
+                        "episode more than the budget (a walker episode lasts up to 2,000 "
+                        "steps: --steps 1000 can play 2,171)")
     p.add_argument("--seed", type=int, default=None,
                    help="run seed (default 0); teacher and student seeds derive from it")
     p.add_argument("--out", required=True, type=Path, help="run directory")
@@ -180,6 +190,8 @@ def run(args: argparse.Namespace) -> int:
                    tensorboard=args.tensorboard, save_buffer=not args.no_buffer)
     ev = result.last_evaluation
     summary = f"{result.steps} steps, {result.episodes} episodes"
+    if result.steps > spec.total_steps:  # the last episode is finished, never cut
+        summary += f" (budget {spec.total_steps}: the last episode was played to its end)"
     if ev:
         summary += f", mean return {ev['mean_return']:.2f}, {ev['percent_mastered']:.1f}% mastered"
     print(f"done: {summary} -> {result.out_dir}", file=sys.stdout)

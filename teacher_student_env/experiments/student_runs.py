@@ -58,7 +58,9 @@ def train_spec(spec: BenchRun):
 
     cfg = spec.config
     student = cfg.get("student", {"name": "sac"})
-    name = student.get("name", "sac")
+    # "factory": "module:callable", a student of your own (teacher_student_env.run.build_run
+    # calls it with the env factory and the seed, and "kwargs")
+    name = student["factory"] if "factory" in student else student.get("name", "sac")
     env_kwargs = dict(cfg.get("env", {}).get("kwargs", {}))
     fields: dict[str, Any] = {}
     if name == "toy":

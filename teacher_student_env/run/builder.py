@@ -37,6 +37,7 @@ import numpy as np
 
 from ..evaluation import TestSet
 from .spec import WALKER_ENVS, RunSpec
+from .user_modules import is_factory_ref
 
 __all__ = ["Run", "build_run", "teacher_params_for"]
 
@@ -233,9 +234,9 @@ def _make_student(spec: RunSpec, seed: int) -> tuple[Any, Any, Callable[[], Any]
             raise ValueError(f"student_params for the toy student: {exc}") from None
         # the instance declares (its profile sets reward bounds and thresholds)
         return student, student, None
-    if spec.student not in ("sac", "ppo"):
-        raise ValueError(f"student must be 'sac', 'ppo' or 'toy'; got {spec.student!r} (for your "
-                         "own student, build a Run with Run.from_objects)")
+    if spec.student not in ("sac", "ppo") and not is_factory_ref(spec.student):
+        raise ValueError(f"student must be 'sac', 'ppo', 'toy' or 'module:factory' (your own); "
+                         f"got {spec.student!r}")
     if spec.env is None or spec.env == "toy":
         raise ValueError(f"student {spec.student!r} needs a gymnasium env; got env {spec.env!r}")
     import gymnasium
@@ -250,6 +251,8 @@ def _make_student(spec: RunSpec, seed: int) -> tuple[Any, Any, Callable[[], Any]
 
     if spec.student == "ppo":
         return _make_ppo(spec, seed, params, factory), env_cls, factory
+    if is_factory_ref(spec.student):
+        return _make_user_student(spec, seed, params, factory), env_cls, factory
     from ..students import SACStudent
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # no INFO line per replay buffer
@@ -260,6 +263,34 @@ def _make_student(spec: RunSpec, seed: int) -> tuple[Any, Any, Callable[[], Any]
     except TypeError as exc:
         raise ValueError(f"student_params for SAC: {exc}") from None
     return student, env_cls, factory
+
+
+def _make_user_student(spec: RunSpec, seed: int, params: dict[str, Any],
+                       factory: Callable[[], Any]) -> Any:
+    """``spec.student`` = ``"module:callable"``: ``callable(env_factory, seed=seed,
+    **student_params)`` (``env_factory()`` makes the run's gymnasium env), plus ``device`` and
+    ``num_threads`` when the callable takes them; the result must be a Student (``task_space``
+    and ``run_episode``)."""
+    from .user_modules import resolve_factory
+
+    make = resolve_factory(spec.student)
+    try:
+        sig = inspect.signature(make)
+        takes_any = any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
+        extra = {k: v for k, v in (("device", spec.device), ("num_threads", spec.num_threads))
+                 if takes_any or k in sig.parameters}
+    except (TypeError, ValueError):
+        extra = {}
+    try:
+        student = make(factory, seed=seed, **extra, **params)
+    except TypeError as exc:
+        raise ValueError(f"student {spec.student!r} with student_params {sorted(params)}: "
+                         f"{exc}") from None
+    missing = [a for a in ("task_space", "run_episode") if not hasattr(student, a)]
+    if missing:
+        raise TypeError(f"student factory {spec.student!r} returned a {type(student).__name__}, "
+                        f"which lacks {missing}: a Student needs task_space and run_episode")
+    return student
 
 
 def _make_ppo(spec: RunSpec, seed: int, params: dict[str, Any], factory: Callable[[], Any]) -> Any:

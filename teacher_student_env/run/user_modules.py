@@ -13,8 +13,44 @@ import importlib.util
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-__all__ = ["import_user_modules"]
+__all__ = ["import_user_modules", "is_factory_ref", "resolve_factory"]
+
+
+def _file_module_name(path: Path) -> str:
+    digest = hashlib.sha256(str(path).encode()).hexdigest()[:10]
+    return f"_tse_user_{path.stem}_{digest}"
+
+
+def is_factory_ref(name: object) -> bool:
+    """Whether a student name is a ``"module:callable"`` (or ``"file.py:callable"``)
+    reference to a factory of your own rather than a built-in name (``sac``, ``ppo``, ``toy``)."""
+    return isinstance(name, str) and ":" in name
+
+
+def resolve_factory(ref: str, what: str = "student") -> Any:
+    """The callable named by ``ref``: ``"package.module:callable"`` (imported like any module:
+    it must be importable, e.g. from the current directory) or ``"path/to/file.py:callable"``
+    (the file is imported once, as ``--import`` does). ValueError naming ``ref`` when the
+    module or the attribute is missing or the attribute is not callable."""
+    module_part, sep, attr = ref.rpartition(":")
+    if not sep or not module_part or not attr:
+        raise ValueError(f"{what} factory must look like 'module:callable' or "
+                         f"'file.py:callable'; got {ref!r}")
+    import_user_modules([module_part])
+    if module_part.endswith(".py"):
+        module = sys.modules[_file_module_name(Path(module_part).resolve())]
+    else:
+        module = importlib.import_module(module_part)
+    obj = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"{what} factory {ref!r}: {module_part} has no {attr!r}")
+        obj = getattr(obj, part)
+    if not callable(obj):
+        raise TypeError(f"{what} factory {ref!r} is not callable ({type(obj).__name__})")
+    return obj
 
 
 def import_user_modules(imports: Sequence[str]) -> None:
@@ -28,8 +64,7 @@ def import_user_modules(imports: Sequence[str]) -> None:
             path = Path(item).resolve()
             if not path.is_file():
                 raise ValueError(f"--import {item}: no such file")
-            digest = hashlib.sha256(str(path).encode()).hexdigest()[:10]
-            mod_name = f"_tse_user_{path.stem}_{digest}"
+            mod_name = _file_module_name(path)
             if mod_name in sys.modules:
                 continue
             spec = importlib.util.spec_from_file_location(mod_name, path)
