@@ -149,3 +149,12 @@ def test_tables_carry_p_values_with_their_seed_counts(results):
     assert "†" in rows["alp-gmm"]["height-0-4"]  # 4 and 3 seeds
     make_report(results, figures=False)
     assert "fewer than 5 seeds" in (results / "unfeasibility_table.md").read_text()
+
+
+def test_plot_says_so_when_every_run_scores_zero(tmp_path):
+    synthetic_results(tmp_path, {("gate", "currot"): [0.0, 0.0], ("gate", "random"): [0.0, 0.0]})
+    text = make_report(tmp_path, figures=False)["text"]
+    assert "every run scores 0 on percent_mastered" in text
+    other = tmp_path / "other"
+    synthetic_results(other, {("gate", "currot"): [0.0, 1.0], ("gate", "random"): [0.0, 0.0]})
+    assert "every run scores 0" not in make_report(other, figures=False)["text"]

@@ -103,11 +103,18 @@ def run(args: argparse.Namespace) -> int:
         import_user_modules(args.imports)
         specs = exp.expand(args.scale, teachers=args.teachers, seeds=args.seeds,
                            configs=args.configs, evals=args.evals)
+        from teacher_student_env.experiments.cost import estimate, format_estimate
+
         groups = plan(specs, out)
         for status, items in groups.items():
             for s in items:
                 print(f"{status:8s} {s.run_id}  budget {s.budget}")
         print(", ".join(f"{k} {len(v)}" for k, v in groups.items()) + f" (of {len(specs)}) in {out}")
+        todo = groups["partial"] + groups["corrupt"] + groups["missing"]
+        workers = 1 if args.executor == "inline" else args.workers
+        print(format_estimate(estimate(exp, todo, workers), "to run"))
+        if len(todo) < len(specs):
+            print(format_estimate(estimate(exp, specs, workers), "in all"))
         return 0
     summary = run_experiment(
         exp,

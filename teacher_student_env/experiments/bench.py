@@ -22,7 +22,7 @@ from typing import Any
 from ..serialization import atomic_write_text
 from .executors import make_executor
 from .spec import BenchRun, Experiment, load_experiment
-from .store import RunDir, read_json_object
+from .store import CorruptResult, RunDir, read_json_object
 
 __all__ = ["BenchSummary", "InFlight", "plan", "run_experiment"]
 
@@ -206,12 +206,17 @@ def run_experiment(
         f"({len({s.condition_id for s in specs})} conditions x seeds); "
         + ", ".join(f"{k} {len(v)}" for k, v in groups.items() if v)
     )
+    from .cost import estimate, format_estimate
+
+    log("[tse bench] " + format_estimate(estimate(exp, todo, workers if executor != "inline"
+                                                  else 1), "to run"))
     summary = BenchSummary(
         total=len(specs), done=0, ran=0, skipped=len(groups["done"]), locked=[s.run_id for s in groups["locked"]],
         failed={}, resumed=[], wall_s=0.0,
     )
     t0 = time.time()
     n_done = len(groups["done"])
+    by_id = {s.run_id: s for s in todo}
     if todo:
         ex = (make_executor(executor, workers=workers, address=address)
               if isinstance(executor, str) else executor)
@@ -226,6 +231,8 @@ def run_experiment(
                     summary["failed"][outcome.run_id] = outcome.message
                 if outcome.resumed_from:
                     summary["resumed"].append(outcome.run_id)
+                elif outcome.status == "done":
+                    _record_rate(exp.name, out, by_id.get(outcome.run_id))
                 extra = f" (resumed from {outcome.resumed_from})" if outcome.resumed_from else ""
                 msg = f": {outcome.message}" if outcome.status == "failed" else ""
                 log(
@@ -247,6 +254,22 @@ def run_experiment(
         f"{len(summary['failed'])} failed) in {summary['wall_s']:.0f}s; results in {out}"
     )
     return summary
+
+
+def _record_rate(experiment: str, out: Path, spec: BenchRun | None) -> None:
+    """Add a run finished now (not resumed) to the rates measured here
+    (:func:`.cost.record_run`), from the CPU seconds its result records."""
+    from .cost import record_run, units
+
+    if spec is None:
+        return
+    try:
+        payload = RunDir(out, spec).read_result()
+    except (OSError, ValueError, CorruptResult):
+        return
+    cpu = payload.get("cpu_s") if isinstance(payload, dict) else None
+    if isinstance(cpu, (int, float)):
+        record_run(experiment, spec.teacher, units(spec)[0], float(cpu))
 
 
 def _check_teachers(names: set[str]) -> None:

@@ -43,6 +43,25 @@ __all__ = ["make_report"]
 _FINAL_COLS = ["config", "teacher", "n", "mean", "std", "sem", "median", "q1", "q3"]
 
 
+def all_zero_metrics(rs: Any) -> list[str]:
+    """The metrics (the experiment's and its ``table_metrics``) on which every finished run
+    ends at exactly 0, e.g. ``success_rate`` when no run passes a gate."""
+    import numpy as np
+
+    from .analysis import final_metric_values
+
+    extra = rs.experiment.get("extra", {})
+    metrics = list(dict.fromkeys([rs.metric, *extra.get("table_metrics", [])]))
+    out = []
+    for m in metrics:
+        vals = np.concatenate([final_metric_values(rs, c, t, m) for c in rs.config_ids
+                               for t in rs.teachers] or [np.zeros(0)])
+        vals = vals[np.isfinite(vals)]
+        if vals.size and np.all(vals == 0):
+            out.append(m)
+    return out
+
+
 def make_report(root: str | os.PathLike, *, figures: bool = True) -> dict[str, Any]:
     """Write the tables (Markdown + CSV) and figures (PNG) of ``root``; returns
     ``{"text": printable summary, "files": [paths], "n_runs": int, "excluded": [...]}``."""
@@ -68,6 +87,12 @@ def make_report(root: str | os.PathLike, *, figures: bool = True) -> dict[str, A
         parts.append("no finished runs yet")
         return {"text": "\n".join(parts), "files": files, "n_runs": 0, "excluded": rs.invalid}
 
+    zero = all_zero_metrics(rs)
+    if zero:
+        parts.append(
+            "every run scores 0 on " + " and ".join(zero) + ": nothing here tells the teachers "
+            "apart (the budget is too small for the student to get there: give a larger "
+            "--scale, or an experiment's quick preset such as point_mass_gate_quick)")
     rows = final_table(rs)
     md = write_table(rows, root / "final_performance", columns=_FINAL_COLS,
                      title=f"Final {rs.metric} per condition")

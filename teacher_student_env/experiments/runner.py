@@ -38,6 +38,7 @@ def execute_run(spec_dict: dict[str, Any], out_dir: str, imports: Sequence[str] 
     spec = BenchRun.from_dict(spec_dict)
     rd = RunDir(out_dir, spec)
     start = time.time()
+    cpu0 = time.process_time()  # this process plays one run at a time: its CPU is the run's
     try:
         with rd.lock():
             try:
@@ -62,6 +63,7 @@ def execute_run(spec_dict: dict[str, Any], out_dir: str, imports: Sequence[str] 
                 (rd.path / "error.txt").write_text(traceback.format_exc())
                 return _outcome(spec, "failed", start, f"{type(exc).__name__}: {exc}")
             payload["wall_s"] = float(time.time() - start)
+            payload["cpu_s"] = float(time.process_time() - cpu0)
             rd.write_result(payload)
             return _outcome(spec, "done", start, resumed_from=resumed_from)
     except RunLocked as exc:
