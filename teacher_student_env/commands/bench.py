@@ -1,13 +1,26 @@
 """``tse bench EXPERIMENT``: run the paper's experiments (or yours) at a scale, resumably.
 
-Examples::
+Examples (costs: CPU and wall time on the project's 2-core machine, idle)::
 
-    tse bench toy_space --scale 0.1 --out runs/toy            # a miniature of Appendix A
-    tse bench stump_tracks_walkers --scale 0.01 --out runs/st --teachers alp-gmm,random
-    tse bench unfeasibility --out /shared/unf --executor ray --address auto   # full budget
-    tse bench toy_space --teachers mine,random --import my_teachers.py --out runs/mine
-    tse bench point_mass_gate --student my_students.py:make_student --teachers currot,random
-    tse bench --list
+    tse bench --list                       # the experiments and their runs at scale 1
+    tse bench toy_space --dry-run          # what a command will run and cost, before it runs
+    tse bench toy_space --scale 0.2 --seeds 3 --configs reference,cubes-20 --out runs/toy
+        # the demo's slice of Appendix A: 24 runs, about a CPU minute
+    tse bench toy_space --teachers mine,alp-gmm,random --import my_teachers.py \\
+        --configs reference --seeds 5 --out runs/mine
+        # your teacher against two baselines: 15 runs of 100,000 episodes, 2-3 CPU minutes
+    tse bench point_mass_gate_quick --workers 2 --out runs/pmg-quick
+        # CURROT against Random on the point mass: 6 PPO runs, about 8 CPU min, 4-5 min wall
+    tse bench skill_profiles --workers 2 --out runs/sp
+        # every teacher on 12 simulated students: 1,020 runs, about 8-15 min wall
+    tse bench stump_tracks_walkers --scale 0.01 --teachers alp-gmm,random --out runs/st
+        # 12 SAC runs of 200,000 steps: about 5 CPU hours
+    tse bench unfeasibility --out /shared/unf --executor ray --address auto
+        # the paper's full budget: thousands of CPU hours, for a cluster
+
+The first line of every tse bench (and of --dry-run) gives the runs to do, their total
+episodes or steps and the estimated CPU and wall time at --workers, from the rates the
+experiment file ships and the ones tse bench measures on this machine as runs finish.
 
 Finished runs are skipped, interrupted ones resumed, corrupt results redone, runs locked by
 another ``tse bench`` on the same directory left to it. Then ``tse plot DIR``.
@@ -31,7 +44,7 @@ def _csv(text: str) -> list[str]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
-    parser.epilog = __doc__.split("Examples::", 1)[1]
+    parser.epilog = __doc__.split("::\n", 1)[1]
     parser.add_argument("experiment", nargs="?",
                         help="experiment name (tse bench --list) or the path of a JSON file")
     parser.add_argument("--list", action="store_true", help="list the known experiments and exit")
