@@ -102,3 +102,13 @@ def test_rl_teacher_sb3_ppo_example_runs(tmp_path, capsys):
     pytest.importorskip("stable_baselines3")
     out = _run_snippet("rl_teacher.md", "stable-baselines3 PPO (", tmp_path, capsys)
     assert "6400 teacher steps; 64 teacher episodes" in out
+
+
+def test_what_runs_from_a_clone_only_is_labelled():
+    # `python -m benchmarks.teacher_env_speed` fails from the wheel: benchmarks/ and docs/ are
+    # not installed; every page that sends a reader there says so
+    pages = [DOCS.parent / "README.md", *sorted(DOCS.glob("*.md"))]
+    for page in pages:
+        text = page.read_text()
+        if re.search(r"python (-m benchmarks\.|docs/)", text):
+            assert "from a clone" in text, page.name
