@@ -4,7 +4,7 @@ The factory lives in the package, ``teacher_student_env.students.td3.make_td3_st
 ``tse train --student teacher_student_env.students.td3:make_td3_student`` and experiment files
 reach it from an installed wheel); this script, which runs from a clone of the repository only
 (``docs/examples/`` is not installed), trains it on a curriculum of PointMassReach tasks chosen
-by ALP-GMM for 3,000 steps (about a CPU minute on the project's 2-core machine)::
+by ALP-GMM for 3,000 steps (about 2 CPU minutes on the project's 2-core machine)::
 
     python docs/examples/td3_student.py
 """

@@ -3,12 +3,13 @@
 Example (the paper's Stump Tracks setting)::
 
     tse train --env stump-tracks --walker default --teacher alp-gmm --student sac \\
-        --steps 2e6 --seed 0 --out runs/x
+        --steps 2e6 --seed 0 --out runs/x     # SAC on a CPU: about 4 CPU hours (cluster work)
     tse train --config run.toml --seed 3 --out runs/y      # a spec file, flags override it
     tse train --out runs/x --resume --steps 4e6            # continue (and extend) runs/x
     tse train --import my_teachers.py --teacher mine --env toy --steps 2e4 --out runs/m
-    tse train --env point-mass --student teacher_student_env.students.td3:make_td3_student \
-        --student-param hidden_sizes=[64,64] --steps 3000 --out runs/td3   # about a CPU minute
+        # the toy space: 20,000 episodes in seconds
+    tse train --env point-mass --student teacher_student_env.students.td3:make_td3_student \\
+        --student-param hidden_sizes=[64,64] --steps 3000 --out runs/td3   # about 2 CPU minutes
 
 Quick runs: ``--env point-mass`` (small parametric env, SAC) and ``--env toy`` (toy space,
 ``--student toy``). Hyperparameters: ``--teacher-param fit_rate=100``,

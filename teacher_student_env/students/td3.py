@@ -5,7 +5,7 @@ TorchRLStudent`; it is the factory form every entry point takes::
 
     tse train --env point-mass --student teacher_student_env.students.td3:make_td3_student \
         --student-param hidden_sizes=[64,64] --student-param batch_size=128 \
-        --steps 3000 --out runs/td3          # about a CPU minute
+        --steps 3000 --out runs/td3          # about 2 CPU minutes
     # experiment files: "student": {"factory": "teacher_student_env.students.td3:make_td3_student",
     #                               "kwargs": {"hidden_sizes": [64, 64]}}
 
