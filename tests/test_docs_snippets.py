@@ -112,3 +112,65 @@ def test_what_runs_from_a_clone_only_is_labelled():
         text = page.read_text()
         if re.search(r"python (-m benchmarks\.|docs/)", text):
             assert "from a clone" in text, page.name
+
+
+@__import__("pytest").mark.slow  # about 30 CPU s: a TD3 run, 15 toy runs, one fresh process
+def test_quickstart_journeys_run_as_written_at_small_budgets(tmp_path, capsys):
+    """docs/quickstart.md: its Python runs as written; its commands run from an empty
+    directory with my_teachers.py beside them (in one fresh process, so that registering
+    "mine" leaves this one alone), shrunk (bench --scale 0.01 inline, train 60 steps) or as
+    --dry-run where they cost minutes (every bench line then states its estimated cost)."""
+    import importlib.util
+    import json
+    import os
+    import shlex
+    import subprocess
+    import sys
+
+    text = (DOCS / "quickstart.md").read_text()
+    blocks = re.findall(r"```(python|bash)\n(.*?)```", text, re.DOTALL)
+    pys = [code for kind, code in blocks if kind == "python"]
+    (tmp_path / "my_teachers.py").write_text(pys[0])
+    commands = [shlex.split(line.split("  #")[0]) for kind, code in blocks if kind == "bash"
+                for line in code.splitlines() if line.startswith("tse ")]
+    assert len(commands) >= 7
+    has_torchrl = importlib.util.find_spec("torchrl") is not None
+    argvs, ran = [], set()
+    for cmd in commands:
+        sub, args = cmd[1], cmd[2:]
+        if sub == "bench":
+            argvs.append([sub, *args, "--dry-run"])
+            if args[0] == "toy_space":  # the journey itself, at 1% of its budget
+                argvs.append([sub, *args, "--scale", "0.01", "--executor", "inline",
+                              "--progress-every", "0"])
+                ran.add(args[args.index("--out") + 1])
+        elif sub == "plot" and args[0] in ran:
+            argvs.append(cmd[1:])
+        elif sub == "train" and has_torchrl:
+            args[args.index("--steps") + 1] = "60"
+            argvs.append([sub, *args, "--no-progress"])
+        elif sub == "evaluate" and has_torchrl:
+            argvs.append(cmd[1:])
+    driver = ("import json, sys\nfrom teacher_student_env.cli import main\n"
+              "for argv in json.loads(sys.argv[1]):\n"
+              "    rc = main(argv)\n"
+              "    print('@@', argv[0], rc, flush=True)\n")
+    env = {**os.environ, "PYTHONPATH": f"{DOCS.parent}{os.pathsep}{tmp_path}"}
+    res = subprocess.run([sys.executable, "-c", driver, json.dumps(argvs)], check=False, cwd=tmp_path,
+                         env=env, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-3000:]
+    codes = [line.split()[1:] for line in res.stdout.splitlines() if line.startswith("@@")]
+    assert codes == [[a[0], "0"] for a in argvs], res.stdout[-3000:]
+    assert res.stdout.count("of CPU, about") == sum(a[0] == "bench" and "--dry-run" in a
+                                                     for a in argvs)
+    assert "| mine |" in res.stdout  # tse plot's table of the shrunk journey 1
+    for code in pys[1:]:
+        if not has_torchrl and "td3" in code:
+            continue
+        assert _undefined_names(code) == set()
+        script = tmp_path / "snippet.py"
+        script.write_text(code)
+        runpy.run_path(str(script), run_name="__main__")
+    out = capsys.readouterr().out
+    assert out.count("mastered at the end of the budget") == 2
+    assert "updates" in out or not has_torchrl
