@@ -83,6 +83,8 @@ def test_run_demo_small(tmp_path, monkeypatch, capsys):
     for p in result["files"]:
         assert p.read_bytes()[:8] == PNG_MAGIC
     assert "== 1. the tasks" in text and "== 2. a curriculum" in text and "== 3. the benchmark" in text
+    # the demo explains its own result: ALP-GMM third, and where to see its strength
+    assert "ALP-GMM third" in text and "irrelevant-10" in text
     assert result["toy"]["n_runs"] == 8  # 4 teachers x 2 seeds
     assert (tmp_path / "toy" / "toy_space.png").read_bytes()[:8] == PNG_MAGIC
 
@@ -100,4 +102,6 @@ def test_docs_describe_the_demo_it_runs():
         assert f"{at[-1]:,} episodes" in text and episodes in text, doc
         assert "stump_tracks_grid.png" in text and "toy_curriculum.png" in text, doc
         assert "benchmarks.demo" not in text, doc
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert "ALP-GMM comes third" in readme and "Toy-space Appendix A grid" in readme
     assert bench in " ".join(demo.__doc__.split())
