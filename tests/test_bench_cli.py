@@ -56,9 +56,10 @@ def test_bench_list_builds_no_teacher_and_imports_no_torch():
                          check=True).stdout
     assert out.strip().endswith("NO-TORCH")
     line = next(x for x in out.splitlines() if x.startswith("skill_profiles"))
-    import baselines
+    from baselines.registry import BUILTIN
     from teacher_student_env.experiments import load_experiment
 
     exp = load_experiment("skill_profiles")
-    expected = len(baselines.names()) * len(exp.configs) * exp.seeds
+    # the subprocess registers only the built-in teachers (other tests here may add theirs)
+    expected = len(BUILTIN) * len(exp.configs) * exp.seeds
     assert f" {expected} runs" in line
