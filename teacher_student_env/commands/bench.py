@@ -65,9 +65,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="print what would run (done, partial, missing) and exit")
 
 
+def check_arguments(args: argparse.Namespace) -> None:
+    """Every numeric argument, checked before anything is loaded, run or written (TypeError or
+    ValueError naming the option and its allowed range)."""
+    from teacher_student_env.checks import check_float, check_int
+
+    check_float("--scale", args.scale, 0.0, 1.0, lo_open=True)
+    if args.workers is not None:  # every executor, the inline one included
+        check_int("--workers", args.workers, 1)
+    if args.seeds is not None:
+        check_int("--seeds", args.seeds, 1)
+    if args.evals is not None:
+        check_int("--evals", args.evals, 1)
+    check_float("--progress-every", args.progress_every, 0.0)
+
+
 def run(args: argparse.Namespace) -> int:
     from teacher_student_env.experiments import list_experiments, load_experiment, run_experiment
 
+    if not args.list:
+        check_arguments(args)
     if args.list or not args.experiment:
         for name in list_experiments():
             exp = load_experiment(name)

@@ -117,8 +117,11 @@ def run(args: argparse.Namespace) -> int:
     if out.suffix.lower() == ".mp4" and mp4_writer() is None:  # say so before rendering
         raise ValueError("writing .mp4 needs ffmpeg: install an ffmpeg program or "
                          "'pip install imageio imageio-ffmpeg'; or write a .gif")
+    from teacher_student_env.checks import check_float
+
     check_int("--max-steps", args.max_steps, 1)
     check_int("--every", args.every, 1)
+    check_float("--fps", args.fps, 0.0, 100.0, lo_open=True)  # before any episode is played
     student, _, test_set, ckpt = load_trained_student(args.run_dir, args.device)
     space = student.task_space
     if args.tasks is not None:

@@ -19,8 +19,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..checks import check_choice, check_float
 from ..serialization import atomic_write_text
-from .executors import make_executor
+from .executors import EXECUTORS, check_workers, make_executor
 from .spec import BenchRun, Experiment, load_experiment
 from .store import RunDir, read_json_object
 
@@ -194,6 +195,11 @@ def run_experiment(
     exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
     out = Path(out)
     specs = exp.expand(scale, teachers=teachers, seeds=seeds, configs=configs, evals=evals)
+    # every argument is checked before anything is written (experiment.json included)
+    if isinstance(executor, str):
+        check_choice("executor", executor, EXECUTORS)
+        check_workers(workers)
+    check_float("progress_every", progress_every, 0.0)
     from .runner import import_user_modules
 
     import_user_modules(imports)

@@ -27,7 +27,9 @@ import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
+from typing import Any
 
+from ..checks import check_int
 from .outcome import THREAD_ENV_VARS, Outcome, pinned_thread_env
 from .spec import BenchRun
 
@@ -95,12 +97,23 @@ def _worker_init(imports: Sequence[str], parent_pid: int | None = None,
     import_user_modules(imports)
 
 
+def check_workers(workers: Any) -> int | None:
+    """``workers``: None (the executor's default) or an int >= 1; TypeError for ``True`` or
+    ``2.0``, ValueError for ``0`` or ``-3``."""
+    if workers is None:
+        return None
+    return check_int("workers", workers, 1)
+
+
 class InlineExecutor:
     """Runs in this process, one after another."""
 
     name = "inline"
 
     def __init__(self, workers: int | None = None) -> None:
+        # one run at a time whatever ``workers`` says, but a bad value is refused as by the
+        # other executors (never silently ignored)
+        check_workers(workers)
         self.workers = 1
 
     def run(
@@ -119,10 +132,8 @@ class LocalExecutor:
     name = "local"
 
     def __init__(self, workers: int | None = None) -> None:
-        n = workers if workers is not None else (os.cpu_count() or 1)
-        if not isinstance(n, int) or n < 1:
-            raise ValueError(f"workers must be an int >= 1; got {workers!r}")
-        self.workers = n
+        n = check_workers(workers)
+        self.workers = n if n is not None else (os.cpu_count() or 1)
 
     def run(
         self, specs: Sequence[BenchRun], out_dir: str, imports: Sequence[str] = ()

@@ -61,9 +61,9 @@ class RayExecutor:
         address: str | None = None,
         init_kwargs: dict | None = None,
     ) -> None:
-        if workers is not None and (not isinstance(workers, int) or workers < 1):
-            raise ValueError(f"workers must be an int >= 1 or None; got {workers!r}")
-        self.workers = workers
+        from .executors import check_workers
+
+        self.workers = check_workers(workers)
         self.address = address
         #: extra keyword arguments of ``ray.init`` (e.g. ``_temp_dir``)
         self.init_kwargs = dict(init_kwargs or {})

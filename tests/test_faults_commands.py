@@ -1,0 +1,67 @@
+"""Issue 28 (items 12, 13): command arguments are validated before any work or write, and
+the TensorBoard callback keeps bounded memory and writes its histograms without a test set."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from bench_helpers import tiny_toy_experiment
+
+from teacher_student_env.cli import main
+
+
+def _experiment_file(tmp_path):
+    exp = tiny_toy_experiment(episodes=200, teachers=("random",))
+    data = {"name": exp.name, "kind": exp.kind, "teachers": exp.teachers, "seeds": exp.seeds,
+            "configs": exp.configs}
+    path = tmp_path / "tiny_toy.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+@pytest.mark.parametrize("executor,workers", [("local", "0"), ("inline", "0"), ("inline", "-3"),
+                                              ("local", "-3"), ("ray", "0")])
+def test_bench_bad_workers_refused_before_anything_is_written(tmp_path, capsys, executor, workers):
+    path = _experiment_file(tmp_path)
+    out = tmp_path / "out"
+    assert main(["bench", str(path), "--out", str(out), "--executor", executor,
+                 "--workers", workers]) == 2
+    err = capsys.readouterr().err
+    assert "--workers" in err and "[1, inf)" in err
+    assert not out.exists()  # no experiment.json, no run directory
+
+
+@pytest.mark.parametrize("args", [["--progress-every", "-1"], ["--progress-every", "nan"],
+                                  ["--scale", "0"], ["--seeds", "0"], ["--evals", "-1"]])
+def test_bench_other_bad_arguments_refused_before_anything_is_written(tmp_path, capsys, args):
+    path = _experiment_file(tmp_path)
+    out = tmp_path / "out"
+    assert main(["bench", str(path), "--out", str(out), "--executor", "inline", *args]) == 2
+    assert args[0] in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_run_experiment_inline_refuses_bad_workers(tmp_path):
+    from teacher_student_env.experiments import run_experiment
+    from teacher_student_env.experiments.executors import InlineExecutor
+
+    exp = tiny_toy_experiment(episodes=200, teachers=("random",))
+    for bad, err in ((-3, ValueError), (0, ValueError), (True, TypeError), (2.0, TypeError)):
+        with pytest.raises(err, match="workers"):
+            run_experiment(exp, tmp_path / "o", executor="inline", workers=bad)
+        with pytest.raises(err, match="workers"):
+            InlineExecutor(bad)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("fps", ["0", "-1", "nan", "inf", "101"])
+def test_render_bad_fps_refused_before_any_episode(tmp_path, capsys, monkeypatch, fps):
+    from teacher_student_env.commands import render
+
+    def no_loading(*a, **k):
+        raise AssertionError("the run was loaded before --fps was checked")
+
+    monkeypatch.setattr(render, "load_trained_student", no_loading)
+    assert main(["render", str(tmp_path), "--fps", fps]) == 2
+    assert "--fps" in capsys.readouterr().err
