@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from bench_helpers import tiny_toy_experiment
 
@@ -65,3 +66,62 @@ def test_render_bad_fps_refused_before_any_episode(tmp_path, capsys, monkeypatch
     monkeypatch.setattr(render, "load_trained_student", no_loading)
     assert main(["render", str(tmp_path), "--fps", fps]) == 2
     assert "--fps" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------- item 12: TensorBoard
+def _histograms(tb_dir):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(tb_dir), size_guidance={"histograms": 0})
+    acc.Reload()
+    return {tag: [e.step for e in acc.Histograms(tag)] for tag in acc.Tags()["histograms"]}
+
+
+def test_tensorboard_without_a_test_set_writes_histograms(tmp_path):
+    pytest.importorskip("torch")
+    pytest.importorskip("tensorboard")
+    from _run_helpers import SPACE, MeanTeacher, ScriptedStudent
+
+    from teacher_student_env.run import Run, train
+
+    run = Run.from_objects(MeanTeacher(SPACE, seed=0), ScriptedStudent(seed=0), total_steps=140)
+    assert run.test_set is None
+    train(run, tmp_path / "tb", tensorboard=True, progress=False)
+    hist = _histograms(tmp_path / "tb" / "tb")
+    assert set(hist) == {"teacher/task_difficulty", "teacher/task_noise"}
+    assert hist["teacher/task_difficulty"] == [140]  # at the run's end (20 episodes of 7 steps)
+
+
+def test_tensorboard_task_buffer_is_bounded():
+    pytest.importorskip("torch")
+    pytest.importorskip("tensorboard")
+    from _run_helpers import SPACE
+
+    from teacher_student_env.run.callbacks import TensorBoard
+    from teacher_student_env.run.context import EpisodeRecord
+
+    class Writer:
+        def __init__(self):
+            self.histograms = []
+
+        def add_scalar(self, *a):
+            pass
+
+        def add_histogram(self, tag, values, step):
+            self.histograms.append((tag, len(values), step))
+
+    class Ctx:
+        teacher = type("T", (), {"task_space": SPACE})()
+        steps = 0
+
+    cb = TensorBoard(histogram_every=100)
+    cb.writer = Writer()
+    longest = 0
+    for k in range(1, 1051):
+        cb.on_episode_end(Ctx, EpisodeRecord(k, 7 * k, np.array([0.5, 0.5]), 1.0, 7, 0.0, 0.0))
+        longest = max(longest, len(cb.tasks))
+    assert longest < 100
+    assert len(cb.writer.histograms) == 2 * 10
+    assert all(n == 100 for _, n, _ in cb.writer.histograms)
+    with pytest.raises(ValueError, match="histogram_every"):
+        TensorBoard(histogram_every=0)

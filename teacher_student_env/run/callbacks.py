@@ -272,11 +272,19 @@ class Snapshots(Callback):
 # ---------------------------------------------------------------------- tensorboard
 class TensorBoard(Callback):
     """TensorBoard events under ``out_dir/tb``: training returns and lengths, evaluations,
-    histograms of the tasks per dimension between evaluations (needs ``tensorboard``)."""
+    and histograms of the tasks per dimension (needs ``tensorboard``).
+
+    A histogram covers the training tasks since the previous one; one is written at every
+    evaluation, every ``histogram_every`` episodes (an int >= 1, default 1000) and at the run's
+    end, so that a run without a test set gets them too and at most ``histogram_every`` tasks
+    are ever held in memory. Tasks played since the last histogram of an interrupted run are
+    not carried over to its resume.
+    """
 
     name = "tensorboard"
 
-    def __init__(self) -> None:
+    def __init__(self, *, histogram_every: int = 1000) -> None:
+        self.histogram_every = check_int("histogram_every", histogram_every, 1)
         try:  # fail before the run directory is touched
             from torch.utils.tensorboard import SummaryWriter
         except ImportError as exc:
@@ -295,21 +303,33 @@ class TensorBoard(Callback):
         self.writer.add_scalar("train/return", episode.episodic_return, episode.step)
         self.writer.add_scalar("train/episode_length", episode.length, episode.step)
         self.tasks.append(np.asarray(episode.task, dtype=np.float64))
+        if len(self.tasks) >= self.histogram_every:
+            self._write_histograms(ctx, episode.step)
 
-    def on_evaluation(self, ctx: RunContext, record: dict[str, Any]) -> None:
+    def _write_histograms(self, ctx: RunContext, step: int) -> None:
+        """One histogram per task dimension of the buffered tasks (then emptied)."""
         from ..spaces import dim_names
 
+        if not self.tasks:
+            return
+        arr = np.stack(self.tasks)
+        space = getattr(ctx.teacher, "task_space", None)
+        names = dim_names(space) if space is not None else tuple(f"p{i}" for i in range(arr.shape[1]))
+        for i, dim in enumerate(names):
+            self.writer.add_histogram(f"teacher/task_{dim}", arr[:, i], step)
+        self.tasks.clear()
+
+    def on_evaluation(self, ctx: RunContext, record: dict[str, Any]) -> None:
         step = record["step"]
         self.writer.add_scalar("eval/percent_mastered", record["percent_mastered"], step)
         self.writer.add_scalar("eval/mean_return", record["mean_return"], step)
-        if self.tasks:
-            arr = np.stack(self.tasks)
-            space = getattr(ctx.teacher, "task_space", None)
-            names = dim_names(space) if space is not None else tuple(f"p{i}" for i in range(arr.shape[1]))
-            for i, dim in enumerate(names):
-                self.writer.add_histogram(f"teacher/task_{dim}", arr[:, i], step)
-            self.tasks.clear()
+        self._write_histograms(ctx, step)
         self.writer.flush()
+
+    def on_run_end(self, ctx: RunContext) -> None:
+        if self.writer is not None:
+            self._write_histograms(ctx, ctx.steps)
+            self.writer.flush()
 
     def close(self, ctx: RunContext) -> None:
         if self.writer is not None:
