@@ -63,7 +63,7 @@ def test_service_bookkeeping_in_one_process():
         service.report("a", 10_000, 1.0)
     with pytest.raises(ValueError, match="episodic_return"):
         service.report("a", service.next_task("a")[0], float("nan"))
-    assert service.n_updates() == 11 and len(service.outstanding()) == 1
+    assert service.n_updates() == 11 and service.outstanding() == {}  # the refused one left it
     with pytest.raises(ValueError, match="queue_size"):
         CurriculumService(FACTORY, queue_size=-1)
     with pytest.raises(TypeError, match="Teacher"):
@@ -97,6 +97,12 @@ def test_two_ray_workers_share_one_teacher(monkeypatch):
         history = ray.get(service.history.remote())
         n_updates = ray.get(service.n_updates.remote())
         outstanding = ray.get(service.outstanding.remote())
+        # a return refused at report time (NaN) leaves the outstanding list (issue 28, item 11)
+        tid, _ = ray.get(service.next_task.remote("late"))
+        with pytest.raises(ValueError, match="episodic_return"):
+            ray.get(service.report.remote("late", tid, float("nan")))
+        assert ray.get(service.outstanding.remote()) == {}
+        assert [r["task_id"] for r in ray.get(service.refused.remote())] == [tid]
     finally:
         ray.shutdown()
         ray.cloudpickle.unregister_pickle_by_value(sys.modules[__name__])

@@ -26,9 +26,15 @@ Exactly-once bookkeeping: every task handed out gets a unique ``task_id``; a rep
 it, and a second report of the same id, or one of an id never handed out (or handed to
 another env), is refused with ValueError, so a retried or duplicated message cannot update
 the teacher twice. :meth:`CurriculumService.outstanding` lists tasks whose returns have not
-arrived (e.g. from a worker that died). Tasks are handed out from per-env queues:
+arrived (e.g. from a worker that died). A report the teacher refuses (a NaN, an infinity, a
+string, a return beyond the teacher's bound) raises, and its task leaves the outstanding list
+for :meth:`CurriculumService.refused`: its one report came, so a retry of that id is refused. Tasks are handed out from per-env queues:
 ``queue_size=0`` (default) samples each task when the env asks, after every report that
 arrived before; ``queue_size=k`` keeps ``k`` tasks sampled ahead per env.
+
+Threads: every method of :class:`CurriculumService` holds one lock, so envs in threads of one
+process may share a service object (the teacher itself is not thread-safe: only the
+service's calls reach it).
 
 Ordering: Ray runs one caller's calls to an actor in the order it submitted them, so a
 worker's report of episode ``n`` reaches the teacher before its request for episode
@@ -44,6 +50,7 @@ object sent there instead would refuse to work: see
 from __future__ import annotations
 
 import collections
+import threading
 from collections.abc import Callable, Hashable
 from typing import Any
 
@@ -94,7 +101,11 @@ class CurriculumService:
         self._queues: dict[Hashable, collections.deque[tuple[int, np.ndarray]]] = {}
         self._outstanding: dict[int, tuple[Hashable, np.ndarray]] = {}
         self._history: list[dict[str, Any]] = []
+        self._refused: dict[int, dict[str, Any]] = {}
         self._next_id = 0
+        # one lock around every public method: the teacher, the queues and the counters
+        # change together (threads of one process; the Ray actor runs one call at a time)
+        self._lock = threading.Lock()
 
     def _sample(self) -> tuple[int, np.ndarray]:
         with single_threaded():
@@ -104,6 +115,10 @@ class CurriculumService:
 
     def next_task(self, env_id: Hashable) -> tuple[int, list[float]]:
         """The next task for env ``env_id``: ``(task_id, task)`` (task as a list of floats)."""
+        with self._lock:
+            return self._next_task(env_id)
+
+    def _next_task(self, env_id: Hashable) -> tuple[int, list[float]]:
         queue = self._queues.setdefault(env_id, collections.deque())
         task_id, task = queue.popleft() if queue else self._sample()
         while len(queue) < self.queue_size:
@@ -113,9 +128,21 @@ class CurriculumService:
 
     def report(self, env_id: Hashable, task_id: int, episodic_return: float) -> int:
         """Give the teacher the return of task ``task_id`` played by ``env_id``; returns the
-        teacher's update count. ValueError (nothing changed) for a duplicate or unknown id."""
+        teacher's update count. ValueError (nothing changed) for a duplicate or unknown id.
+
+        A return the teacher refuses (TypeError for a string or a bool, ValueError for NaN,
+        an infinity or a value beyond its bound) is raised, and the task is withdrawn from
+        :meth:`outstanding` into :meth:`refused` (the teacher is unchanged)."""
+        with self._lock:
+            return self._report(env_id, task_id, episodic_return)
+
+    def _report(self, env_id: Hashable, task_id: int, episodic_return: float) -> int:
         entry = self._outstanding.get(task_id)
         if entry is None:
+            if isinstance(task_id, int) and task_id in self._refused:
+                raise ValueError(
+                    f"task_id {task_id} (env {env_id!r}) was refused earlier "
+                    f"({self._refused[task_id]['error']}): each task gets one report")
             done = any(h["task_id"] == task_id for h in self._history[-10_000:])
             raise ValueError(
                 f"task_id {task_id!r} was "
@@ -124,9 +151,16 @@ class CurriculumService:
             )
         if entry[0] != env_id:
             raise ValueError(f"task_id {task_id} was handed to env {entry[0]!r}, not {env_id!r}")
-        r = check_return(episodic_return, "episodic_return")
-        with single_threaded():
-            self.teacher.update(entry[1], r)
+        try:
+            r = check_return(episodic_return, "episodic_return")
+            with single_threaded():
+                self.teacher.update(entry[1], r)
+        except (TypeError, ValueError) as exc:  # refused: the teacher is unchanged
+            del self._outstanding[task_id]
+            self._refused[int(task_id)] = {"env_id": env_id, "task_id": int(task_id),
+                                           "task": entry[1].tolist(),
+                                           "error": f"{type(exc).__name__}: {exc}"}
+            raise
         del self._outstanding[task_id]
         self._history.append(
             {"env_id": env_id, "task_id": int(task_id), "task": entry[1].tolist(), "return": float(r)}
@@ -137,6 +171,10 @@ class CurriculumService:
         """Withdraw task ``task_id`` handed to ``env_id`` and never finished (the env closed
         before its episode ended): no return will come, and it leaves :meth:`outstanding`.
         Returns whether it was outstanding; ValueError if it was handed to another env."""
+        with self._lock:
+            return self._release(env_id, task_id)
+
+    def _release(self, env_id: Hashable, task_id: int) -> bool:
         entry = self._outstanding.get(task_id)
         if entry is None:
             return False
@@ -147,19 +185,29 @@ class CurriculumService:
 
     def outstanding(self) -> dict[int, Hashable]:
         """Handed-out tasks whose returns have not arrived: ``{task_id: env_id}``."""
-        return {k: v[0] for k, v in self._outstanding.items()}
+        with self._lock:
+            return {k: v[0] for k, v in self._outstanding.items()}
+
+    def refused(self) -> list[dict[str, Any]]:
+        """Reports the teacher refused, in arrival order: ``env_id``, ``task_id``, ``task``,
+        ``error`` (their tasks are no longer outstanding)."""
+        with self._lock:
+            return [dict(v) for v in self._refused.values()]
 
     def history(self) -> list[dict[str, Any]]:
         """Every accepted report, in arrival order: ``env_id``, ``task_id``, ``task``, ``return``."""
-        return [dict(h) for h in self._history]
+        with self._lock:
+            return [dict(h) for h in self._history]
 
     def n_updates(self) -> int:
         """The teacher's update count."""
-        return int(self.teacher.n_updates)
+        with self._lock:
+            return int(self.teacher.n_updates)
 
     def state_dict(self) -> dict[str, Any]:
         """The teacher's ``state_dict()`` (plain data)."""
-        return self.teacher.state_dict()
+        with self._lock:
+            return self.teacher.state_dict()
 
 
 def start_curriculum_service(
@@ -270,11 +318,18 @@ class RemoteCurriculumWrapper(gym.Wrapper):
     def close(self) -> None:
         """Wait for the last report, and release a task fetched by the last reset whose
         episode never ended, so the service's :meth:`CurriculumService.outstanding` lists only
-        tasks of envs that are still playing (or died)."""
-        self.flush()
-        if self._running and self.task_id is not None:
-            released = self._call("release", self.env_id, self.task_id)
-            if self._remote:
-                _import_ray().get(released)
-            self._running = False
-        super().close()
+        tasks of envs that are still playing (or died).
+
+        The env is closed and the task released even when the last report was refused;
+        that report's error is raised afterwards."""
+        try:
+            self.flush()
+        finally:
+            try:
+                if self._running and self.task_id is not None:
+                    self._running = False
+                    released = self._call("release", self.env_id, self.task_id)
+                    if self._remote:
+                        _import_ray().get(released)
+            finally:
+                super().close()
