@@ -154,7 +154,8 @@ class GMMTeacher(Teacher):
             return self._low + rng.random(self._dim) * self._span
         c = min(int(np.searchsorted(self._cum, rng.random(), side="right")), self._cum.shape[0] - 1)
         x = self._tmeans[c] + self._tchol[c] @ rng.standard_normal(self._dim)
-        return self._denormalise(x)
+        # a Gaussian draw can leave the task space: clipped onto its bounds, as the original
+        return np.clip(self._denormalise(x), self.task_space.low, self.task_space.high)
 
     def _sample_many(self, n: int) -> np.ndarray:
         rng = self.rng
@@ -165,7 +166,7 @@ class GMMTeacher(Teacher):
         comps = np.minimum(np.searchsorted(self._cum, rng.random(n), side="right"), self._cum.shape[0] - 1)
         z = rng.standard_normal((n, d))
         x = self._tmeans[comps] + np.einsum("nij,nj->ni", self._tchol[comps], z)
-        out = self._denormalise(x)
+        out = np.clip(self._denormalise(x), self.task_space.low, self.task_space.high)  # as _sample
         out[uniform] = self._low + rng.random((int(uniform.sum()), d)) * self._span
         return out
 

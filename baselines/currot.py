@@ -194,11 +194,15 @@ class CURROT(Teacher):
     # ------------------------------------------------------------------ sampling
     def _sample(self) -> np.ndarray:
         p = self._particles[int(self.rng.integers(self.n_samples))]
-        return p + self.rng.uniform(-self._noise, self._noise)
+        # the noise can push a particle near the boundary out of the space: clipped back
+        return np.clip(p + self.rng.uniform(-self._noise, self._noise),
+                       self.task_space.low, self.task_space.high)
 
     def _sample_many(self, n: int) -> np.ndarray:
         idx = self.rng.integers(self.n_samples, size=n)
-        return self._particles[idx] + self.rng.uniform(-self._noise, self._noise, size=(n, self._noise.shape[0]))
+        noisy = self._particles[idx] + self.rng.uniform(-self._noise, self._noise,
+                                                        size=(n, self._noise.shape[0]))
+        return np.clip(noisy, self.task_space.low, self.task_space.high)  # as _sample
 
     def sampling_horizon(self) -> int | None:
         """Episodes left before the next update (the particles are fixed until then)."""

@@ -22,6 +22,7 @@ ValueError: fit_rate must be in (0, 1]; got 0.0
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 import numpy as np
@@ -31,6 +32,9 @@ __all__ = [
     "check_float",
     "check_int",
     "check_int_range",
+    "check_real",
+    "check_real_array",
+    "check_reals",
     "check_seed",
     "check_vector",
 ]
@@ -130,3 +134,66 @@ def check_vector(name: str, value: Any, dim: int) -> tuple[float, ...]:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite; got {arr.tolist()}")
     return tuple(float(v) for v in arr)
+
+
+def check_real(name: str, value: Any, *, finite: bool = True) -> float:
+    """A real number coming from user code (a student's return, an env's reward), as a float.
+
+    Accepted: ``int``, ``float``, numpy integer and floating scalars and 0-d numeric arrays.
+    ``TypeError`` for anything else, never coerced: strings (``"1.5"``), bools (``True``,
+    ``np.bool_``), ``None``, arrays of one or more values, other objects. With ``finite``
+    (the default) ``ValueError`` for NaN or an infinity. ``name`` says where the number came
+    from (``"MyStudent.run_episode's return"``).
+    """
+    if type(value) is float:  # the hot path
+        v = value
+    elif isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be a number (int or float), not a bool; got {value!r}")
+    elif isinstance(value, numbers.Real) or (  # int, float, numpy integer/floating scalars
+            isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"):
+        v = float(value)
+    else:
+        raise TypeError(
+            f"{name} must be a number (int or float); got {type(value).__name__} {value!r}")
+    if finite and not math.isfinite(v):
+        raise ValueError(f"{name} must be a finite number (no NaN or inf); got {v}")
+    return v
+
+
+def check_real_array(name: str, values: Any) -> np.ndarray:
+    """Numbers from user code as a float64 array of their own shape (a copy).
+
+    ``TypeError`` unless they are ints or floats: strings (``[["0", "4"]]``), bools, ``None``,
+    objects and ragged lists are refused, never parsed (``np.asarray(x, float)`` would parse
+    ``"1.5"`` and turn ``True`` into 1).
+    """
+    if isinstance(values, np.ndarray) and values.dtype.kind in "iuf":
+        return values.astype(np.float64)
+    if isinstance(values, (str, bytes)):
+        raise TypeError(f"{name} must be numbers (ints or floats); got the string {values!r}")
+    try:
+        arr = np.asarray(values)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be numbers (ints or floats); got {values!r}") from None
+    if arr.dtype.kind not in "iuf":
+        what = {"b": "bools", "U": "strings", "S": "bytes", "O": "objects"}.get(
+            arr.dtype.kind, f"dtype {arr.dtype}")
+        raise TypeError(f"{name} must be numbers (ints or floats); got {what}: {values!r}")
+    return arr.astype(np.float64)
+
+
+def check_reals(name: str, values: Any, n: int | None = None, *, finite: bool = True) -> np.ndarray:
+    """Numbers from user code (a student's ``evaluate`` returns) as a float64 array ``(n,)``.
+
+    ``TypeError`` as :func:`check_real_array`; ``ValueError`` for another shape than ``(n,)``
+    (any 1-D length when ``n`` is None) and, with ``finite``, for NaN or an infinity (naming
+    the index).
+    """
+    arr = check_real_array(name, values)
+    if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
+        want = "(n,)" if n is None else f"({n},)"
+        raise ValueError(f"{name} must have shape {want}; got shape {arr.shape}")
+    if finite and not np.all(np.isfinite(arr)):
+        i = int(np.argmax(~np.isfinite(arr)))
+        raise ValueError(f"{name} must be finite numbers (no NaN or inf); got {arr[i]} at index {i}")
+    return arr

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .checks import check_int, check_seed
+from .checks import check_float, check_int, check_real, check_reals, check_seed
 from .serialization import load_json, save_json
 from .spaces import as_task_space, check_tasks, task_space_from_dict, task_space_to_dict
 
@@ -229,6 +229,17 @@ class Evaluation:
         return out
 
 
+def _check_flags(name: str, values: Any, n: int) -> np.ndarray:
+    """``n`` success flags as a bool array: bools only (``np.asarray(["False"], bool)`` would
+    be True); TypeError for numbers, strings or objects, ValueError for another shape."""
+    arr = np.asarray(values)
+    if arr.dtype.kind != "b":
+        raise TypeError(f"{name} must be bools; got dtype {arr.dtype}: {values!r:.200}")
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},); got shape {arr.shape}")
+    return arr.astype(bool)
+
+
 def evaluate(student: Any, test_set: TestSet, threshold: float = DEFAULT_THRESHOLD,
              gamma: float | None = None) -> Evaluation:
     """Play every task of ``test_set`` once with ``student.evaluate`` (deterministic policy,
@@ -244,37 +255,29 @@ def evaluate(student: Any, test_set: TestSet, threshold: float = DEFAULT_THRESHO
     """
     if not isinstance(test_set, TestSet):
         raise TypeError(f"test_set must be a TestSet; got {type(test_set).__name__}")
-    try:
-        thr = float(threshold)
-    except (TypeError, ValueError):
-        raise ValueError(f"threshold must be a finite number; got {threshold!r}") from None
-    if not np.isfinite(thr):
-        raise ValueError(f"threshold must be a finite number; got {threshold!r}")
+    thr = check_real("threshold", threshold)  # TypeError for "1.5" or True, never parsed
     space = getattr(student, "task_space", None)
     tasks = test_set.tasks
     if space is not None:
         tasks = check_tasks(tasks, as_task_space(space), "test_set.tasks")
     disc = succ = None
+    who = type(student).__name__
+    n = tasks.shape[0]
     if gamma is not None:
-        from .checks import check_float
-
         gamma = check_float("gamma", gamma, 0.0, 1.0)
         fn = getattr(student, "evaluate_episodes", None)
         if fn is None:
             raise ValueError(f"{type(student).__name__} has no evaluate_episodes(tasks, gamma=...): "
                              "discounted evaluation needs it (or evaluate without gamma)")
         out = fn(tasks.copy(), gamma=gamma)
-        returns = np.asarray(out["returns"], dtype=np.float64)
-        disc = np.asarray(out["discounted_returns"], dtype=np.float64)
-        succ = np.asarray(out["success"], dtype=bool)
-        if disc.shape != (tasks.shape[0],) or succ.shape != (tasks.shape[0],) or not np.all(np.isfinite(disc)):
-            raise ValueError(f"student.evaluate_episodes must report {tasks.shape[0]} finite "
-                             "discounted returns and success flags")
-    else:
-        returns = np.asarray(student.evaluate(tasks.copy()), dtype=np.float64)
-    if returns.shape != (tasks.shape[0],) or not np.all(np.isfinite(returns)):
-        raise ValueError(
-            f"student.evaluate must return {tasks.shape[0]} finite returns; got shape {returns.shape}"
-        )
+        if not isinstance(out, dict) or not {"returns", "discounted_returns", "success"} <= set(out):
+            raise TypeError(f"{who}.evaluate_episodes must return a dict with 'returns', "
+                            f"'discounted_returns' and 'success'; got {out!r:.200}")
+        returns = check_reals(f"{who}.evaluate_episodes' returns", out["returns"], n)
+        disc = check_reals(f"{who}.evaluate_episodes' discounted_returns",
+                           out["discounted_returns"], n)
+        succ = _check_flags(f"{who}.evaluate_episodes' success", out["success"], n)
+    else:  # no coercion: strings and bools are refused, naming the student
+        returns = check_reals(f"{who}.evaluate's returns", student.evaluate(tasks.copy()), n)
     return Evaluation(tasks=test_set.tasks, returns=returns, threshold=thr, discounted_returns=disc,
                       successes=succ, gamma=gamma)

@@ -55,6 +55,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .alp import NearestNeighbourALP
+from .checks import check_real, check_reals
 from .spaces import as_task_space, check_return, check_task, check_tasks, normalise_task
 from .vector_alp import VectorNearestALP
 
@@ -97,10 +98,14 @@ def _check_history(history: Any) -> int:
 def _check_return_bounds(bounds: Any) -> tuple[float, float] | None:
     if bounds is None:
         return None
+    if isinstance(bounds, (str, bytes)):
+        raise TypeError(f"return_bounds must be a pair (lo, hi) of numbers or None; got {bounds!r}")
     try:
-        lo, hi = (float(b) for b in bounds)
+        lo_raw, hi_raw = bounds
     except (TypeError, ValueError):
         raise ValueError(f"return_bounds must be a pair (lo, hi) or None; got {bounds!r}") from None
+    lo = check_real("return_bounds[0]", lo_raw, finite=False)  # no "1.5", no True
+    hi = check_real("return_bounds[1]", hi_raw, finite=False)
     if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
         raise ValueError(f"return_bounds must be finite with lo < hi; got ({lo}, {hi})")
     return (lo, hi)
@@ -180,7 +185,8 @@ class CTSLoop:
         if not isinstance(probe_every, (int, np.integer)) or probe_every < 1:
             raise ValueError(f"probe_every must be an int >= 1; got {probe_every!r}")
         self.probe_every = int(probe_every)
-        self.mastered_threshold = None if mastered_threshold is None else float(mastered_threshold)
+        self.mastered_threshold = (None if mastered_threshold is None
+                                   else check_real("mastered_threshold", mastered_threshold))
         self.evaluate = evaluate
         self.probe_tasks: np.ndarray | None = None
         if teacher_reward == "competence":
@@ -235,7 +241,8 @@ class CTSLoop:
 
     def _measure(self) -> float:
         assert self.evaluate is not None and self.probe_tasks is not None
-        returns = np.asarray(self.evaluate(self.probe_tasks), dtype=np.float64).reshape(-1)
+        returns = check_reals("the probe evaluation's returns", self.evaluate(self.probe_tasks),
+                              self.probe_tasks.shape[0])
         if returns.shape[0] != self.probe_tasks.shape[0]:
             raise ValueError(
                 f"evaluate must return one return per probe task ({self.probe_tasks.shape[0]}); "

@@ -168,10 +168,16 @@ class Teacher:
 
     # ------------------------------------------------------------------ public API
     def sample_task(self) -> np.ndarray:
-        """Propose one task: a float64 array of shape ``(d,)`` inside the task space."""
+        """Propose one task: a float64 array of shape ``(d,)`` inside the task space.
+
+        What ``_sample`` returns is checked, never repaired: TypeError for a result that is not
+        numbers, ValueError for NaN/inf, a shape other than ``(d,)`` (no broadcast) or a value
+        outside the bounds (no clip; 1e-12 of the range is tolerated, as in
+        :func:`~teacher_student_env.spaces.check_task`), naming the teacher's class. A teacher
+        that wants clipping clips inside its ``_sample``.
+        """
         self._check_process()
-        task = np.asarray(self._sample(), dtype=np.float64)
-        return np.minimum(np.maximum(task, self.task_space.low), self.task_space.high)
+        return check_task(self._sample(), self.task_space, f"{type(self).__name__}._sample()'s task")
 
     def sample_tasks(self, n: int) -> np.ndarray:
         """Propose ``n`` tasks from the current distribution, shape ``(n, d)``.
@@ -186,8 +192,12 @@ class Teacher:
         self._last_n_sampled = n
         if n == 0:
             return np.empty((0, d))
-        tasks = np.asarray(self._sample_many(int(n)), dtype=np.float64).reshape(n, d)
-        return np.clip(tasks, self.task_space.low, self.task_space.high)
+        # checked, never repaired: a (d, n) result is not reshaped, nothing is clipped
+        name = f"{type(self).__name__}._sample_many({n})'s tasks"
+        tasks = check_tasks(self._sample_many(int(n)), self.task_space, name)
+        if tasks.shape[0] != n:
+            raise ValueError(f"{name} must have shape ({n}, {d}); got shape {tasks.shape}")
+        return tasks
 
     # ------------------------------------------------------------------ eval-only tasks
     @property

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-import numpy as np
+from ..checks import check_real_array
 
 
 def parse_value(text: str) -> Any:
@@ -54,7 +54,8 @@ def parse_bounds(text: str | None) -> list[list[float]] | None:
             raise ValueError(
                 f"--task-bounds must look like '[[0, 4], [0, 6]]' or '0:4,0:6'; got {text!r}"
             ) from None
-    arr = np.asarray(value, dtype=np.float64)
+    # JSON strings or bools ([["0", "4"]]) are refused, not parsed: TypeError
+    arr = check_real_array("--task-bounds", value)
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise ValueError(f"--task-bounds must be [low, high] pairs; got {text!r}")
     return arr.tolist()

@@ -9,9 +9,35 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ..checks import check_real
 from ..spaces import _numeric_array, denormalise_task
 
-__all__ = ["check_teacher_action", "env_factory", "run_policy_episode"]
+__all__ = ["check_no_reset_options", "check_reward", "check_teacher_action", "env_factory",
+           "run_policy_episode"]
+
+
+def check_reward(reward: Any, env: Any) -> float:
+    """An env's step reward as a finite float: TypeError for a string (``"1.5"``), a bool or
+    an array, ValueError for NaN or an infinity, naming the env's class (never coerced)."""
+    if type(reward) is float and reward - reward == 0.0:  # the hot path (finite floats)
+        return reward
+    name = type(env).__name__
+    inner = type(getattr(env, "unwrapped", env)).__name__
+    if inner != name:
+        name = f"{name}({inner})"
+    return check_real(f"the reward of {name}.step", reward)
+
+
+def check_no_reset_options(options: Any, view: str, why: str) -> None:
+    """Refuse every key of a view's ``reset(options=...)``: the view takes none (``why`` says
+    how to do what a key would). ``None`` and ``{}`` pass; TypeError for a non-dict."""
+    if options is None:
+        return
+    if not isinstance(options, dict):
+        raise TypeError(f"{view}.reset: options must be a dict or None; got {type(options).__name__}")
+    if options:
+        raise ValueError(
+            f"{view}.reset takes no options; got unknown key(s) {sorted(map(str, options))}: {why}")
 
 
 def env_factory(env: str | Callable[..., gym.Env], **make_kwargs: Any) -> Callable[..., gym.Env]:
@@ -83,7 +109,7 @@ def run_policy_episode(
     total, steps, done, info = 0.0, 0, False, {}
     while not done:
         obs, r, term, trunc, info = env.step(policy(obs))
-        total += float(r)
+        total += check_reward(r, env)
         steps += 1
         done = bool(term or trunc)
     return total, steps, info.get("mastered")

@@ -64,6 +64,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 
 from ..spaces import check_task
 from ..teacher import Teacher
+from ._common import check_reward
 from .parametric import get_task_space
 
 __all__ = ["CurriculumVectorEnv", "CurriculumWrapper"]
@@ -186,7 +187,7 @@ class CurriculumWrapper(gym.Wrapper):
                 "(gymnasium) or integrations.sb3.CurriculumVecEnv (stable-baselines3)"
             )
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self.episode_return += float(reward)
+        self.episode_return += check_reward(reward, self.env)  # "1.5" or True: TypeError
         self._last_obs = obs
         info = dict(info)
         info["eval_only"] = self.eval_only

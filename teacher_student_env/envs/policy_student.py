@@ -18,7 +18,7 @@ import numpy as np
 from ..checks import check_seed
 from ..serialization import rng_from_state, rng_state
 from ..spaces import check_task, check_tasks
-from ._common import env_factory, run_policy_episode
+from ._common import check_reward, env_factory, run_policy_episode
 from .parametric import get_task_space
 
 __all__ = ["PolicyStudent"]
@@ -87,7 +87,7 @@ class PolicyStudent:
             action = self.policy(obs)
             nxt, r, term, trunc, info = self.env.step(action)
             self.on_transition(obs, action, r, nxt, term, trunc, info)
-            total += float(r)
+            total += check_reward(r, self.env)
             obs, done = nxt, bool(term or trunc)
         return total
 

@@ -26,11 +26,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..checks import check_seed
+from ..checks import check_real, check_reals, check_seed
 from ..loop import CTSLoop, make_teacher_observation_space
 from ..spaces import as_task_space
 from ..student import Student
-from ._common import check_teacher_action
+from ._common import check_no_reset_options, check_teacher_action
 
 __all__ = ["TeacherEnv"]
 
@@ -139,7 +139,8 @@ class TeacherEnv(gym.Env):
         self.next_task_eval_only = False
 
     def _evaluate(self, tasks: np.ndarray) -> np.ndarray:
-        return np.asarray(self.student.evaluate(tasks), dtype=np.float64)
+        return check_reals(f"{type(self.student).__name__}.evaluate's returns",
+                           self.student.evaluate(tasks), tasks.shape[0])
 
     def _info(self) -> dict[str, Any]:
         info = {k: v for k, v in self.loop.info().items() if v is not None}
@@ -147,13 +148,18 @@ class TeacherEnv(gym.Env):
         for metric in ("percent_mastered", "percent_unlocked"):
             fn = getattr(self.student, metric, None)
             if callable(fn):
-                info[metric] = float(fn())
+                info[metric] = check_real(f"{type(self.student).__name__}.{metric}()", fn())
         return info
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start a teacher episode with a fresh student; returns ``(observation, info)``."""
+        """Start a teacher episode with a fresh student; returns ``(observation, info)``.
+
+        ``options`` takes no key (``None`` or ``{}``; the tasks are the actions): any key is
+        refused with ValueError, a non-dict with TypeError, before anything changes."""
+        check_no_reset_options(options, "TeacherEnv",
+                               "the task of each step is the action (a normalised task)")
         if seed is None and not self._started:
             seed = self.seed
         self._started = True
@@ -177,11 +183,15 @@ class TeacherEnv(gym.Env):
             raise gym.error.ResetNeeded("TeacherEnv: the budget is spent (or no reset yet); call reset()")
         task = check_teacher_action(action, self.task_space, self.clip_actions)
         eval_only, self.next_task_eval_only = bool(self.next_task_eval_only), False
+        who = type(self.student).__name__
         if eval_only:  # played without learning (see mark_eval_only)
-            returns = [float(r) for r in np.asarray(
-                self.student.evaluate(np.repeat(task[None, :], self.episodes_per_task, axis=0)))]
-        else:
-            returns = [float(self.student.run_episode(task)) for _ in range(self.episodes_per_task)]
+            returns = check_reals(
+                f"{who}.evaluate's returns",
+                self.student.evaluate(np.repeat(task[None, :], self.episodes_per_task, axis=0)),
+                self.episodes_per_task).tolist()
+        else:  # no coercion: "1.5", True, np.bool_ are refused, naming the student
+            returns = [check_real(f"{who}.run_episode's return", self.student.run_episode(task))
+                       for _ in range(self.episodes_per_task)]
         mean = float(np.mean(returns))
         reward = self.loop.record(task, mean)
         truncated = self.loop.exhausted

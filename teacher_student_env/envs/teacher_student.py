@@ -51,7 +51,13 @@ from pettingzoo import AECEnv
 
 from ..checks import check_seed
 from ..loop import CTSLoop, make_teacher_observation_space
-from ._common import check_teacher_action, env_factory, run_policy_episode
+from ._common import (
+    check_no_reset_options,
+    check_reward,
+    check_teacher_action,
+    env_factory,
+    run_policy_episode,
+)
 from .parametric import get_task_space
 
 __all__ = ["TeacherStudentEnv"]
@@ -202,7 +208,17 @@ class TeacherStudentEnv(AECEnv):
         first episode of this teacher episode (``student_env.reset(seed=seed, ...)``); later
         student episodes continue its generator. Competence probes replay their tasks from
         the seed ``seed + 1`` at every measurement.
+
+        ``options`` takes no key (``None`` or ``{}``): the task of each student episode is
+        the teacher agent's action, so ``{"task": p}`` is refused (ValueError), as is any
+        other key; TypeError for a non-dict. A refused reset changes nothing.
         """
+        check_no_reset_options(
+            options, "TeacherStudentEnv",
+            "the task of each student episode is the teacher agent's action (a normalised "
+            "task in [-1, 1]^d: step the teacher with normalise_task(p) to play p)")
+        if seed is not None:
+            check_seed(seed)
         if seed is None and not self._started:
             seed = self.seed
         self._started = True
@@ -306,7 +322,8 @@ class TeacherStudentEnv(AECEnv):
         self._cumulative_rewards[STUDENT] = 0.0
         self._student_obs = obs
         self.student_env_info = info
-        self._episode_return += float(reward)
+        reward = check_reward(reward, self.student_env)
+        self._episode_return += reward
         self._episode_steps += 1
         self.loop.count_steps(1)
         teacher_reward = 0.0

@@ -57,6 +57,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ..envs._common import check_reward
 from ..spaces import check_return, check_task
 from ..teacher import Teacher
 from ..threads import single_threaded
@@ -304,7 +305,7 @@ class RemoteCurriculumWrapper(gym.Wrapper):
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self.episode_return += float(reward)
+        self.episode_return += check_reward(reward, self.env)  # "1.5" or True: TypeError
         if (terminated or truncated) and self._running:
             self._running = False
             info = dict(info)

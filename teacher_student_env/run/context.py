@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import check_real, check_reals
 from ..evaluation import TestSet
 from ..serialization import to_plain
 from .builder import Run
@@ -60,13 +61,15 @@ def play_without_learning(student: Any, task: np.ndarray) -> tuple[float, int]:
         accepts = "learn" in inspect.signature(student.run_episode).parameters
     except (TypeError, ValueError):
         accepts = False
+    who = type(student).__name__
     if accepts:
-        return float(student.run_episode(task, learn=False)), episode_steps(student)
+        return (check_real(f"{who}.run_episode's return", student.run_episode(task, learn=False)),
+                episode_steps(student))
     warnings.warn(
         f"{type(student).__name__}.run_episode takes no learn=...: evaluation-only tasks are "
         "played with student.evaluate and each counts as ONE step of the budget; add a "
         "learn keyword to run_episode for exact step counts", RuntimeWarning, stacklevel=2)
-    return float(np.asarray(student.evaluate(task[None, :])).reshape(-1)[0]), 1
+    return float(check_reals(f"{who}.evaluate's returns", student.evaluate(task[None, :]), 1)[0]), 1
 
 
 class RunContext:
@@ -131,7 +134,9 @@ class RunContext:
         if eval_only:
             ret, length = play_without_learning(self.student, task)
         else:
-            ret = float(self.student.run_episode(task))
+            # no coercion: "1.5", True, np.bool_ are refused, naming the student
+            ret = check_real(f"{type(self.student).__name__}.run_episode's return",
+                             self.student.run_episode(task))
             length = episode_steps(self.student)
         self.teacher.update(task, ret)
         self.steps += length

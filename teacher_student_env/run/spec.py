@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..checks import check_float, check_int, check_seed
+from ..checks import check_float, check_int, check_real_array, check_seed
 
 __all__ = [
     "ENVS",
@@ -118,10 +118,8 @@ def _json_value(v: Any, what: str) -> Any:
 def _bounds(value: Any) -> list[list[float]] | None:
     if value is None:
         return None
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TypeError(f"task_bounds must be (d, 2) numbers [[low, high], ...]; got {value!r}") from None
+    # TypeError for [["0", "4"]] or [[False, True]]: never parsed
+    arr = check_real_array("task_bounds ((d, 2) numbers [[low, high], ...])", value)
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 1:
         raise ValueError(f"task_bounds must have shape (d, 2) ([[low, high], ...]); got {value!r}")
     if not np.all(np.isfinite(arr)) or np.any(arr[:, 0] > arr[:, 1]):
