@@ -116,7 +116,7 @@ def test_evaluate_refusals():
         def evaluate(self, tasks):
             return np.zeros(2)
 
-    with pytest.raises(ValueError, match="finite returns"):
+    with pytest.raises(ValueError, match=r"Broken\.evaluate's returns must have shape \(4,\)"):
         evaluate(Broken(), TestSet.grid(SPACE, per_dim=2))
 
 

@@ -231,14 +231,18 @@ def test_aec_reset_refuses_options_it_would_ignore():
     before = (env.agent_selection, env.task.copy(), env.num_student_episodes)
     with pytest.raises(ValueError, match=r"takes no options.*\['task'\].*teacher agent's action"):
         env.reset(options={"task": [1.0, 1.0]})
-    with pytest.raises(ValueError, match=r"\['foo'\]"):
-        env.reset(seed=1, options={"foo": 1})
+    with pytest.raises(ValueError, match=r"\['task'\]"):
+        env.reset(seed=1, options={"task": [1.0, 1.0], "foo": 1})
     with pytest.raises(TypeError, match="options must be a dict"):
         env.reset(options=[("task", 1.0)])
     after = (env.agent_selection, env.task.copy(), env.num_student_episodes)
     assert before[0] == after[0] and np.array_equal(before[1], after[1]) and before[2] == after[2]
     env.reset(seed=0, options={})  # no key: fine
     assert env.agent_selection == "teacher"
+    # another key is not silently ignored: a warning names it (PettingZoo's api_test passes
+    # {"options": 1} to check that reset takes options, so it is not an error)
+    with pytest.warns(UserWarning, match=r"ignored: \['foo'\]"):
+        env.reset(seed=0, options={"foo": 1})
 
 
 def test_teacher_env_reset_refuses_options():

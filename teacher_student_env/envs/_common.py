@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -28,16 +29,25 @@ def check_reward(reward: Any, env: Any) -> float:
     return check_real(f"the reward of {name}.step", reward)
 
 
-def check_no_reset_options(options: Any, view: str, why: str) -> None:
-    """Refuse every key of a view's ``reset(options=...)``: the view takes none (``why`` says
-    how to do what a key would). ``None`` and ``{}`` pass; TypeError for a non-dict."""
+def check_no_reset_options(options: Any, view: str, why: str, *, refuse: tuple[str, ...] | None = None
+                           ) -> None:
+    """A view's ``reset(options=...)`` when the view takes no option.
+
+    ``None`` and ``{}`` pass; TypeError for a non-dict. The keys in ``refuse`` (every key when
+    ``refuse`` is None) are a ValueError (``why`` says how to do what the key would); any other
+    key is a ``UserWarning`` naming it (ignored, but never silently).
+    """
     if options is None:
         return
     if not isinstance(options, dict):
         raise TypeError(f"{view}.reset: options must be a dict or None; got {type(options).__name__}")
-    if options:
-        raise ValueError(
-            f"{view}.reset takes no options; got unknown key(s) {sorted(map(str, options))}: {why}")
+    if not options:
+        return
+    keys = sorted(map(str, options))
+    bad = keys if refuse is None else [k for k in keys if k in refuse]
+    if bad:
+        raise ValueError(f"{view}.reset takes no options; got {bad}: {why}")
+    warnings.warn(f"{view}.reset takes no options; ignored: {keys}", UserWarning, stacklevel=3)
 
 
 def env_factory(env: str | Callable[..., gym.Env], **make_kwargs: Any) -> Callable[..., gym.Env]:

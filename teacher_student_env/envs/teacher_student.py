@@ -210,13 +210,16 @@ class TeacherStudentEnv(AECEnv):
         the seed ``seed + 1`` at every measurement.
 
         ``options`` takes no key (``None`` or ``{}``): the task of each student episode is
-        the teacher agent's action, so ``{"task": p}`` is refused (ValueError), as is any
-        other key; TypeError for a non-dict. A refused reset changes nothing.
+        the teacher agent's action, so ``{"task": p}`` is refused (ValueError, before anything
+        changes); TypeError for a non-dict. Any other key is ignored with a ``UserWarning``
+        naming it (not refused: PettingZoo's ``api_test`` calls
+        ``reset(options={"options": 1})`` to check that ``options`` is accepted).
         """
         check_no_reset_options(
             options, "TeacherStudentEnv",
             "the task of each student episode is the teacher agent's action (a normalised "
-            "task in [-1, 1]^d: step the teacher with normalise_task(p) to play p)")
+            "task in [-1, 1]^d: step the teacher with normalise_task(p) to play p)",
+            refuse=("task",))
         if seed is not None:
             check_seed(seed)
         if seed is None and not self._started:
