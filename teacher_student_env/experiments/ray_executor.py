@@ -61,9 +61,10 @@ class RayExecutor:
         address: str | None = None,
         init_kwargs: dict | None = None,
     ) -> None:
-        from .executors import check_workers
+        from ..checks import check_int
 
-        self.workers = check_workers(workers)
+        # None (Ray's CPUs) or an int >= 1: TypeError for True or 2.0, ValueError for 0 or -3
+        self.workers = None if workers is None else check_int("workers", workers, 1)
         self.address = address
         #: extra keyword arguments of ``ray.init`` (e.g. ``_temp_dir``)
         self.init_kwargs = dict(init_kwargs or {})
