@@ -179,7 +179,18 @@ def check_real_array(name: str, values: Any) -> np.ndarray:
         what = {"b": "bools", "U": "strings", "S": "bytes", "O": "objects"}.get(
             arr.dtype.kind, f"dtype {arr.dtype}")
         raise TypeError(f"{name} must be numbers (ints or floats); got {what}: {values!r}")
+    if _holds_bool(values):  # [True, 0] makes an int array: the bool would become 1
+        raise TypeError(f"{name} must be numbers (ints or floats); got a bool among them: {values!r}")
     return arr.astype(np.float64)
+
+
+def _holds_bool(values: Any) -> bool:
+    """Whether a (nested) list or tuple holds a bool or ``np.bool_`` (arrays are typed)."""
+    if isinstance(values, (bool, np.bool_)):
+        return True
+    if isinstance(values, (list, tuple)):
+        return any(_holds_bool(v) for v in values)
+    return isinstance(values, np.ndarray) and values.dtype.kind == "b"
 
 
 def check_reals(name: str, values: Any, n: int | None = None, *, finite: bool = True) -> np.ndarray:

@@ -41,7 +41,7 @@ import numpy as np
 from gymnasium import spaces
 from scipy.special import logsumexp, ndtr
 
-from .checks import check_int
+from .checks import check_int, check_real_array
 from .spaces import as_task_space, check_tasks, task_space_from_dict, task_space_to_dict
 
 __all__ = [
@@ -141,7 +141,7 @@ class GaussianMixture(TaskDistribution):
     ) -> None:
         super().__init__(task_space)
         d = self.dim
-        m = np.asarray(means, dtype=np.float64)
+        m = check_real_array("means", means)  # strings and bools refused, never parsed
         if m.ndim == 1:
             m = m[None]
         if m.ndim != 2 or m.shape[1] != d or m.shape[0] < 1:
@@ -160,7 +160,7 @@ class GaussianMixture(TaskDistribution):
         if (covariances is None) == (stds is None):
             raise ValueError("give exactly one of covariances and stds")
         if stds is not None:
-            s = np.asarray(stds, dtype=np.float64)
+            s = check_real_array("stds", stds)
             try:
                 s = np.broadcast_to(s, (k, d))
             except ValueError:
@@ -172,7 +172,7 @@ class GaussianMixture(TaskDistribution):
             c = np.zeros((k, d, d))
             c[:, np.arange(d), np.arange(d)] = s**2
         else:
-            c = np.asarray(covariances, dtype=np.float64)
+            c = check_real_array("covariances", covariances)
             if c.ndim == 2:
                 c = c[None]
             if c.shape != (k, d, d):
@@ -189,7 +189,7 @@ class GaussianMixture(TaskDistribution):
         if weights is None:
             w = np.full(k, 1.0 / k)
         else:
-            w = np.asarray(weights, dtype=np.float64)
+            w = check_real_array("weights", weights)
             if w.shape != (k,) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
                 raise ValueError(
                     f"weights must be {k} finite non-negative numbers with a positive sum; got {weights!r}"
@@ -208,10 +208,10 @@ class GaussianMixture(TaskDistribution):
     def gaussian(cls, task_space: spaces.Box, mean: Any, covariance: Any = None, *,
                  std: Any = None) -> GaussianMixture:
         """One Gaussian (``covariance`` ``(d, d)`` or per-dimension ``std``)."""
-        return cls(task_space, [np.asarray(mean, dtype=np.float64)],
-                   None if covariance is None else [np.asarray(covariance, dtype=np.float64)],
-                   stds=None if std is None else [np.broadcast_to(np.asarray(std, float),
-                                                                   (as_task_space(task_space).shape[0],))])
+        d = as_task_space(task_space).shape[0]
+        return cls(task_space, [check_real_array("mean", mean)],
+                   None if covariance is None else [check_real_array("covariance", covariance)],
+                   stds=None if std is None else [np.broadcast_to(check_real_array("std", std), (d,))])
 
     @classmethod
     def wide(cls, task_space: spaces.Box) -> GaussianMixture:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .checks import check_float, check_int, check_real, check_reals, check_seed
+from .checks import check_float, check_int, check_real, check_real_array, check_reals, check_seed
 from .serialization import load_json, save_json
 from .spaces import as_task_space, check_tasks, task_space_from_dict, task_space_to_dict
 
@@ -129,7 +129,8 @@ class TestSet:
             raise ValueError("not a TestSet dict (missing or wrong 'format')")
         try:
             space = task_space_from_dict(data["task_space"])
-            return cls(space, np.asarray(data["tasks"], dtype=np.float64), str(data["kind"]),
+            # the tasks are checked as they are: ["0.5"] is corrupt, not parsed
+            return cls(space, check_real_array("TestSet tasks", data["tasks"]), str(data["kind"]),
                        dict(data.get("params") or {}))
         except (KeyError, TypeError) as exc:
             raise ValueError(f"corrupt TestSet dict: {exc!r}") from None

@@ -27,6 +27,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from .checks import _holds_bool, check_real_array
+
 __all__ = [
     "check_return",
     "check_returns",
@@ -51,8 +53,8 @@ def make_task_space(
     Raises ValueError when the bounds are not finite, not 1-D, of different shapes, or when
     ``low > high`` on some dimension, or when ``names`` does not have ``d`` entries.
     """
-    low_a = np.asarray(low, dtype=np.float64)
-    high_a = np.asarray(high, dtype=np.float64)
+    low_a = check_real_array("task space bounds (low)", low)  # ["0", "1"] or [True]: TypeError
+    high_a = check_real_array("task space bounds (high)", high)
     if low_a.ndim != 1 or high_a.shape != low_a.shape or low_a.size == 0:
         raise ValueError(
             f"task space bounds must be two non-empty 1-D sequences of the same length; "
@@ -196,6 +198,9 @@ def _numeric_array(value: Any, name: str) -> np.ndarray:
             raw.dtype.kind, f"dtype {raw.dtype}")
         raise TypeError(f"{name} must be an array of numbers (ints or floats); got {what}: "
                         f"{value!r}")
+    if _holds_bool(value):  # [True, 0.5] makes a float array: the bool would become 1.0
+        raise TypeError(f"{name} must be an array of numbers (ints or floats); got a bool among "
+                        f"them: {value!r}")
     return raw.astype(np.float64, copy=False)
 
 

@@ -250,3 +250,50 @@ def test_teacher_env_reset_refuses_options():
     with pytest.raises(ValueError, match=r"TeacherEnv\.reset takes no options"):
         env.reset(options={"task": [0.5, 0.5]})
     env.reset(options={})
+
+
+# ---------------------------------------------------------------------- item 6: other entry points
+@pytest.mark.parametrize("call", [
+    lambda: __import__("teacher_student_env").make_task_space(["0", "0"], [1, 1]),
+    lambda: __import__("teacher_student_env").make_task_space([0, 0], [True, True]),
+])
+def test_make_task_space_refuses_strings_and_bools(call):
+    with pytest.raises(TypeError, match="task space bounds"):
+        call()
+
+
+def test_gaussian_mixture_refuses_strings_and_bools():
+    from teacher_student_env.distributions import GaussianMixture
+
+    for kw, word in (({"means": [["0.5", "0.5"]], "stds": 0.1}, "means"),
+                     ({"means": [[0.5, 0.5]], "stds": "0.1"}, "stds"),
+                     ({"means": [[0.5, 0.5]], "covariances": [[[True, 0], [0, True]]]}, "covariances"),
+                     ({"means": [[0.5, 0.5]], "stds": 0.1, "weights": ["1"]}, "weights")):
+        with pytest.raises(TypeError, match=word):
+            GaussianMixture(SPACE, **kw)
+
+
+def test_point_mass_numbers_are_not_parsed():
+    from teacher_student_env.envs.point_mass import PointMassReachEnv
+
+    for kw, word in (({"max_force": "2"}, "max_force"), ({"goal_radius": True}, "goal_radius"),
+                     ({"goal_angle": "0.5"}, "goal_angle")):
+        with pytest.raises(TypeError, match=word):
+            PointMassReachEnv(**kw)
+
+
+def test_test_set_file_with_string_tasks_is_corrupt():
+    data = TestSet.uniform(SPACE, 3, seed=0).to_dict()
+    data["tasks"] = [["0.5", "0.5"]] * 3  # np.asarray(..., float64) parsed these
+    with pytest.raises(ValueError, match="corrupt TestSet.*numbers"):
+        TestSet.from_dict(data)
+
+
+def test_a_bool_inside_a_list_of_numbers_is_refused():
+    """``np.asarray([True, 0.5])`` is a float array: the bool would silently become 1.0."""
+    from teacher_student_env.spaces import check_task
+
+    with pytest.raises(TypeError, match="bool"):
+        check_task([True, 0.5], SPACE)
+    with pytest.raises(TypeError, match="bool"):
+        MeanTeacher(SPACE, seed=0).update([0.5, np.bool_(False)], 1.0)

@@ -37,7 +37,7 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from ..checks import check_vector
+from ..checks import check_float, check_vector
 from ..spaces import make_task_space
 from .parametric import ParametricEnv
 
@@ -111,12 +111,11 @@ class PointMassReachEnv(ParametricEnv):
             )
         if not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be an int >= 1; got {max_episode_steps!r}")
-        if not (np.isfinite(max_force) and max_force > 0):
-            raise ValueError(f"max_force must be > 0; got {max_force!r}")
-        if not (np.isfinite(goal_radius) and goal_radius > 0):
-            raise ValueError(f"goal_radius must be > 0; got {goal_radius!r}")
-        if goal_angle is not None and not np.isfinite(goal_angle):
-            raise ValueError(f"goal_angle must be a finite number or None; got {goal_angle!r}")
+        # numbers only: TypeError for "1.5" or True (never parsed), ValueError for the range
+        max_force = check_float("max_force", max_force, 0.0, lo_open=True)
+        goal_radius = check_float("goal_radius", goal_radius, 0.0, lo_open=True)
+        if goal_angle is not None:
+            goal_angle = check_float("goal_angle", goal_angle)
         if not isinstance(render_size, (int, np.integer)) or render_size < 16:
             raise ValueError(f"render_size must be an int >= 16; got {render_size!r}")
         if task_bounds is None:
