@@ -155,7 +155,8 @@ class GMMTeacher(Teacher):
         c = min(int(np.searchsorted(self._cum, rng.random(), side="right")), self._cum.shape[0] - 1)
         x = self._tmeans[c] + self._tchol[c] @ rng.standard_normal(self._dim)
         # a Gaussian draw can leave the task space: clipped onto its bounds, as the original
-        return np.clip(self._denormalise(x), self.task_space.low, self.task_space.high)
+        # (minimum/maximum: the same values as np.clip, faster on a (d,) array)
+        return np.minimum(np.maximum(self._denormalise(x), self.task_space.low), self.task_space.high)
 
     def _sample_many(self, n: int) -> np.ndarray:
         rng = self.rng

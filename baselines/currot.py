@@ -195,8 +195,8 @@ class CURROT(Teacher):
     def _sample(self) -> np.ndarray:
         p = self._particles[int(self.rng.integers(self.n_samples))]
         # the noise can push a particle near the boundary out of the space: clipped back
-        return np.clip(p + self.rng.uniform(-self._noise, self._noise),
-                       self.task_space.low, self.task_space.high)
+        return np.minimum(np.maximum(p + self.rng.uniform(-self._noise, self._noise),
+                                     self.task_space.low), self.task_space.high)
 
     def _sample_many(self, n: int) -> np.ndarray:
         idx = self.rng.integers(self.n_samples, size=n)

@@ -162,8 +162,18 @@ def check_task(task: Any, space: spaces.Box, name: str = "task") -> np.ndarray:
 
 def check_tasks(tasks: Any, space: spaces.Box, name: str = "tasks") -> np.ndarray:
     """Batched :func:`check_task`: returns a float64 array of shape ``(n, d)``."""
-    arr = _numeric_array(tasks, name)
     d = space.shape[0]
+    # fast path: a float64 (n, d) array inside the bounds (NaN fails the comparisons)
+    if (
+        type(tasks) is np.ndarray
+        and tasks.dtype == np.float64
+        and tasks.ndim == 2
+        and tasks.shape[1] == d
+        and (tasks >= space.low).all()
+        and (tasks <= space.high).all()
+    ):
+        return tasks.copy()
+    arr = _numeric_array(tasks, name)
     if arr.ndim != 2 or arr.shape[1] != d:
         raise ValueError(f"{name} must have shape (n, {d}); got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):

@@ -88,6 +88,8 @@ class Teacher:
                 f"allowed: {allowed}"
             )
         self.task_space = as_task_space(task_space)
+        # the bounds as Python floats: the fast path of sample_task's check (small d)
+        self._bounds_lists = (self.task_space.low.tolist(), self.task_space.high.tolist())
         self.seed = seed = check_seed(seed)
         self.reward_bounds = self._check_reward_bounds(reward_bounds)
         self.rng = np.random.default_rng(seed)
@@ -177,7 +179,13 @@ class Teacher:
         that wants clipping clips inside its ``_sample``.
         """
         self._check_process()
-        return check_task(self._sample(), self.task_space, f"{type(self).__name__}._sample()'s task")
+        task = self._sample()
+        # fast path: a float64 (d,) array inside the bounds (NaN fails the comparisons)
+        if type(task) is np.ndarray and task.dtype == np.float64 and task.shape == self.task_space.shape:
+            lows, highs = self._bounds_lists
+            if all(lo <= v <= hi for v, lo, hi in zip(task.tolist(), lows, highs)):
+                return task.copy()
+        return check_task(task, self.task_space, f"{type(self).__name__}._sample()'s task")
 
     def sample_tasks(self, n: int) -> np.ndarray:
         """Propose ``n`` tasks from the current distribution, shape ``(n, d)``.
