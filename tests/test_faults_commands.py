@@ -125,3 +125,26 @@ def test_tensorboard_task_buffer_is_bounded():
     assert all(n == 100 for _, n, _ in cb.writer.histograms)
     with pytest.raises(ValueError, match="histogram_every"):
         TensorBoard(histogram_every=0)
+
+
+@pytest.mark.parametrize("args,words", [(["--tasks", "a,b"], "--tasks"),
+                                        (["--tasks", '[["0.5", "3"]]'], "--tasks"),
+                                        (["--n", "0"], "--n")])
+def test_render_bad_tasks_refused_before_the_run_is_loaded(tmp_path, capsys, monkeypatch, args, words):
+    from teacher_student_env.commands import render
+
+    def no_loading(*a, **k):
+        raise AssertionError("the run was loaded before the arguments were checked")
+
+    monkeypatch.setattr(render, "load_trained_student", no_loading)
+    assert main(["render", str(tmp_path), *args]) == 2
+    assert words in capsys.readouterr().err
+
+
+def test_render_parse_tasks_refuses_json_strings_and_bools():
+    from teacher_student_env.commands.render import parse_tasks
+
+    for bad in ('[["0.5", "3"]]', "[[true, 1]]", '["1", 2]'):
+        with pytest.raises(TypeError, match="--tasks"):
+            parse_tasks(bad)
+    assert parse_tasks("[[1, 2.5]]") == [[1.0, 2.5]]

@@ -56,7 +56,13 @@ def parse_tasks(text: str) -> list[list[float]]:
         value = [value] if isinstance(value, list) else [[value]]
     if not value:
         raise ValueError("--tasks holds no task")
-    return [[float(x) for x in row] for row in value]
+    from teacher_student_env.checks import check_real_array
+
+    # JSON strings or bools ([["0.5", "3"]]) are refused, not parsed: TypeError
+    arr = check_real_array("--tasks", value)
+    if arr.ndim != 2:
+        raise ValueError(f"--tasks must be rows of numbers; got {text!r}")
+    return arr.tolist()
 
 
 def load_trained_student(run_dir: Path, device: str | None = None) -> tuple[Any, Any, Any, Any]:
@@ -122,10 +128,13 @@ def run(args: argparse.Namespace) -> int:
     check_int("--max-steps", args.max_steps, 1)
     check_int("--every", args.every, 1)
     check_float("--fps", args.fps, 0.0, 100.0, lo_open=True)  # before any episode is played
+    rows = parse_tasks(args.tasks) if args.tasks is not None else None  # its syntax, before loading
+    if rows is None:
+        check_int("--n", args.n, 1)
     student, _, test_set, ckpt = load_trained_student(args.run_dir, args.device)
     space = student.task_space
-    if args.tasks is not None:
-        tasks = check_tasks(np.asarray(parse_tasks(args.tasks)), space, "--tasks")
+    if rows is not None:
+        tasks = check_tasks(np.asarray(rows), space, "--tasks")
         index = list(range(len(tasks)))
     else:
         n = check_int("--n", args.n, 1, len(test_set))
