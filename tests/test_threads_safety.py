@@ -97,3 +97,57 @@ def test_close_is_clean_after_a_refused_report():
         env.step(np.zeros(2, dtype=np.float32))  # the return overflows the teacher's bound
     env.close()
     assert service.outstanding() == {} and len(service.refused()) == 1
+
+
+class _Future:
+    def __init__(self, fn, args):
+        try:
+            self.value, self.error = fn(*args), None
+        except Exception as exc:  # noqa: BLE001 - delivered at get, as Ray does
+            self.value, self.error = None, exc
+
+
+class _FakeRay:
+    """What the wrapper uses of Ray: ``ray.get`` of one future or a list of them."""
+
+    @staticmethod
+    def get(x):
+        if isinstance(x, list):
+            return [_FakeRay.get(f) for f in x]
+        if x.error is not None:
+            raise x.error
+        return x.value
+
+
+class _Handle:
+    """An actor handle over a CurriculumService in this process (``handle.method.remote``)."""
+
+    def __init__(self, service):
+        self._service = service
+
+    def __getattr__(self, name):
+        fn = getattr(self._service, name)
+        return type("M", (), {"remote": staticmethod(lambda *a: _Future(fn, a))})()
+
+
+def test_remote_close_is_clean_after_a_refused_report(monkeypatch):
+    """Over Ray the refused report surfaces at close(): the env is still closed, the last
+    task released, and nothing stays outstanding."""
+    from teacher_student_env.envs.point_mass import PointMassReachEnv
+    from teacher_student_env.integrations import ray_service
+
+    monkeypatch.setattr(ray_service, "_import_ray", lambda: _FakeRay)
+    service = CurriculumService(partial(make_teacher, "random", PointMassReachEnv().task_space,
+                                        seed=0, reward_bounds=(0.0, 1e-300)))
+    inner = PointMassReachEnv(max_episode_steps=2)
+    closed = []
+    inner.close = lambda: closed.append(True)
+    env = RemoteCurriculumWrapper(inner, _Handle(service), "a")
+    assert env._remote
+    env.reset(seed=0)
+    env.step(np.zeros(2, dtype=np.float32))
+    env.step(np.zeros(2, dtype=np.float32))  # ends the episode: its report is refused remotely
+    with pytest.raises(ValueError, match="reward_bounds"):
+        env.close()
+    assert closed == [True]
+    assert service.outstanding() == {} and len(service.refused()) == 1
