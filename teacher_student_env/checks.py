@@ -139,7 +139,8 @@ def check_vector(name: str, value: Any, dim: int) -> tuple[float, ...]:
 def check_real(name: str, value: Any, *, finite: bool = True) -> float:
     """A real number coming from user code (a student's return, an env's reward), as a float.
 
-    Accepted: ``int``, ``float``, numpy integer and floating scalars and 0-d numeric arrays.
+    Accepted: ``int``, ``float``, numpy integer and floating scalars and 0-d numeric arrays
+    (numpy's, or another library's with ``__array__``, such as a 0-d torch tensor).
     ``TypeError`` for anything else, never coerced: strings (``"1.5"``), bools (``True``,
     ``np.bool_``), ``None``, arrays of one or more values, other objects. With ``finite``
     (the default) ``ValueError`` for NaN or an infinity. ``name`` says where the number came
@@ -152,6 +153,9 @@ def check_real(name: str, value: Any, *, finite: bool = True) -> float:
     elif isinstance(value, numbers.Real) or (  # int, float, numpy integer/floating scalars
             isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"):
         v = float(value)
+    elif hasattr(value, "__array__") and not isinstance(value, np.ndarray) and (
+            _zero_d_numeric(value)):  # a 0-d numeric array of another library (torch)
+        v = float(np.asarray(value))
     else:
         raise TypeError(
             f"{name} must be a number (int or float); got {type(value).__name__} {value!r}")
@@ -191,6 +195,14 @@ def _holds_bool(values: Any) -> bool:
     if isinstance(values, (list, tuple)):
         return any(_holds_bool(v) for v in values)
     return isinstance(values, np.ndarray) and values.dtype.kind == "b"
+
+
+def _zero_d_numeric(value: Any) -> bool:
+    try:
+        arr = np.asarray(value)
+    except Exception:  # noqa: BLE001 - any failure: not a number
+        return False
+    return arr.ndim == 0 and arr.dtype.kind in "iuf"
 
 
 def check_reals(name: str, values: Any, n: int | None = None, *, finite: bool = True) -> np.ndarray:

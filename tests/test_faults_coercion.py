@@ -37,6 +37,18 @@ def test_check_real_refuses_what_float_would_coerce():
         with pytest.raises(err, match="^the source"):
             check_real("the source", bad)
     assert check_real("r", float("inf"), finite=False) == float("inf")
+
+    class Scalar:  # another library's 0-d array (a torch scalar tensor, say)
+        def __init__(self, v):
+            self.v = v
+
+        def __array__(self, dtype=None, copy=None):
+            return np.asarray(self.v, dtype=dtype)
+
+    assert check_real("r", Scalar(1.5)) == 1.5
+    for bad in (Scalar(True), Scalar([1.5]), Scalar("1.5")):
+        with pytest.raises(TypeError, match="^r must be a number"):
+            check_real("r", bad)
     np.testing.assert_array_equal(check_reals("rs", [1, 2.5], 2), [1.0, 2.5])
     for bad, err in ((["1.5", "2"], TypeError), ([True, False], TypeError),
                      (np.array([True, False]), TypeError), ([1.0, [2.0]], TypeError),
