@@ -28,7 +28,7 @@ from teacher_student_env.experiments.analysis import load_results
 REPO = Path(__file__).resolve().parents[1]
 QUIET = {"log": lambda msg: None}
 EXP_KW = {"episodes": 10000, "teachers": ("riac",), "seeds": 2}  # 4 runs of about 0.35 s
-TIMINGS = ("wall_s", "busy_s", "teacher_s")
+TIMINGS = ("wall_s", "busy_s", "teacher_s", "cpu_s")
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 
