@@ -15,6 +15,9 @@ name            class                                   paper
 ``robust-plr``  :class:`baselines.RobustPLR`            Jiang et al. 2021 (level replay)
 ``accel``       :class:`baselines.ACCEL`                Parker-Holder et al. 2022
 ``sfl``         :class:`baselines.SFL`                  Rutherford et al. 2024
+``acl``         :class:`baselines.ACL`                  Graves et al. 2017 (Exp3.S)
+``vds``         :class:`baselines.VDS`                  Zhang, Abbeel & Pinto 2020
+``paired``      :class:`baselines.PAIRED`               Dennis et al. 2020 (regret)
 ==============  ======================================  =========================
 
 TeachMyAgent's neural teachers (torch; ``baselines.GoalGAN``, ``baselines.SetterSolver``,
@@ -33,6 +36,9 @@ from .registry import TeacherRegistry, default_registry, make, names, register, 
 
 __all__ = [
     "ACCEL",
+    "ACL",
+    "PAIRED",
+    "VDS",
     "ADR",
     "ALPGMM",
     "CURROT",
@@ -67,6 +73,9 @@ _LAZY = {
     "SFL": "baselines.sfl",
     "GoalGAN": "baselines.goal_gan",  # torch
     "SetterSolver": "baselines.setter_solver",  # torch
+    "ACL": "baselines.acl",
+    "VDS": "baselines.vds",
+    "PAIRED": "baselines.paired",
 }
 
 

@@ -47,6 +47,9 @@ BUILTIN: dict[str, str] = {
     "sfl": "baselines.sfl:SFL",
     "goal-gan": "baselines.goal_gan:GoalGAN",
     "setter-solver": "baselines.setter_solver:SetterSolver",
+    "acl": "baselines.acl:ACL",
+    "vds": "baselines.vds:VDS",
+    "paired": "baselines.paired:PAIRED",
 }
 
 

@@ -60,6 +60,9 @@ COLOURS = {
     "rl-teacher": "teal",
     "rl-teacher-v1": "darkslategrey",
     "rl-teacher-v2": "cadetblue",
+    "acl": "sienna",
+    "vds": "crimson",
+    "paired": "darkorange",
 }
 
 _LIGHT_TAB20 = [f"#{c}" for c in ("aec7e8", "ffbb78", "98df8a", "ff9896", "c5b0d5", "c49c94",
