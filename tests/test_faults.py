@@ -62,12 +62,32 @@ SMALL = {"alp-gmm": {"fit_rate": 20}, "covar-gmm": {"fit_rate": 20},
                  "update_interval": 15}}
 
 
+SMALL["vds"] = {"hidden_sizes": (8, 8), "n_samples": 50}
+
+
+class _Antagonist:
+    """PAIRED's second student here: a deterministic return per task, one step an episode."""
+
+    last_episode_length = 1
+
+    def run_episode(self, task):
+        return float(np.sum(task))
+
+
+def make_small(name: str, seed: int = 0):
+    """``baselines.make`` with :data:`SMALL`'s settings (PAIRED also gets its antagonist)."""
+    t = baselines.make(name, SPACE, seed=seed, **SMALL.get(name, {}))
+    if callable(getattr(t, "set_antagonist", None)):
+        t.set_antagonist(_Antagonist())
+    return t
+
+
 def teacher_names() -> list[str]:
     return baselines.names()
 
 
 def trained(name: str, n: int = 60, seed: int = 0):
-    t = baselines.make(name, SPACE, seed=seed, **SMALL.get(name, {}))
+    t = make_small(name, seed)
     rng = np.random.default_rng(seed)
     for _ in range(n):
         task = t.sample_task()
@@ -329,7 +349,7 @@ def test_extreme_but_allowed_returns_keep_every_teacher_working(name):
     """Returns at the door's bound (±MAX_ABS_RETURN) are digested: no refit raises, tasks
     stay finite, the state still goes through JSON; up to ±1e4 no GMM fit even fails."""
     for bound, exact in ((1e4, True), (MAX_ABS_RETURN, False)):
-        t = baselines.make(name, SPACE, seed=0, **SMALL.get(name, {}))
+        t = make_small(name, 0)
         rng = np.random.default_rng(0)
         for _ in range(100):
             t.update(t.sample_task(), float(rng.choice([-bound, bound, 0.0])))
@@ -353,7 +373,7 @@ def test_every_teacher_state_round_trips_through_json_and_continues_exactly(name
     path = tmp_path / "teacher.json"
     save_json(path, t.state_dict())
     loaded = load_json(path)
-    u = baselines.make(name, SPACE, seed=123, **SMALL.get(name, {}))
+    u = make_small(name, 123)
     u.load_state_dict(loaded)
     assert state_of(u) == state_of(t)
     np.testing.assert_array_equal(u.sample_tasks(20), t.sample_tasks(20))
