@@ -99,3 +99,47 @@ def test_the_adversary_moves_to_where_only_the_antagonist_succeeds():
     assert np.mean(later[:, 0] > 0.7) > 0.9
     # the dimension the regret ignores is not pushed to a face
     assert 0.1 < np.mean(later[:, 1]) < 0.9
+
+
+# ------------------------------------------------------------------------------ run builder, driver
+def _episodes(out):
+    import json
+
+    return [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+
+
+def test_the_builder_gives_paired_a_second_student_and_the_driver_counts_its_steps(tmp_path):
+    from teacher_student_env.run import RunSpec, build_run, train
+    from teacher_student_env.run.builder import antagonist_seed
+    from teacher_student_env.toy import ToyStudent
+
+    spec = RunSpec(env="toy", teacher="paired", total_steps=120, eval_every=60, checkpoint_every=40)
+    run = build_run(spec)
+    ant = run.teacher.antagonist
+    assert isinstance(ant, ToyStudent) and type(ant) is type(run.student) and ant is not run.student
+    assert ant.seed == antagonist_seed(spec.seed) != run.student.seed
+    np.testing.assert_array_equal(ant.task_space.high, run.student.task_space.high)
+    result = train(run, tmp_path / "a", progress=False)
+    # the toy student plays one step an episode: each episode costs the protagonist's step and
+    # the antagonist's
+    assert result.steps == 120 and result.episodes == 60
+    assert [e["step"] for e in _episodes(tmp_path / "a")] == list(range(2, 121, 2))
+    assert run.teacher.antagonist_episodes == 60
+    assert sorted(p.name for p in (tmp_path / "a" / "checkpoints" / "ckpt-000000000120").iterdir()) == [
+        "antagonist.json", "loop.json", "student.json", "teacher.json"]
+    # a resumed run continues exactly (the antagonist is restored from its checkpoint file)
+    train(spec.replace(total_steps=40), tmp_path / "b", progress=False)
+    train(spec, tmp_path / "b", resume=True, progress=False)
+    strip = [{k: v for k, v in e.items() if k not in ("duration", "time")} for e in _episodes(tmp_path / "a")]
+    again = [{k: v for k, v in e.items() if k not in ("duration", "time")} for e in _episodes(tmp_path / "b")]
+    assert again == strip
+
+
+def test_a_checkpoint_without_the_antagonist_file_is_refused(tmp_path):
+    from teacher_student_env.run import RunSpec, train
+
+    spec = RunSpec(env="toy", teacher="paired", total_steps=40, checkpoint_every=20, test_set=None)
+    train(spec.replace(total_steps=20), tmp_path / "r", progress=False)
+    (tmp_path / "r" / "checkpoints" / "ckpt-000000000020" / "antagonist.json").unlink()
+    with pytest.raises(ValueError, match="antagonist"):
+        train(spec, tmp_path / "r", resume=True, progress=False)

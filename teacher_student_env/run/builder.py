@@ -22,6 +22,9 @@ far apart towards high stumps close together).
 
 A teacher with ``set_value_fn`` (SPDL, Robust PLR, ACCEL) gets the student's value estimate
 (:func:`teacher_student_env.student.value_function`) when the student has one.
+
+A teacher with ``set_antagonist`` (PAIRED) gets a second student built from the same spec
+(same kind, env and ``student_params``), seeded with :func:`antagonist_seed`.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ import numpy as np
 from ..evaluation import TestSet
 from .spec import WALKER_ENVS, RunSpec
 
-__all__ = ["Run", "build_run", "teacher_params_for"]
+__all__ = ["Run", "antagonist_seed", "build_run", "teacher_params_for"]
 
 #: The toy student's mastery threshold: a cube holding more than 75 tasks (reward > 0.765).
 TOY_THRESHOLD = 0.765
@@ -320,6 +323,7 @@ def build_run(spec: RunSpec) -> Run:
     params = teacher_params_for(spec.teacher, teacher_cls, declared, dict(spec.teacher_params))
     teacher = baselines.make(spec.teacher, student.task_space, seed=seeds["teacher"], **params)
     _connect_value_fn(teacher, student)
+    _connect_antagonist(teacher, spec)
     return Run(spec=spec, teacher=teacher, student=student, test_set=_make_test_set(spec, student, declared),
                threshold=_threshold(spec, source), teacher_params=params, env_factory=factory)
 
@@ -334,3 +338,21 @@ def _connect_value_fn(teacher: Any, student: Any) -> None:
     fn = value_function(student)
     if callable(setter) and fn is not None:
         setter(fn)
+
+
+#: The ``SeedSequence`` spawn key of the antagonist's seed (beyond the run's components).
+ANTAGONIST_SPAWN_KEY = 1000
+
+
+def antagonist_seed(seed: int) -> int:
+    """The seed of PAIRED's antagonist in a run of ``seed``: child ``ANTAGONIST_SPAWN_KEY`` of
+    ``numpy.random.SeedSequence(seed)``, independent of the teacher's and student's seeds."""
+    return int(np.random.SeedSequence(seed, spawn_key=(ANTAGONIST_SPAWN_KEY,)).generate_state(1, np.uint32)[0])
+
+
+def _connect_antagonist(teacher: Any, spec: RunSpec) -> None:
+    """A teacher with ``set_antagonist`` (PAIRED) gets a second student of the spec's kind."""
+    setter = getattr(teacher, "set_antagonist", None)
+    if callable(setter):
+        antagonist, _, _ = _make_student(spec, antagonist_seed(spec.seed))
+        setter(antagonist)

@@ -27,7 +27,8 @@ EVENTS = ("on_run_start", "on_episode_end", "on_evaluation_start", "on_evaluatio
 @dataclass(frozen=True)
 class EpisodeRecord:
     """One training episode: ``task`` (float64, shape ``(d,)``), its ``episodic_return``
-    (raw), ``length`` (steps counted), the counters after it (``episode``, ``step``), its
+    (raw), ``length`` (the student's steps), the counters after it (``episode``, ``step``;
+    ``step`` also counts the steps a teacher spent itself, PAIRED's antagonist's), its
     ``duration`` (s) and ``time`` (s since the run started, resumes included), and whether
     the teacher marked it for evaluation only (``eval_only``: played without learning)."""
 
@@ -67,6 +68,19 @@ def play_without_learning(student: Any, task: np.ndarray) -> tuple[float, int]:
         "played with student.evaluate and each counts as ONE step of the budget; add a "
         "learn keyword to run_episode for exact step counts", RuntimeWarning, stacklevel=2)
     return float(np.asarray(student.evaluate(task[None, :])).reshape(-1)[0]), 1
+
+
+def extra_steps(teacher: Any) -> int:
+    """Steps a teacher spent in the env itself during its last update (PAIRED: its antagonist's
+    episode), from its ``pop_extra_steps()``; 0 for a teacher without one. They count in the
+    run's budget, as in the original PAIRED."""
+    pop = getattr(teacher, "pop_extra_steps", None)
+    if not callable(pop):
+        return 0
+    n = pop()
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+        raise ValueError(f"{type(teacher).__name__}.pop_extra_steps() must return an int >= 0; got {n!r}")
+    return int(n)
 
 
 class RunContext:
@@ -134,7 +148,7 @@ class RunContext:
             ret = float(self.student.run_episode(task))
             length = episode_steps(self.student)
         self.teacher.update(task, ret)
-        self.steps += length
+        self.steps += length + extra_steps(self.teacher)
         self.episodes += 1
         self.training_episodes += not eval_only
         return EpisodeRecord(self.episodes, self.steps, np.asarray(task, dtype=np.float64), ret,

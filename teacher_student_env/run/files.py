@@ -14,6 +14,7 @@ Layout (written by :func:`teacher_student_env.run.train`)::
         latest.json        which checkpoint is the last complete one
         ckpt-000000050000/ teacher.json (plain data; arrays of 4,096+ elements in teacher.npz),
                            student.pt (torch) or student.json,
+                           antagonist.pt or antagonist.json (PAIRED's second student),
                            loop.json (counters and every stateful callback's state, the
                            logs' byte offsets included)
       tb/                  TensorBoard event files (the TensorBoard callback)
@@ -272,6 +273,13 @@ def write_checkpoint(
     else:
         sstate = student.state_dict()
     student_file = save_student_state(tmp / "student", {**head, "kind": "student", "state": sstate})
+    antagonist = getattr(teacher, "antagonist", None)  # PAIRED's second student
+    if antagonist is not None:
+        if _accepts(antagonist.state_dict, "include_buffer"):
+            astate = antagonist.state_dict(include_buffer=save_buffer)
+        else:
+            astate = antagonist.state_dict()
+        save_student_state(tmp / "antagonist", {**head, "kind": "student", "state": astate})
     save_json(tmp / "loop.json", {**head, "kind": "loop", "student_file": student_file.name,
                                    "state": loop_state})
     final = root / name
@@ -348,8 +356,26 @@ def restore_checkpoint(ckpt: Path, run_id: str, teacher: Any, student: Any) -> d
         teacher.load_state_dict(tstate)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{ckpt / 'teacher.json'}: {exc}") from None
+    antagonist = getattr(teacher, "antagonist", None)  # PAIRED's second student
+    astate, apath = None, None
+    if antagonist is not None:
+        found = sorted(ckpt.glob("antagonist.*"))
+        if len(found) != 1:
+            raise ValueError(f"{ckpt}: the teacher has an antagonist but the checkpoint holds "
+                             f"{len(found)} antagonist files (expected antagonist.json or .pt)")
+        apath = found[0]
+        adata = _check_head(load_student_state(apath), apath, "student", run_id)
+        if adata.get("step") != state.get("steps"):
+            raise ValueError(f"{ckpt}: the antagonist file is from step {adata.get('step')}, "
+                             f"not {state.get('steps')}")
+        astate = adata["state"]
     try:
         student.load_state_dict(sstate)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{spath}: {exc}") from None
+    if antagonist is not None:
+        try:
+            antagonist.load_state_dict(astate)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{apath}: {exc}") from None
     return state
