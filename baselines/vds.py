@@ -136,7 +136,7 @@ class VDS(Teacher):
         n_layers = len(self._sizes) - 1
         for layer in range(n_layers):
             w, b = self.params[2 * layer], self.params[2 * layer + 1]
-            a = np.einsum("koi,kni->kno", w, h) + b[:, None, :]
+            a = np.matmul(h, w.transpose(0, 2, 1)) + b[:, None, :]
             h = np.tanh(a) if layer < n_layers - 1 else a
             acts.append(h)
         return h[..., 0], acts
@@ -155,18 +155,22 @@ class VDS(Teacher):
         grads: list[np.ndarray] = [np.empty(0)] * len(self.params)
         for layer in range(len(self._sizes) - 2, -1, -1):
             h_in = acts[layer]
-            grads[2 * layer] = np.einsum("kno,kni->koi", delta, h_in)
+            grads[2 * layer] = np.matmul(delta.transpose(0, 2, 1), h_in)
             grads[2 * layer + 1] = delta.sum(axis=1)
             if layer:
-                delta = np.einsum("kno,koi->kni", delta, self.params[2 * layer]) * (1.0 - h_in ** 2)
+                delta = np.matmul(delta, self.params[2 * layer]) * (1.0 - h_in * h_in)
         self.adam_t += 1
         c1, c2 = 1.0 - _BETA1 ** self.adam_t, 1.0 - _BETA2 ** self.adam_t
         for p, g, m, v in zip(self.params, grads, self.adam_m, self.adam_v):
             m *= _BETA1
             m += (1.0 - _BETA1) * g
             v *= _BETA2
-            v += (1.0 - _BETA2) * g * g
-            p -= self.lr * (m / c1) / (np.sqrt(v / c2) + _ADAM_EPS)
+            g *= g
+            g *= 1.0 - _BETA2
+            v += g
+            denom = np.sqrt(v / c2)
+            denom += _ADAM_EPS
+            p -= (self.lr / c1) * m / denom
 
     def _fit(self) -> None:
         x_all, y_all = self._inputs(self.tasks), self.returns
