@@ -143,3 +143,22 @@ def test_a_checkpoint_without_the_antagonist_file_is_refused(tmp_path):
     (tmp_path / "r" / "checkpoints" / "ckpt-000000000020" / "antagonist.json").unlink()
     with pytest.raises(ValueError, match="antagonist"):
         train(spec, tmp_path / "r", resume=True, progress=False)
+
+
+@pytest.mark.parametrize("loop", ["episode", "chunked"])
+def test_the_toy_runner_gives_paired_an_antagonist_whose_episodes_spend_the_budget(loop):
+    from teacher_student_env.experiments.toy_runs import ToyConfig, run_one
+
+    made = []
+
+    def factory(name, space, seed, **kw):
+        made.append(baselines.make(name, space, seed=seed, **kw))
+        return made[-1]
+
+    records = run_one("paired", 0, ToyConfig(episodes=400), record_every=100, loop=loop, factory=factory)
+    assert [r["episode"] for r in records] == [0, 100, 200, 300, 400]
+    (teacher,) = made
+    assert teacher.antagonist is not None and teacher.antagonist_episodes == teacher.n_updates == 200
+    # the other teachers' loop is unchanged: one budget episode per episode
+    assert [r["episode"] for r in run_one("random", 0, ToyConfig(episodes=400), record_every=100,
+                                          loop=loop)] == [0, 100, 200, 300, 400]

@@ -15,7 +15,10 @@ bookkeeping, ``cpu_seconds`` the process's CPU time over the same loop).
 Loops (``loop=``):
 
 * ``"episode"`` (default; the faithful CTS loop): one ``sample_task()`` / ``run_episode()`` /
-  ``update()`` per episode. A task the teacher marks for evaluation only
+  ``update()`` per episode. A teacher that plays episodes itself (PAIRED's antagonist, a second
+  ``ToyStudent`` of the same config given here) spends budget: the episode counter adds its
+  ``pop_extra_steps()`` (one per antagonist episode), so PAIRED's protagonist plays about half
+  the budget (a record point may be passed by that one extra episode). A task the teacher marks for evaluation only
   (``teacher.last_task_eval_only``: Robust PLR's and ACCEL's new tasks, SFL's rollouts) is
   played with ``run_episode(task, learn=False)``: its reward, nothing learnt. It still counts
   as an episode of the budget.
@@ -48,6 +51,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from ..run.context import extra_steps
 from ..toy import ToyStudent
 
 __all__ = ["ALL_TEACHERS", "TOY_TEACHER_KWARGS", "ToyConfig", "auto_chunk", "make_baseline",
@@ -210,6 +214,13 @@ def run_one(
                                 **kwargs)
     else:
         teacher = factory(teacher_name, student.task_space, seed, **(teacher_kwargs or {}))
+    if callable(getattr(teacher, "set_antagonist", None)) and getattr(teacher, "antagonist", None) is None:
+        # PAIRED: a second toy student of the same kind; its episodes count in the budget
+        from ..run.builder import antagonist_seed
+
+        teacher.set_antagonist(ToyStudent(config.n_dims, config.cubes_per_dim, config.irrelevant_dims,
+                                          seed=antagonist_seed(0 if seed is None else seed),
+                                          profile=config.profile))
     if loop == "episode":
         chunk = 1
     elif chunk is not None and int(chunk) < 1:
@@ -237,7 +248,7 @@ def run_one(
         start, start_cpu = clock(), time.process_time()
         if loop == "episode":
             sample, play, update = teacher.sample_task, student.run_episode, teacher.update
-            for _ in range(stop - ep):
+            while ep < stop:
                 t0 = clock()
                 task = sample()
                 t1 = clock()
@@ -246,7 +257,7 @@ def run_one(
                 t2 = clock()
                 update(task, r)
                 t_teacher += (t1 - t0) + (clock() - t2)
-            ep = stop
+                ep += 1 + extra_steps(teacher)  # PAIRED: its antagonist's episode costs budget too
         else:
             while ep < stop:
                 t0 = clock()
@@ -264,7 +275,7 @@ def run_one(
                 t2 = clock()
                 teacher.update_many(tasks, rewards)
                 t_teacher += (t1 - t0) + (clock() - t2)
-                ep += n
+                ep += n + extra_steps(teacher)
         t_total += clock() - start
         t_cpu += time.process_time() - start_cpu
         record(ep)
