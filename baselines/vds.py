@@ -29,7 +29,8 @@ disagreement). So the ensemble regresses the episodic return on the task, a Mont
 of the same quantity, the value of the task's initial state under the current policy. The
 schedule counts episodes, not steps: ``update_interval = 40`` and ``replay_size = 200`` are the
 reference's 4,096 and 20,480 steps at the point mass's 100-step episodes (about 41 and 205).
-Inputs are the tasks mapped onto ``[-1, 1]^d`` (the reference feeds raw contexts).
+The inputs are the raw tasks, as the reference's (which also appends the constant initial
+state of the point mass and the policy's action).
 
 Units: the ensemble's targets are the returns given to :meth:`~teacher_student_env.Teacher.update`
 (after ``reward_bounds`` scaling), the run's return unit; the sampling weights are normalised,
@@ -126,7 +127,8 @@ class VDS(Teacher):
         return out
 
     def _inputs(self, tasks: np.ndarray) -> np.ndarray:
-        return 2.0 * (tasks - self._low) / np.where(self._span > 0, self._span, 1.0) - 1.0
+        """The networks' inputs: the raw tasks, as the reference feeds its contexts (float64)."""
+        return np.asarray(tasks, dtype=np.float64)
 
     def _forward(self, x: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
         """``x`` ``(n, d)`` (shared by the members) or ``(n_q, n, d)``: predictions ``(n_q, n)``

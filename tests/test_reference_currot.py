@@ -43,3 +43,23 @@ def test_acl_bandit_probabilities_equal_the_references_on_a_recorded_stream(n_bi
     assert checked == len(expected) >= 2
     # the stream teaches the bandit something: far from uniform at the end
     assert ref.max() > 10 / t.n_arms
+
+
+def test_vds_weights_the_unexplored_tasks_as_the_reference_does():
+    """On one-step episodes (the reference's TD target is then the return, ours' Monte-Carlo
+    target the same) where only x < 0.4 was played, the reference's candidate weights rise
+    towards the unexplored end (x-fifths, mean over its 5 seeds: 0.08, 0.09, 0.11, 0.24, 0.48).
+    Ours must rise the same way and put at least as much mass on the last fifth as the
+    reference's lowest seed; ours concentrates somewhat more (benchmarks/RESULTS.md)."""
+    from baselines import VDS
+
+    data = _load("vds.json.gz")
+    ref = np.array([r["mass_per_fifth"] for r in data["reference"]])
+    t = VDS(make_task_space(data["low"], data["high"]), seed=0, update_interval=data["update_interval"],
+            replay_size=1000)
+    t.update_many(np.array(data["tasks"]), np.array(data["returns"]))
+    x, w = t.candidates[:, 0], t.likelihoods
+    ours = np.array([w[(x >= a) & (x < b)].sum() for a, b in zip(np.arange(0, 1, 0.2), np.arange(0.2, 1.2, 0.2))])
+    assert np.all(np.diff(ref.mean(axis=0))[1:] > 0)  # the reference's own shape, as recorded
+    assert ours[4] > ours[3] > ours[2] > max(ours[0], ours[1])
+    assert ours[4] >= ref[:, 4].min() and ours[:2].sum() <= ref[:, :2].sum(axis=1).max()
