@@ -63,3 +63,44 @@ def test_vds_weights_the_unexplored_tasks_as_the_reference_does():
     assert np.all(np.diff(ref.mean(axis=0))[1:] > 0)  # the reference's own shape, as recorded
     assert ours[4] > ours[3] > ours[2] > max(ours[0], ours[1])
     assert ours[4] >= ref[:, 4].min() and ours[:2].sum() <= ref[:, :2].sum(axis=1).max()
+
+
+def _w2(a: np.ndarray, b: np.ndarray) -> float:
+    """The 2-Wasserstein distance between two equal-size point sets (an optimal assignment)."""
+    from scipy.optimize import linear_sum_assignment
+
+    d = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)
+    rows, cols = linear_sum_assignment(d)
+    return float(np.sqrt(d[rows, cols].mean()))
+
+
+def test_currot_particles_stay_as_close_to_the_references_as_its_own_seeds_are():
+    """The reference's CurrOT recorded a stream of 40 updates of 20 episodes on the point mass
+    (sampled by itself, seed 0) and replayed it with two other seeds. Fed the same stream from
+    the same initial particles, ours waits at the first update as the reference does (the mean
+    estimated performance, 3.35, is below delta = 4), and afterwards its particle set is as far
+    from the reference's seed-0 set as the reference's own other seeds are, plus 0.5."""
+    from baselines import CURROT
+    from teacher_student_env.distributions import SampleSet
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv, gate_task_space
+
+    data = _load("currot.json.gz")
+    space = gate_task_space(None)
+    init = np.array(data["init"])
+    t = CURROT(space, seed=0, initial_distribution=SampleSet(space, init),
+               target_distribution=PointMassGateEnv.target_distribution(space), success_threshold=4.0,
+               epsilon=0.5, update_interval=20, wait_until_threshold=True, n_samples=100)
+    # start from the reference's exact particles (ours draws its initial particles from the set)
+    state = t.state_dict()
+    state["algorithm"]["particles"] = init.copy()
+    t.load_state_dict(state)
+    ref = {s: {int(k): np.array(v) for k, v in p.items()} for s, p in data["particles"].items()}
+    for k, batch in enumerate(data["batches"][:20], 1):  # updates 1-20 (40 are recorded)
+        t.update_many(np.array(batch["contexts"]), np.array(batch["returns"]))
+        if k == 1:
+            np.testing.assert_allclose(t.particles(), ref["0"][1], atol=1e-7)
+            np.testing.assert_allclose(ref["1"][1], ref["0"][1], atol=1e-7)
+        elif k in ref["0"]:
+            own = max(_w2(ref[s][k], ref["0"][k]) for s in ("1", "2"))
+            assert _w2(t.particles(), ref["0"][k]) <= own + 0.5, k
+            np.testing.assert_allclose(t.particles().mean(axis=0), ref["0"][k].mean(axis=0), atol=0.6)
