@@ -104,3 +104,40 @@ def test_currot_particles_stay_as_close_to_the_references_as_its_own_seeds_are()
             own = max(_w2(ref[s][k], ref["0"][k]) for s in ("1", "2"))
             assert _w2(t.particles(), ref["0"][k]) <= own + 0.5, k
             np.testing.assert_allclose(t.particles().mean(axis=0), ref["0"][k].mean(axis=0), atol=0.6)
+
+
+def test_spdl_updates_match_the_references_on_a_recorded_stream():
+    """currot's SelfPacedTeacherV2 (point-mass settings) recorded batches of 20 tasks it sampled
+    and their (synthetic) values, and its Gaussian after each update. Ours, fed the same batches,
+    takes the same first-phase steps (to KL < 1e-6: the same optimum of the same problem,
+    trust-constr there, SLSQP here). The first second-phase step goes towards one of the two
+    target modes (x = -3 or +3), a choice the sampled KL estimates make (different draws): the
+    step must have the reference's length, with the same gate width and standard deviations."""
+    from baselines import SPDL
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv, gate_task_space
+
+    data = _load("spdl.json.gz")
+    space = gate_task_space(None)
+    t = SPDL(space, seed=0, initial_distribution=PointMassGateEnv.initial_distribution(space),
+             target_distribution=PointMassGateEnv.target_distribution(space), success_threshold=4.0,
+             update_interval=20, max_kl=0.25, std_lower_bound=[0.2, 0.1875], kl_threshold=8000.0,
+             use_value_fn=False)
+    updates = data["updates"]
+    assert [u["phase2"] for u in updates] == [False, False, True]
+    for rec in updates[:2]:
+        t.update_many(np.array(rec["contexts"]), np.array(rec["values"]))
+        assert _gauss_kl(np.array(rec["mean"]), np.array(rec["cov"]), t.mean(), t.covariance()) < 1e-6
+    before = t.mean()
+    t.update_many(np.array(updates[2]["contexts"]), np.array(updates[2]["values"]))
+    ref_mean, ref_cov = np.array(updates[2]["mean"]), np.array(updates[2]["cov"])
+    np.testing.assert_allclose(abs(t.mean()[0] - before[0]), abs(ref_mean[0] - before[0]), rtol=0.05)
+    np.testing.assert_allclose(t.mean()[1], ref_mean[1], atol=0.05)
+    np.testing.assert_allclose(np.sqrt(np.diag(t.covariance())), np.sqrt(np.diag(ref_cov)), rtol=0.05)
+
+
+def _gauss_kl(m0: np.ndarray, c0: np.ndarray, m1: np.ndarray, c1: np.ndarray) -> float:
+    """KL(N(m0, c0) || N(m1, c1))."""
+    inv = np.linalg.inv(c1)
+    dm = m1 - m0
+    return float(0.5 * (np.trace(inv @ c0) + dm @ inv @ dm - m0.shape[0]
+                        + np.log(np.linalg.det(c1) / np.linalg.det(c0))))
