@@ -12,7 +12,9 @@ The loop itself (:meth:`RunContext.play_episode` inside :func:`train`)::
 Everything else is a callback (:mod:`teacher_student_env.run.callbacks`). Steps: after each
 episode the loop reads the student's ``last_episode_length`` (an int >= 1, as
 :class:`~teacher_student_env.students.SACStudent` sets it); a student without it (the toy
-student) counts one step per episode.
+student) counts one step per episode. A teacher that plays episodes itself (PAIRED's
+antagonist, a second student the builder gives it) reports their steps through
+``pop_extra_steps()``; the loop adds them to ``ctx.steps``, so they spend the budget too.
 
 Run directories (see :mod:`teacher_student_env.run.files` for the files):
 
