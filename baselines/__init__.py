@@ -17,6 +17,9 @@ name            class                                   paper
 ``accel``       :class:`baselines.ACCEL`                Parker-Holder et al. 2022
 ``sfl``         :class:`baselines.SFL`                  Rutherford et al. 2024
 ``cell-lp``     :class:`baselines.CellLP`               a reference LP bandit over cells
+``acl``         :class:`baselines.ACL`                  Graves et al. 2017 (Exp3.S)
+``vds``         :class:`baselines.VDS`                  Zhang, Abbeel & Pinto 2020
+``paired``      :class:`baselines.PAIRED`               Dennis et al. 2020 (regret)
 ==============  ======================================  =========================
 
 TeachMyAgent's neural teachers (torch; ``baselines.GoalGAN``, ``baselines.SetterSolver``,
@@ -35,12 +38,15 @@ from .registry import TeacherRegistry, default_registry, make, names, register, 
 
 __all__ = [
     "ACCEL",
+    "ACL",
     "ADR",
     "ALPGMM",
     "CURROT",
+    "PAIRED",
     "RIAC",
     "SFL",
     "SPDL",
+    "VDS",
     "CellLP",
     "CovarGMM",
     "OracleTeacher",
@@ -71,6 +77,9 @@ _LAZY = {
     "SFL": "baselines.sfl",
     "GoalGAN": "baselines.goal_gan",  # torch
     "SetterSolver": "baselines.setter_solver",  # torch
+    "ACL": "baselines.acl",
+    "VDS": "baselines.vds",
+    "PAIRED": "baselines.paired",
 }
 
 

@@ -48,6 +48,9 @@ BUILTIN: dict[str, str] = {
     "sfl": "baselines.sfl:SFL",
     "goal-gan": "baselines.goal_gan:GoalGAN",
     "setter-solver": "baselines.setter_solver:SetterSolver",
+    "acl": "baselines.acl:ACL",
+    "vds": "baselines.vds:VDS",
+    "paired": "baselines.paired:PAIRED",
 }
 
 #: Variants registered as specs: an entry point and keyword defaults over it (a lazy

@@ -89,9 +89,21 @@ def test_arguments_are_validated():
         check_teacher("random")
 
 
+class _Antagonist:
+    """PAIRED's second student here: a deterministic return per task, one step an episode."""
+
+    last_episode_length = 1
+
+    def run_episode(self, task):
+        return float(np.clip(np.sum(task), 0.0, 1.0))
+
+
 def _with_toy_knowledge(name):
     def make(space, seed=None, **kw):
-        return baselines.make(name, space, seed=seed, knowledge=ToyStudent.teacher_defaults(space), **kw)
+        t = baselines.make(name, space, seed=seed, knowledge=ToyStudent.teacher_defaults(space), **kw)
+        if callable(getattr(t, "set_antagonist", None)):  # PAIRED plays each task twice
+            t.set_antagonist(_Antagonist())
+        return t
 
     return make
 

@@ -62,6 +62,9 @@ COLOURS = {
     "rl-teacher-v1": "darkslategrey",
     "rl-teacher-v2": "cadetblue",
     "cell-lp": "saddlebrown",
+    "acl": "slateblue",
+    "vds": "mediumvioletred",
+    "paired": "darkkhaki",
 }
 
 #: Colours of teachers not in :data:`COLOURS` (yours), the first unknown teacher first: dark,

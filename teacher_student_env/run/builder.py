@@ -25,6 +25,9 @@ A teacher with ``set_value_fn`` (SPDL, Robust PLR, ACCEL, PLR) gets the student'
 also its per-step values (``last_episode_values``), and every teacher with ``declare_units``
 the units of the student's returns and values; numbers of different units are never
 compared (:mod:`teacher_student_env.units`).
+
+A teacher with ``set_antagonist`` (PAIRED) gets a second student built from the same spec
+(same kind, env and ``student_params``), seeded with :func:`antagonist_seed`.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ from ..knowledge import declared_knowledge, teacher_params_for
 from .spec import WALKER_ENVS, RunSpec
 from .user_modules import is_factory_ref
 
-__all__ = ["Run", "build_run", "teacher_params_for"]
+__all__ = ["Run", "antagonist_seed", "build_run", "teacher_params_for"]
 
 #: The toy student's mastery threshold: a cube holding more than 75 tasks (reward > 0.765).
 TOY_THRESHOLD = 0.765
@@ -308,6 +311,7 @@ def build_run(spec: RunSpec) -> Run:
     params = teacher_params_for(spec.teacher, teacher_cls, declared, dict(spec.teacher_params))
     teacher = baselines.make(spec.teacher, student.task_space, seed=seeds["teacher"], **params)
     _connect_value_fn(teacher, student)
+    _connect_antagonist(teacher, spec)
     return Run(spec=spec, teacher=teacher, student=student, test_set=_make_test_set(spec, student, declared),
                threshold=_threshold(spec, source), teacher_params=params, env_factory=factory)
 
@@ -353,3 +357,21 @@ def _connect_value_fn(teacher: Any, student: Any) -> None:
             f"{type(student).__name__} gives none with a declared unit (value_unit). Pass "
             "teacher_params={'score': 'learning_progress'} (|R - R_prev|), or a student with a "
             "critic")
+
+
+#: The ``SeedSequence`` spawn key of the antagonist's seed (beyond the run's components).
+ANTAGONIST_SPAWN_KEY = 1000
+
+
+def antagonist_seed(seed: int) -> int:
+    """The seed of PAIRED's antagonist in a run of ``seed``: child ``ANTAGONIST_SPAWN_KEY`` of
+    ``numpy.random.SeedSequence(seed)``, independent of the teacher's and student's seeds."""
+    return int(np.random.SeedSequence(seed, spawn_key=(ANTAGONIST_SPAWN_KEY,)).generate_state(1, np.uint32)[0])
+
+
+def _connect_antagonist(teacher: Any, spec: RunSpec) -> None:
+    """A teacher with ``set_antagonist`` (PAIRED) gets a second student of the spec's kind."""
+    setter = getattr(teacher, "set_antagonist", None)
+    if callable(setter):
+        antagonist, _, _ = _make_student(spec, antagonist_seed(spec.seed))
+        setter(antagonist)

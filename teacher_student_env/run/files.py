@@ -16,6 +16,7 @@ Layout (written by :func:`teacher_student_env.run.train`)::
         latest.json        which checkpoint is the last complete one
         ckpt-000000050000/ teacher.json (plain data; arrays of 4,096+ elements in teacher.npz),
                            student.pt (torch) or student.json,
+                           antagonist.pt or antagonist.json (PAIRED's second student),
                            loop.json (counters and every stateful callback's state, the
                            logs' byte offsets included)
       tb/                  TensorBoard event files (the TensorBoard callback)
@@ -343,6 +344,13 @@ def write_checkpoint(
             sstate = student.state_dict()
         student_file = save_student_state(tmp / "student", {**head, "kind": "student",
                                                             "state": sstate})
+        antagonist = getattr(teacher, "antagonist", None)  # PAIRED's second student
+        if antagonist is not None:
+            if _accepts(antagonist.state_dict, "include_buffer"):
+                astate = antagonist.state_dict(include_buffer=save_buffer)
+            else:
+                astate = antagonist.state_dict()
+            save_student_state(tmp / "antagonist", {**head, "kind": "student", "state": astate})
         save_json(tmp / "loop.json", {**head, "kind": "loop", "student_file": student_file.name,
                                        "state": loop_state})
         final = root / name
@@ -493,7 +501,25 @@ def restore_checkpoint(ckpt: Path, run_id: str, teacher: Any, student: Any) -> d
 
 def load_objects(ckpt: Path, teacher: Any, student: Any, tstate: Any, sstate: Any,
                  spath: Path) -> None:
-    """``load_state_dict`` of both; ValueError naming the file (and a missing field)."""
+    """``load_state_dict`` of both, and of PAIRED's antagonist (``teacher.antagonist``) from its
+    own file; ValueError naming the file (and a missing field). The antagonist's file is read
+    and checked before anything is loaded."""
+    antagonist = getattr(teacher, "antagonist", None)  # PAIRED's second student
+    astate, apath = None, None
+    if antagonist is not None:
+        found = sorted(ckpt.glob("antagonist.*"))
+        if len(found) != 1:
+            raise ValueError(f"{ckpt}: the teacher has an antagonist but the checkpoint holds "
+                             f"{len(found)} antagonist files (expected antagonist.json or .pt)")
+        apath = found[0]
+        head = _load_json_file(ckpt / "loop.json")
+        adata = _check_head(load_student_state(apath), apath, "student", head.get("run_id"))
+        if adata.get("step") != head.get("step"):
+            raise _corrupt(apath, f"the antagonist file is from step {adata.get('step')}, not "
+                                  f"{head.get('step')} (loop.json)")
+        if "state" not in adata:
+            raise _corrupt(apath, "no antagonist state (state)")
+        astate = adata["state"]
     try:
         teacher.load_state_dict(tstate)
     except STATE_ERRORS as exc:
@@ -502,6 +528,11 @@ def load_objects(ckpt: Path, teacher: Any, student: Any, tstate: Any, sstate: An
         student.load_state_dict(sstate)
     except STATE_ERRORS as exc:
         raise _state_error(spath, exc) from None
+    if antagonist is not None:
+        try:
+            antagonist.load_state_dict(astate)
+        except STATE_ERRORS as exc:
+            raise _state_error(apath, exc) from None
 
 
 # ---------------------------------------------------------------------- logs at a checkpoint
