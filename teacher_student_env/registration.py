@@ -27,11 +27,13 @@ ENV_IDS: dict[str, tuple[str, dict]] = {
     ),
     "teacher_student_env/StumpTracks-v0": (
         "teacher_student_env.envs.walkers.stump_tracks:StumpTracksEnv",
-        {"max_episode_steps": 2000},  # the env also truncates itself at 2000 steps
+        {"max_episode_steps": 2000,
+         "vector_entry_point": "teacher_student_env.envs.parametric_vector:stump_tracks_vector"},  # the env also truncates itself at 2000 steps
     ),
     "teacher_student_env/HexagonTracks-v0": (
         "teacher_student_env.envs.walkers.hexagon_tracks:HexagonTracksEnv",
-        {"max_episode_steps": 2000},  # the env also truncates itself at 2000 steps
+        {"max_episode_steps": 2000,
+         "vector_entry_point": "teacher_student_env.envs.parametric_vector:hexagon_tracks_vector"},  # the env also truncates itself at 2000 steps
     ),
 }
 

@@ -126,6 +126,8 @@ class RunContext:
     def play_episode(self) -> EpisodeRecord:
         """One turn of the loop: the teacher picks, the student plays, the teacher learns."""
         t_ep = time.perf_counter()
+        if getattr(self.student, "num_envs", 1) > 1 and callable(getattr(self.student, "run_next_episode", None)):
+            return self._play_streamed(t_ep)
         task = self.teacher.sample_task()
         eval_only = bool(getattr(self.teacher, "last_task_eval_only", False))
         if eval_only:
@@ -139,3 +141,22 @@ class RunContext:
         self.training_episodes += not eval_only
         return EpisodeRecord(self.episodes, self.steps, np.asarray(task, dtype=np.float64), ret,
                              length, time.perf_counter() - t_ep, self.elapsed(), eval_only)
+
+    def _play_streamed(self, t_ep: float) -> EpisodeRecord:
+        """The loop with a student that plays ``num_envs`` envs at once (PPOStudent's
+        ``run_next_episode``): the student asks the teacher for a task whenever one of its
+        envs is idle and hands back each finished episode, in the order they finish; the
+        teacher learns from it before it picks the freed env's next task."""
+
+        def next_task() -> tuple[np.ndarray, bool]:
+            task = self.teacher.sample_task()
+            return task, not bool(getattr(self.teacher, "last_task_eval_only", False))
+
+        task, ret, length, learned = self.student.run_next_episode(next_task)
+        ret = float(ret)
+        self.teacher.update(task, ret)
+        self.steps += int(length)
+        self.episodes += 1
+        self.training_episodes += bool(learned)
+        return EpisodeRecord(self.episodes, self.steps, np.asarray(task, dtype=np.float64), ret,
+                             int(length), time.perf_counter() - t_ep, self.elapsed(), not learned)

@@ -47,6 +47,7 @@ from ..checks import check_float, check_int, check_seed
 from ..envs.parametric import get_task_space, is_parametric
 from ..serialization import rng_from_state, rng_state
 from ..spaces import check_tasks
+from ._ppo_stream import EpisodeStream, RunningNorm
 from .torchrl_student import (
     _cpu_state,
     _resolve_device,
@@ -137,6 +138,20 @@ class PPOStudent:
         evaluation did; reproducible: the stream is reseeded from ``eval_seed`` each call).
     eval_seed:
         Evaluation episode ``i`` resets with ``seed=eval_seed + i``.
+    normalize_obs, normalize_reward:
+        Running observation normalisation and reward scaling, as stable-baselines3's
+        ``VecNormalize`` (what rl-baselines3-zoo uses for BipedalWalker-v3): observations
+        become ``clip((o - mean) / sqrt(var + 1e-8), -clip_obs, clip_obs)``, rewards are divided
+        by the running standard deviation of each env's discounted return (``gamma``) and
+        clipped to ``clip_reward``. The statistics are updated by learning episodes only, kept
+        in :meth:`state_dict`, and frozen for :meth:`evaluate` and :meth:`value`. Returns
+        handed to the teacher stay raw. Default False (the point-mass reference has none).
+    clip_obs, clip_reward:
+        The clips of the normalisation (> 0; SB3: 10 and 10).
+    num_envs:
+        Envs of :meth:`run_next_episode`'s stream (>= 1, default 1: none): that many envs
+        made from ``env`` (an id or a callable) play in lockstep in this process, each on its
+        own task from the one teacher (``tse train`` uses it when the spec's ``num_envs`` > 1).
     device:
         Torch device of the networks and updates (``"cpu"`` default).
     num_threads:
@@ -168,6 +183,11 @@ class PPOStudent:
         return_gamma: float | None = None,
         eval_deterministic: bool = True,
         eval_seed: int = 0,
+        normalize_obs: bool = False,
+        normalize_reward: bool = False,
+        clip_obs: float = 10.0,
+        clip_reward: float = 10.0,
+        num_envs: int = 1,
         device: Any = "cpu",
         num_threads: int | None = 1,
         **unknown: Any,
@@ -209,6 +229,19 @@ class PPOStudent:
             raise TypeError(f"eval_deterministic must be a bool; got {eval_deterministic!r}")
         self.eval_deterministic = bool(eval_deterministic)
         self.eval_seed = check_int("eval_seed", eval_seed, 0, 2**31 - 1)
+        for name, flag in (("normalize_obs", normalize_obs), ("normalize_reward", normalize_reward)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise TypeError(f"{name} must be a bool; got {flag!r}")
+        self.normalize_obs, self.normalize_reward = bool(normalize_obs), bool(normalize_reward)
+        self.clip_obs = check_float("clip_obs", clip_obs, 0.0)
+        self.clip_reward = check_float("clip_reward", clip_reward, 0.0)
+        for name, v in (("clip_obs", self.clip_obs), ("clip_reward", self.clip_reward)):
+            if v <= 0:
+                raise ValueError(f"{name} must be > 0; got {v}")
+        self.num_envs = check_int("num_envs", num_envs, 1)
+        if self.num_envs > 1 and (isinstance(env, gym.Env) or not (isinstance(env, str) or callable(env))):
+            raise ValueError("num_envs > 1 needs env as a gymnasium id or a zero-argument callable "
+                             "(the student makes num_envs envs from it)")
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % (2**63))
         self.seed = check_seed(seed)
@@ -266,7 +299,7 @@ class PPOStudent:
         self.last_episode_length = 0
         self.last_episode_success: bool | None = None
         self.last_losses: dict[str, float] = {}
-        cap = self.n_steps + (vector_env.num_envs if vector_env is not None else 1)
+        cap = self.n_steps + max(vector_env.num_envs if vector_env is not None else 1, self.num_envs)
         self._buf = {
             "obs": np.zeros((cap, self.obs_dim), np.float32),
             "next_obs": np.zeros((cap, self.obs_dim), np.float32),
@@ -277,6 +310,16 @@ class PPOStudent:
             "next": np.full(cap, -1, np.int64),
         }
         self._n = 0
+        self.norm = RunningNorm(self.obs_dim, normalize_obs=self.normalize_obs,
+                                normalize_reward=self.normalize_reward, clip_obs=self.clip_obs,
+                                clip_reward=self.clip_reward, gamma=self.gamma)
+        self._scalar_ret = np.zeros(1)  # reward scaling's running return of the scalar env
+        self._stream: EpisodeStream | None = None
+        if self.num_envs > 1:
+            from ..envs.parametric_vector import ParametricVectorEnv
+
+            self._stream = EpisodeStream(ParametricVectorEnv([lambda: make_env(env)] * self.num_envs),
+                                         self.obs_dim, self.act_dim)
         self._refresh_numpy_policy()
 
     # ------------------------------------------------------------------ networks
@@ -416,16 +459,19 @@ class PPOStudent:
         t = self._check_task(task)
         options = None if t is None else {"task": t}
         obs, _ = self.env.reset(seed=self._episode_seed(), options=options)
-        obs = np.asarray(obs, np.float32).reshape(1, -1)
+        obs = self.norm.obs(np.asarray(obs, np.float32).reshape(1, -1), learn)
+        self._scalar_ret[:] = 0.0
         rewards: list[float] = []
         prev = -1
         info: dict[str, Any] = {}
         while True:
             action = self._sample(obs, False, self.rng)
             next_obs, reward, term, trunc, info = self.env.step(self._to_env(action[0]))
-            next_obs = np.asarray(next_obs, np.float32).reshape(1, -1)
+            next_obs = self.norm.obs(np.asarray(next_obs, np.float32).reshape(1, -1), learn)
             if learn:
-                prev = self._store(obs[0], action[0], float(reward), next_obs[0], bool(term),
+                scaled = self.norm.reward(np.array([reward], np.float64), self._scalar_ret,
+                                          np.array([term or trunc]), True)[0]
+                prev = self._store(obs[0], action[0], float(scaled), next_obs[0], bool(term),
                                    bool(trunc), prev)
             rewards.append(float(reward))
             obs = next_obs
@@ -470,6 +516,7 @@ class PPOStudent:
         slot_t = np.zeros(m, np.int64)
         task_buf = np.tile(tasks[:1], (m, 1))
         obs = np.zeros((m, self.obs_dim), np.float32)
+        vec_ret = np.zeros(m)  # reward scaling's running returns
         nxt = 0
         rg = 1.0 if self.return_gamma is None else self.return_gamma
         eg = self.gamma if gamma is None else gamma
@@ -489,8 +536,9 @@ class PPOStudent:
                 seed_list[s] = seeds[nxt] if seeds is not None else self._episode_seed()
                 nxt += 1
             o, _ = venv.reset(seed=seed_list, options={"task": task_buf, "reset_mask": reset_mask})
-            obs[give] = np.asarray(o, np.float32)[give]
+            obs[give] = self.norm.obs(np.asarray(o, np.float32)[give], learn)
             slot_prev[give] = -1
+            vec_ret[give] = 0.0
             slot_t[give] = 0
 
         # envs that must be reset before they can step (all, at first: their state is unknown)
@@ -503,13 +551,13 @@ class PPOStudent:
                 # envs without a task are kept steppable on a copy of a task; their
                 # transitions are ignored (not stored, not scored)
                 o, _ = venv.reset(seed=None, options={"task": task_buf, "reset_mask": idle})
-                obs[idle] = np.asarray(o, np.float32)[idle]
+                obs[idle] = self.norm.obs(np.asarray(o, np.float32)[idle], False)
                 needs_reset[idle] = False
             active = slot_task >= 0
             actions = self._sample(obs, deterministic, rng)
             o2, r, te, tr, info = venv.step(self._to_env(actions))
-            o2 = np.asarray(o2, np.float32)
             ended = np.asarray(te) | np.asarray(tr)
+            o2, r_store = self._normalize_step(o2, r, ended, active, vec_ret, learn)
             needs_reset |= ended
             for s in np.flatnonzero(active):
                 k = slot_task[s]
@@ -519,8 +567,8 @@ class PPOStudent:
                 disc_eval[k] += rr * eg ** slot_t[s]
                 slot_t[s] += 1
                 if learn:
-                    slot_prev[s] = self._store(obs[s], actions[s], rr, o2[s], bool(te[s]), bool(tr[s]),
-                                               slot_prev[s])
+                    slot_prev[s] = self._store(obs[s], actions[s], float(r_store[s]), o2[s], bool(te[s]),
+                                               bool(tr[s]), slot_prev[s])
             done = ended & active
             if "success" in info:
                 succ = np.asarray(info["success"])
@@ -541,6 +589,52 @@ class PPOStudent:
             self.last_episode_length = int(lengths.sum())
         return {"returns": undisc, "returns_teacher": disc if self.return_gamma is not None else undisc,
                 "discounted_returns": disc_eval, "success": success, "lengths": lengths}
+
+    def _normalize_step(self, o2: Any, r: Any, ended: np.ndarray, active: np.ndarray,
+                        ret: np.ndarray, learn: bool) -> tuple[np.ndarray, np.ndarray]:
+        """One vector step's observations and rewards as stored: normalised (statistics
+        updated by the active envs when learning); identity without normalisation."""
+        o2 = np.asarray(o2, np.float32)
+        r = np.asarray(r, np.float64)
+        if not self.norm.active:
+            return o2, r
+        out = np.empty_like(o2)
+        upd = active if learn else np.zeros_like(active)
+        if upd.any():
+            out[upd] = self.norm.obs(o2[upd], True)
+        if (~upd).any():
+            out[~upd] = self.norm.obs(o2[~upd], False)
+        r_store = r.copy()
+        if learn and upd.any():
+            ret_a = ret[upd]
+            r_store[upd] = self.norm.reward(r[upd], ret_a, ended[upd], True)
+            ret[upd] = ret_a
+        return out, r_store
+
+    def run_next_episode(self, next_task: Any) -> tuple[np.ndarray, float, int, bool]:
+        """The stream of ``num_envs`` lockstep envs (``num_envs`` > 1): give every idle env
+        a task from ``next_task()`` (which returns ``(task, learn)``: learn False for an
+        evaluation-only task, played without storing), step them all (a PPO update runs
+        whenever the rollout fills) until an episode ends, and return the next finished
+        episode's ``(task, return, length, learned)``; episodes that end on the same step
+        are returned by the next calls, in env order, before any env takes a new task.
+
+        The return is raw (or discounted with ``return_gamma``). Episodes in flight are kept
+        in :meth:`state_dict` (their tasks, reset seeds and actions) and replayed on load."""
+        if self._stream is None:
+            raise ValueError("run_next_episode needs num_envs > 1")
+        if not callable(next_task):
+            raise TypeError("next_task must be a callable returning (task, learn)")
+
+        def checked() -> tuple[np.ndarray, bool]:
+            task, learn = next_task()
+            return self._check_task(task), bool(learn)
+
+        task, ret, length, learned = self._stream.next_episode(self, checked)
+        if learned:
+            self.n_episodes += 1
+        self.last_episode_length = length
+        return task, ret, length, learned
 
     # ------------------------------------------------------------------ evaluation and values
     def _get_eval_env(self) -> gym.Env:
@@ -570,7 +664,8 @@ class PPOStudent:
             obs, _ = env.reset(seed=seeds[i], options={"task": t})
             k = 0
             while True:
-                a = self._sample(np.asarray(obs, np.float32).reshape(1, -1), self.eval_deterministic, eval_rng)
+                a = self._sample(self.norm.obs(np.asarray(obs, np.float32).reshape(1, -1), False),
+                                 self.eval_deterministic, eval_rng)
                 obs, r, term, trunc, info = env.step(self._to_env(a[0]))
                 out["returns"][i] += float(r)
                 out["discounted_returns"][i] += float(r) * g**k
@@ -602,7 +697,7 @@ class PPOStudent:
             obs[i] = np.asarray(o, np.float32).reshape(-1)
         if len(obs) == 0:
             return np.zeros(0)
-        return self._values(obs)
+        return self._values(self.norm.obs(obs, False))
 
     # ------------------------------------------------------------------ state
     @classmethod
@@ -636,6 +731,8 @@ class PPOStudent:
                         "log_std": self.log_std.detach().to("cpu").clone()},
             "optimizer": _cpu_state(self.optimizer.state_dict()),
             "rollout": {k: torch.as_tensor(v[:n].copy()) for k, v in self._buf.items()},
+            "normalization": self.norm.state(),
+            "stream": None if self._stream is None else self._stream.state(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -647,11 +744,14 @@ class PPOStudent:
             raise ValueError(f"state dict is for student {state.get('student')!r}, not {type(self).__name__!r}")
         if list(state.get("dims", [])) != [self.obs_dim, self.act_dim]:
             raise ValueError(f"state dict has dims {state.get('dims')}, this student {[self.obs_dim, self.act_dim]}")
-        if state.get("hyperparameters") != self.hyperparameters():
+        # states saved before a hyperparameter existed hold its default
+        saved_hp = {**self.default_hyperparameters(), **(state.get("hyperparameters") or {})}
+        if saved_hp != self.hyperparameters():
             raise ValueError(f"state dict hyperparameters {state.get('hyperparameters')} differ from "
                              f"this student's {self.hyperparameters()}")
         backup = (copy.deepcopy(self.pi_net.state_dict()), copy.deepcopy(self.vf_net.state_dict()),
-                  self.log_std.detach().clone(), copy.deepcopy(self.optimizer.state_dict()))
+                  self.log_std.detach().clone(), copy.deepcopy(self.optimizer.state_dict()),
+                  None if self._stream is None else self._stream.state(), self._stream_replay_flag())
         try:
             rng = rng_from_state(state["rng"])
             counters = {k: int(v) for k, v in state["counters"].items()}
@@ -664,16 +764,29 @@ class PPOStudent:
             with torch.no_grad():
                 self.log_std.copy_(state["modules"]["log_std"])
             self.optimizer.load_state_dict(state["optimizer"])
+            norm = RunningNorm(self.obs_dim, normalize_obs=self.normalize_obs,
+                               normalize_reward=self.normalize_reward, clip_obs=self.clip_obs,
+                               clip_reward=self.clip_reward, gamma=self.gamma)
+            if state.get("normalization") is not None:
+                norm.load(state["normalization"])
+            if (state.get("stream") is None) != (self._stream is None):
+                raise ValueError("the state's episode stream does not fit num_envs")
+            if self._stream is not None:
+                self._stream.load(state["stream"])
         except (KeyError, TypeError, RuntimeError, ValueError, AttributeError) as exc:
             self.pi_net.load_state_dict(backup[0])
             self.vf_net.load_state_dict(backup[1])
             with torch.no_grad():
                 self.log_std.copy_(backup[2])
             self.optimizer.load_state_dict(backup[3])
+            if self._stream is not None:
+                self._stream.load(backup[4])
+                self._stream.needs_replay = backup[5]
             raise ValueError(f"PPOStudent state dict does not fit this student: {exc}") from None
         for k, v in rollout.items():
             self._buf[k][:n] = v
         self._n = n
+        self.norm = norm
         self.rng = rng
         self.total_steps = counters["total_steps"]
         self.n_episodes = counters["n_episodes"]
@@ -681,6 +794,9 @@ class PPOStudent:
         self.n_gradient_steps = counters["n_gradient_steps"]
         self.last_episode_length = counters["last_episode_length"]
         self._refresh_numpy_policy()
+
+    def _stream_replay_flag(self) -> bool:
+        return bool(self._stream is not None and self._stream.needs_replay)
 
     def __repr__(self) -> str:
         env_id = getattr(getattr(self.env, "spec", None), "id", type(self.env).__name__)
