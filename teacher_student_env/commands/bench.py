@@ -61,6 +61,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--progress-every", type=float, default=30.0, metavar="SECONDS",
                         help="log the steps, rate and time left of the runs in flight this often "
                              "(default 30; 0: only one line per finished run)")
+    parser.add_argument("--device", default="cpu",
+                        help="the students' torch device: cpu (default) or cuda (a run may resume "
+                             "on another device)")
     parser.add_argument("--dry-run", action="store_true",
                         help="print what would run (done, partial, missing) and exit")
 
@@ -102,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
         evals=args.evals,
         imports=args.imports,
         progress_every=args.progress_every,
+        device=args.device,
     )
     if summary["failed"]:
         for run_id, msg in summary["failed"].items():

@@ -32,7 +32,8 @@ HELP = "train a student with a teacher's curriculum (the CTS loop)"
 #: flag dest -> RunSpec field, for the flags that map one to one
 _DIRECT = {"env": "env", "walker": "walker", "backend": "backend", "teacher": "teacher",
            "student": "student", "seed": "seed", "test_set": "test_set",
-           "threshold": "threshold", "device": "device", "threads": "num_threads"}
+           "threshold": "threshold", "device": "device", "threads": "num_threads",
+           "num_envs": "num_envs"}
 #: fields that depend on the env: dropped from a lower layer when a higher one changes env
 _ENV_BOUND = ("walker", "backend", "task_bounds", "test_set", "student", "student_params")
 
@@ -72,6 +73,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="mastery threshold (default: the env's, 230 for walkers)")
     p.add_argument("--device", default=None, help="student device: cpu (default) or cuda")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default 1)")
+    p.add_argument("--num-envs", type=int, default=None,
+                   help="envs played at once, each on its own task (PPO only; default 1)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--no-buffer", action="store_true", help="checkpoint without the replay buffer")
     p.add_argument("--tensorboard", action="store_true", help="also write TensorBoard events")

@@ -147,6 +147,9 @@ def _walker_vector(cls_path: str, num_envs: int, kwargs: dict[str, Any]) -> Para
     module, name = cls_path.split(":")
     cls = getattr(importlib.import_module(module), name)
     n = check_int("num_envs", num_envs, 1)
+    steps = kwargs.pop("max_episode_steps", None)  # gymnasium.make_vec passes the id's limit
+    if steps is not None and steps != 2000:
+        raise ValueError(f"max_episode_steps: the walker envs truncate at 2000 steps; got {steps}")
     return ParametricVectorEnv([lambda: cls(**kwargs) for _ in range(n)])
 
 

@@ -8,6 +8,7 @@ re-reads every result file itself (the executors' word is not taken for it).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -178,6 +179,7 @@ def run_experiment(
     imports: Sequence[str] = (),
     log: Callable[[str], None] | None = None,
     progress_every: float = 30.0,
+    device: str = "cpu",
 ) -> BenchSummary:
     """Run every missing run of ``experiment`` at ``scale`` into ``out``.
 
@@ -194,6 +196,15 @@ def run_experiment(
     exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
     out = Path(out)
     specs = exp.expand(scale, teachers=teachers, seeds=seeds, configs=configs, evals=evals)
+    if not isinstance(device, str) or not device:
+        raise TypeError(f"device must be a string such as 'cpu' or 'cuda'; got {device!r}")
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ValueError(f"device {device!r}: torch finds no CUDA device on this machine")
+    if device != "cpu":  # the students' device (not part of the runs' fingerprints)
+        specs = [dataclasses.replace(s, device=device) for s in specs]
     from .runner import import_user_modules
 
     import_user_modules(imports)

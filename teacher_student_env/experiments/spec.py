@@ -127,6 +127,9 @@ class BenchRun:
     seed: int
     metric: str
     snapshot_episodes: tuple[int, ...] = ()
+    #: where the student computes (``tse bench --device``); not part of the fingerprint:
+    #: a run may resume on another device
+    device: str = "cpu"
 
     @property
     def condition_id(self) -> str:
@@ -152,6 +155,7 @@ class BenchRun:
             "seed": int(self.seed),
             "metric": self.metric,
             "snapshot_episodes": list(self.snapshot_episodes),
+            **({"device": self.device} if self.device != "cpu" else {}),
         }
 
     @classmethod
@@ -170,6 +174,7 @@ class BenchRun:
                 seed=int(data["seed"]),
                 metric=data.get("metric", "percent_mastered"),
                 snapshot_episodes=tuple(int(e) for e in data.get("snapshot_episodes", ())),
+                device=str(data.get("device", "cpu")),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"run spec is missing or has a bad field: {exc}") from None
@@ -177,7 +182,8 @@ class BenchRun:
     def fingerprint(self) -> str:
         """SHA-256 of the canonical JSON of :meth:`to_dict`: a result belongs to this run only
         when it carries the same fingerprint."""
-        return hashlib.sha256(canonical_json(self.to_dict()).encode()).hexdigest()
+        data = {k: v for k, v in self.to_dict().items() if k != "device"}
+        return hashlib.sha256(canonical_json(data).encode()).hexdigest()
 
     def __hash__(self) -> int:  # dict fields make the default hash fail
         return hash(self.fingerprint())

@@ -90,6 +90,8 @@ def train_spec(spec: BenchRun):
         test_set=test_set,
         threshold=cfg.get("mastery_threshold"),
         num_threads=1,
+        device=spec.device,
+        num_envs=int(student.get("num_envs", 1)),
     )
 
 

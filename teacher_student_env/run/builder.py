@@ -276,10 +276,10 @@ def _make_ppo(spec: RunSpec, seed: int, params: dict[str, Any], factory: Callabl
     vec = (gymnasium.make_vec(spec.env_id, num_envs=n_vec, vectorization_mode="vector_entry_point",
                               **_env_kwargs(spec)) if n_vec else None)
     _check_student_params(PPOStudent, params, "PPO",
-                          ("seed", "env", "device", "num_threads", "vector_env"))
+                          ("seed", "env", "device", "num_threads", "vector_env", "num_envs"))
     try:
         return PPOStudent(factory, vector_env=vec, seed=seed, device=spec.device,
-                          num_threads=spec.num_threads, **params)
+                          num_threads=spec.num_threads, num_envs=spec.num_envs, **params)
     except TypeError as exc:
         raise ValueError(f"student_params for PPO: {exc}") from None
 

@@ -213,6 +213,9 @@ class RunSpec:
     threshold: mastery threshold, raw return strictly above it (None: the env's, 230 for the
         walkers).
     device, num_threads: where the student computes (``"cpu"``/``"cuda"``, torch threads).
+    num_envs: envs the student plays at once in this process (>= 1, default 1), each on its
+        own task from the one teacher; > 1 for student ``"ppo"`` only (PPOStudent's
+        ``num_envs`` stream; what the walkers need to run at the speed of their physics).
     """
 
     env: str | None = "stump-tracks"
@@ -232,6 +235,7 @@ class RunSpec:
     threshold: float | None = None
     device: str = "cpu"
     num_threads: int = 1
+    num_envs: int = 1
 
     def __post_init__(self) -> None:
         put = object.__setattr__
@@ -277,6 +281,10 @@ class RunSpec:
         if not isinstance(self.device, str) or not self.device:
             raise TypeError(f"device must be a string such as 'cpu' or 'cuda'; got {self.device!r}")
         put(self, "num_threads", check_int("num_threads", self.num_threads, 1))
+        put(self, "num_envs", check_int("num_envs", self.num_envs, 1))
+        if self.num_envs > 1 and self.student != "ppo":
+            raise ValueError(f"num_envs > 1 needs student 'ppo' (it plays several envs at once); "
+                             f"student is {self.student!r} (num_envs={self.num_envs})")
 
     # ------------------------------------------------------------------ derived
     @property

@@ -1,0 +1,207 @@
+"""PPOStudent on vectorised envs (issue 25): the lockstep vector of scalar envs, running
+normalisation, the num_envs stream (each env its own teacher task, exact resume), the
+builder's ``num_envs``, and the CUDA path where CUDA exists."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("Box2D")
+
+import teacher_student_env  # noqa: F401,E402  (registers the ids)
+from teacher_student_env.envs.parametric_vector import ParametricVectorEnv, stump_tracks_vector  # noqa: E402
+from teacher_student_env.envs.walkers.stump_tracks import StumpTracksEnv  # noqa: E402
+from teacher_student_env.students import PPOStudent  # noqa: E402
+
+STUMP = "teacher_student_env/StumpTracks-v0"
+HEX = "teacher_student_env/HexagonTracks-v0"
+TINY = {"n_steps": 128, "batch_size": 64, "n_epochs": 2, "hidden_sizes": (16, 16), "gamma": 0.99}
+NORM = {"normalize_obs": True, "normalize_reward": True}
+
+
+def _roundtrip(state):
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    buf.seek(0)
+    return torch.load(buf, weights_only=True)
+
+
+def _tasks(seed, low, high):
+    rng = np.random.default_rng(seed)
+
+    def next_task():
+        return rng.uniform(low, high), True
+
+    return rng, next_task
+
+
+def test_the_vector_env_plays_what_each_scalar_env_plays():
+    venv = stump_tracks_vector(2)
+    tasks = np.array([[0.5, 5.0], [2.5, 1.0]])
+    obs, info = venv.reset(seed=[7, 8], options={"task": tasks})
+    np.testing.assert_array_equal(info["task"], tasks)
+    scalars = [StumpTracksEnv() for _ in range(2)]
+    ref = [e.reset(seed=s, options={"task": t})[0] for e, s, t in zip(scalars, (7, 8), tasks)]
+    np.testing.assert_array_equal(obs, np.stack(ref))
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        a = rng.uniform(-1, 1, (2, 4)).astype(np.float32)
+        o, r, te, tr, infos = venv.step(a)
+        for i, e in enumerate(scalars):
+            o1, r1, te1, tr1, i1 = e.step(a[i])
+            np.testing.assert_array_equal(o[i], o1)
+            assert r[i] == r1 and te[i] == te1 and tr[i] == tr1 and infos["mastered"][i] == i1["mastered"]
+        if (te | tr).any():
+            break
+    with pytest.raises(ValueError, match="reset_mask"):
+        venv.reset(options={"reset_mask": np.ones(3, bool)})
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        stump_tracks_vector(1, max_episode_steps=10)
+    with pytest.raises(TypeError, match="env_fns"):
+        ParametricVectorEnv([])
+
+
+def test_normalisation_statistics_follow_learning_and_freeze_for_evaluation():
+    s = PPOStudent(STUMP, seed=0, **TINY, **NORM)
+    seen = []
+    real_obs = s.norm.obs
+
+    def spy(raw, update):
+        if update:
+            seen.append(np.asarray(raw, np.float64).copy())
+        return real_obs(raw, update)
+
+    s.norm.obs = spy
+    s.run_episode(np.array([0.5, 5.0]))
+    allobs = np.concatenate(seen)
+    # SB3's RunningMeanStd: count starts at 1e-4 with mean 0, var 1
+    np.testing.assert_allclose(s.norm.obs_rms.mean, allobs.mean(0) * len(allobs) / (len(allobs) + 1e-4),
+                               rtol=1e-6, atol=1e-9)
+    assert s.norm.obs_rms.count == pytest.approx(len(allobs) + 1e-4)
+    assert s.norm.ret_rms.count == pytest.approx(len(allobs) - 1 + 1e-4)  # one per step
+    before = s.norm.state()
+    s.evaluate(np.array([[1.0, 3.0]]))
+    s.value(np.array([[1.0, 3.0]]))
+    assert s.norm.state() == before
+    # the stored observations are normalised and clipped
+    assert np.abs(s._buf["obs"][: s._n]).max() <= s.clip_obs
+    with pytest.raises(TypeError, match="normalize_obs"):
+        PPOStudent(STUMP, normalize_obs=1)
+    with pytest.raises(ValueError, match="clip_reward"):
+        PPOStudent(STUMP, clip_reward=0.0)
+
+
+@pytest.mark.parametrize("env_id,walker,backend", [
+    (STUMP, "default", "box2d"), (STUMP, "short", "pymunk"), (HEX, "quadruped", "box2d"),
+    (HEX, "default", "pymunk"), (STUMP, "quadruped", "pymunk"), (HEX, "short", "box2d")])
+def test_the_stream_plays_every_walker_on_both_backends(env_id, walker, backend):
+    pytest.importorskip("pymunk")
+    import gymnasium as gym
+
+    s = PPOStudent(lambda: gym.make(env_id, walker=walker, backend=backend), seed=1, num_envs=2,
+                   **TINY, **NORM)
+    space = s.task_space
+    _, nxt = _tasks(0, space.low, space.high)
+    out = [s.run_next_episode(nxt) for _ in range(3)]
+    for task, ret, length, learned in out:
+        assert space.contains(task.astype(space.dtype)) and np.isfinite(ret) and length >= 1 and learned
+    assert s.total_steps >= sum(o[2] for o in out) and s.n_episodes == 3
+
+
+def test_the_stream_hands_back_each_task_with_its_own_return_and_resumes_exactly():
+    s = PPOStudent(STUMP, seed=0, num_envs=3, **TINY, **NORM)
+    issued = []
+    rng = np.random.default_rng(1)
+
+    def nxt():
+        t = rng.uniform([0, 0], [3, 6])
+        issued.append(t)
+        return t, True
+
+    first = [s.run_next_episode(nxt) for _ in range(4)]
+    # every finished episode is one the teacher issued, handed back once
+    keys = [tuple(t) for t in issued]
+    assert all(tuple(o[0]) in keys for o in first)
+    assert len({tuple(o[0]) for o in first}) == 4 and len(issued) == 3 + 3
+    assert s.n_updates >= 1  # rollouts were trained on with episodes in flight
+    state = _roundtrip(s.state_dict())
+    saved_rng = rng.bit_generator.state
+    b = PPOStudent(STUMP, seed=5, num_envs=3, **TINY, **NORM)
+    b.load_state_dict(state)
+    rb = np.random.default_rng()
+    rb.bit_generator.state = saved_rng
+    ra = [s.run_next_episode(nxt)[1:] for _ in range(4)]
+    rbb = [b.run_next_episode(lambda: (rb.uniform([0, 0], [3, 6]), True))[1:] for _ in range(4)]
+    assert ra == rbb
+    for pa, pb in zip(s._parameters(), b._parameters()):
+        assert torch.equal(pa, pb)
+    assert s.norm.state() == b.norm.state()
+    # a tampered saved episode cannot be replayed: refused, never continued silently
+    bad = _roundtrip(s.state_dict())
+    k = int(np.flatnonzero(bad["stream"]["active"])[0])
+    bad["stream"]["raw_obs"][k][0] += 1.0
+    c = PPOStudent(STUMP, seed=5, num_envs=3, **TINY, **NORM)
+    c.load_state_dict(bad)
+    with pytest.raises(ValueError, match="cannot resume exactly"):
+        c.run_next_episode(lambda: (np.array([0.0, 6.0]), True))
+
+
+def test_a_state_without_the_new_fields_still_loads():
+    s = PPOStudent(STUMP, seed=0, **TINY)
+    st = s.state_dict()
+    for k in ("normalize_obs", "normalize_reward", "clip_obs", "clip_reward", "num_envs"):
+        del st["hyperparameters"][k]
+    del st["normalization"], st["stream"]
+    PPOStudent(STUMP, seed=1, **TINY).load_state_dict(st)
+
+
+def test_the_driver_streams_with_num_envs_and_resumes_exactly(tmp_path):
+    from teacher_student_env.run import RunSpec, train
+
+    sp = {"env": "point-mass-gate", "student": "ppo", "teacher": "alp-gmm", "num_envs": 3,
+          "total_steps": 900, "eval_every": 300, "test_set": "target:2",
+          "student_params": {**TINY, "return_gamma": 0.95, "vector_envs": 2, **NORM}}
+    train(RunSpec(**sp), tmp_path / "a", progress=False)
+    train(RunSpec(**{**sp, "total_steps": 300}), tmp_path / "b", progress=False)
+    train(RunSpec(**sp), tmp_path / "b", progress=False, resume=True)
+
+    def lines(p):
+        return [json.loads(x) for x in (p / "episodes.jsonl").read_text().splitlines()]
+
+    a, b = lines(tmp_path / "a"), lines(tmp_path / "b")
+    assert len(a) >= 9
+    assert [(x["task"], x["return"], x["length"]) for x in a] == [(x["task"], x["return"], x["length"]) for x in b]
+
+
+def test_the_spec_validates_num_envs():
+    from teacher_student_env.run import RunSpec
+
+    with pytest.raises(ValueError, match="num_envs"):
+        RunSpec(env="stump-tracks", student="ppo", total_steps=10, num_envs=0)
+    with pytest.raises(ValueError, match="num_envs"):
+        RunSpec(env="stump-tracks", student="sac", total_steps=10, num_envs=4)
+    with pytest.raises(ValueError, match="num_envs"):
+        PPOStudent(StumpTracksEnv(), num_envs=2)
+    with pytest.raises(ValueError, match="num_envs"):
+        PPOStudent(STUMP).run_next_episode(lambda: (np.zeros(2), True))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device here")
+def test_both_students_run_on_cuda():
+    from teacher_student_env.students import SACStudent
+
+    p = PPOStudent(STUMP, seed=0, num_envs=2, device="cuda", **TINY, **NORM)
+    assert next(p.pi_net.parameters()).is_cuda
+    _, nxt = _tasks(0, [0, 0], [3, 6])
+    while p.n_updates < 1:
+        p.run_next_episode(nxt)
+    assert np.isfinite(p.evaluate(np.array([[0.5, 5.0]]))).all()
+    s = SACStudent(STUMP, seed=0, device="cuda", random_steps=50, update_after=50, batch_size=32,
+                   hidden_sizes=(32, 32), update_every=10)
+    s.run_episode(np.array([0.5, 5.0]))
+    assert np.isfinite(s.evaluate(np.array([[0.5, 5.0]]))).all()
