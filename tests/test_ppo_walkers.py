@@ -13,10 +13,10 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("Box2D")
 
-import teacher_student_env  # noqa: F401,E402  (registers the ids)
-from teacher_student_env.envs.parametric_vector import ParametricVectorEnv, stump_tracks_vector  # noqa: E402
-from teacher_student_env.envs.walkers.stump_tracks import StumpTracksEnv  # noqa: E402
-from teacher_student_env.students import PPOStudent  # noqa: E402
+import teacher_student_env  # noqa: F401  (registers the ids)
+from teacher_student_env.envs.parametric_vector import ParametricVectorEnv, stump_tracks_vector
+from teacher_student_env.envs.walkers.stump_tracks import StumpTracksEnv
+from teacher_student_env.students import PPOStudent
 
 STUMP = "teacher_student_env/StumpTracks-v0"
 HEX = "teacher_student_env/HexagonTracks-v0"
