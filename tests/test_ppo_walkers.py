@@ -205,3 +205,47 @@ def test_both_students_run_on_cuda():
                    hidden_sizes=(32, 32), update_every=10)
     s.run_episode(np.array([0.5, 5.0]))
     assert np.isfinite(s.evaluate(np.array([[0.5, 5.0]]))).all()
+
+
+@pytest.mark.parametrize("hidden,activation", [((32, 32), "tanh"), ((16,), "relu"), ((8, 12, 10), "tanh")])
+def test_the_fused_update_computes_the_autograd_gradients(hidden, activation):
+    """The hand-written fused step (the default) against the autograd loss it replaces, on a
+    minibatch where the ratio clip binds for some samples."""
+    s = PPOStudent(STUMP, seed=0, hidden_sizes=hidden, activation=activation, ent_coef=0.01,
+                   clip_range=0.05)
+    g = torch.Generator().manual_seed(0)
+    obs, act = torch.randn(64, 24, generator=g), torch.randn(64, 4, generator=g)
+    adv, ret = torch.randn(64, generator=g), torch.randn(64, generator=g)
+    with torch.no_grad():
+        old = s._log_prob(obs, act) + 0.1 * torch.randn(64, generator=g)
+    pg, vloss, ent, ratio = s._fused.step(obs, act, adv, old, ret)
+    fused = [p.grad.clone() for p in s._parameters()]
+    assert ((ratio - 1).abs() > 0.05).any() and ((ratio - 1).abs() < 0.05).any()
+    for p in s._parameters():
+        p.grad = None
+    ratio_a = torch.exp(s._log_prob(obs, act) - old)
+    pg_a = -torch.min(adv * ratio_a, adv * ratio_a.clamp(0.95, 1.05)).mean()
+    v = s.vf_net(obs).reshape(-1)
+    vloss_a = torch.nn.functional.mse_loss(ret, v)
+    ent_a = (0.5 + 0.5 * np.log(2 * np.pi) + s.log_std).sum()
+    (pg_a - 0.01 * ent_a + 0.5 * vloss_a).backward()
+    for f, p in zip(fused, s._parameters()):
+        torch.testing.assert_close(f, p.grad, rtol=1e-5, atol=1e-7)
+    torch.testing.assert_close(pg, pg_a.detach())
+    torch.testing.assert_close(vloss, vloss_a.detach())
+
+
+def test_fused_and_autograd_updates_train_alike():
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
+
+    kw = {"n_steps": 256, "batch_size": 64, "n_epochs": 3, "hidden_sizes": (32, 32)}
+    a = PPOStudent(PointMassGateEnv, seed=0, **kw)
+    b = PPOStudent(PointMassGateEnv, seed=0, fused_update=False, **kw)
+    assert a.fused_update and "fused_update" not in a.hyperparameters()
+    task = np.array([0.0, 8.0])
+    while a.n_updates < 2:
+        a.run_episode(task)
+        b.run_episode(task)
+    for pa, pb in zip(a._parameters(), b._parameters()):
+        torch.testing.assert_close(pa, pb, rtol=1e-5, atol=1e-6)
+    b.load_state_dict(a.state_dict())  # the states are interchangeable

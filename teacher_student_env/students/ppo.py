@@ -47,6 +47,7 @@ from ..checks import check_float, check_int, check_seed
 from ..envs.parametric import get_task_space, is_parametric
 from ..serialization import rng_from_state, rng_state
 from ..spaces import check_tasks
+from ._ppo_fused import FusedPPOStep
 from ._ppo_stream import EpisodeStream, RunningNorm
 from .torchrl_student import (
     _cpu_state,
@@ -148,6 +149,10 @@ class PPOStudent:
         handed to the teacher stay raw. Default False (the point-mass reference has none).
     clip_obs, clip_reward:
         The clips of the normalisation (> 0; SB3: 10 and 10).
+    fused_update:
+        Compute each minibatch's gradients with the hand-written fused step (True, default;
+        :mod:`teacher_student_env.students._ppo_fused`: the same gradients as autograd to
+        float32 rounding, several times faster on small networks) or with autograd (False).
     num_envs:
         Envs of :meth:`run_next_episode`'s stream (>= 1, default 1: none): that many envs
         made from ``env`` (an id or a callable) play in lockstep in this process, each on its
@@ -188,6 +193,7 @@ class PPOStudent:
         clip_obs: float = 10.0,
         clip_reward: float = 10.0,
         num_envs: int = 1,
+        fused_update: bool = True,
         device: Any = "cpu",
         num_threads: int | None = 1,
         **unknown: Any,
@@ -239,6 +245,9 @@ class PPOStudent:
             if v <= 0:
                 raise ValueError(f"{name} must be > 0; got {v}")
         self.num_envs = check_int("num_envs", num_envs, 1)
+        if not isinstance(fused_update, (bool, np.bool_)):
+            raise TypeError(f"fused_update must be a bool; got {fused_update!r}")
+        self.fused_update = bool(fused_update)
         if self.num_envs > 1 and (isinstance(env, gym.Env) or not (isinstance(env, str) or callable(env))):
             raise ValueError("num_envs > 1 needs env as a gymnasium id or a zero-argument callable "
                              "(the student makes num_envs envs from it)")
@@ -320,6 +329,7 @@ class PPOStudent:
 
             self._stream = EpisodeStream(ParametricVectorEnv([lambda: make_env(env)] * self.num_envs),
                                          self.obs_dim, self.act_dim)
+        self._fused = FusedPPOStep(self) if self.fused_update else None
         self._refresh_numpy_policy()
 
     # ------------------------------------------------------------------ networks
@@ -404,18 +414,23 @@ class PPOStudent:
             perm = torch.as_tensor(self.rng.permutation(n), device=self.device)
             for start in range(0, n, self.batch_size):
                 idx = perm[start:start + self.batch_size]
-                logp = self._log_prob(obs_t[idx], act_t[idx])
-                v = self.vf_net(obs_t[idx]).reshape(-1)
+                if self._fused is None:
+                    logp = self._log_prob(obs_t[idx], act_t[idx])
+                    v = self.vf_net(obs_t[idx]).reshape(-1)
                 a = adv_t[idx]
                 if self.normalize_advantage and len(idx) > 1:
                     a = (a - a.mean()) / (a.std() + 1e-8)
-                ratio = torch.exp(logp - old_logp[idx])
-                pg = -torch.min(a * ratio, a * ratio.clamp(lo, hi)).mean()
-                vloss = torch.nn.functional.mse_loss(ret_t[idx], v)
-                entropy = (0.5 + 0.5 * _LOG_2PI + self.log_std).sum()
-                loss = pg - self.ent_coef * entropy + self.vf_coef * vloss
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
+                if self._fused is not None:  # the same gradients, by hand (see _ppo_fused)
+                    pg, vloss, entropy, ratio = self._fused.step(obs_t[idx], act_t[idx], a, old_logp[idx],
+                                                                 ret_t[idx])
+                else:
+                    ratio = torch.exp(logp - old_logp[idx])
+                    pg = -torch.min(a * ratio, a * ratio.clamp(lo, hi)).mean()
+                    vloss = torch.nn.functional.mse_loss(ret_t[idx], v)
+                    entropy = (0.5 + 0.5 * _LOG_2PI + self.log_std).sum()
+                    loss = pg - self.ent_coef * entropy + self.vf_coef * vloss
+                    self.optimizer.zero_grad(set_to_none=True)
+                    loss.backward()
                 torch.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
                 self.optimizer.step()
                 self.n_gradient_steps += 1
@@ -707,7 +722,7 @@ class PPOStudent:
         return {n: (list(p.default) if isinstance(p.default, tuple) else p.default)
                 for n, p in sig.parameters.items()
                 if p.kind == p.KEYWORD_ONLY and n not in ("seed", "device", "num_threads", "eval_env",
-                                                          "vector_env")}
+                                                          "vector_env", "fused_update")}
 
     def hyperparameters(self) -> dict[str, Any]:
         return {n: (list(getattr(self, n)) if n == "hidden_sizes" else getattr(self, n))
