@@ -219,6 +219,7 @@ def test_the_fused_update_computes_the_autograd_gradients(hidden, activation):
     with torch.no_grad():
         old = s._log_prob(obs, act) + 0.1 * torch.randn(64, generator=g)
     pg, vloss, ent, ratio = s._fused.step(obs, act, adv, old, ret)
+    torch.testing.assert_close(ent, (0.5 + 0.5 * np.log(2 * np.pi) + s.log_std).sum().detach().float())
     fused = [p.grad.clone() for p in s._parameters()]
     assert ((ratio - 1).abs() > 0.05).any() and ((ratio - 1).abs() < 0.05).any()
     for p in s._parameters():
