@@ -250,3 +250,33 @@ def test_fused_and_autograd_updates_train_alike():
     for pa, pb in zip(a._parameters(), b._parameters()):
         torch.testing.assert_close(pa, pb, rtol=1e-5, atol=1e-6)
     b.load_state_dict(a.state_dict())  # the states are interchangeable
+
+
+def test_bench_and_train_pass_device_and_num_envs_through(tmp_path):
+    import argparse
+    import dataclasses
+
+    from teacher_student_env.commands import bench as bench_cmd
+    from teacher_student_env.commands import train as train_cmd
+    from teacher_student_env.experiments import load_experiment, run_experiment
+    from teacher_student_env.experiments.spec import BenchRun
+    from teacher_student_env.experiments.student_runs import train_spec
+
+    p = argparse.ArgumentParser()
+    train_cmd.add_arguments(p)
+    args = p.parse_args(["--out", str(tmp_path / "r"), "--student", "ppo", "--num-envs", "8",
+                         "--device", "cuda", "--steps", "1000"])
+    spec = train_cmd.spec_from_args(args)
+    assert spec.num_envs == 8 and spec.device == "cuda"
+    p = argparse.ArgumentParser()
+    bench_cmd.add_arguments(p)
+    assert p.parse_args(["x", "--device", "cuda"]).device == "cuda"
+    run = load_experiment("stump_tracks_walkers").expand(0.001)[0]
+    on_gpu = dataclasses.replace(run, device="cuda")
+    assert on_gpu.fingerprint() == run.fingerprint()  # a run may resume on another device
+    assert BenchRun.from_dict(on_gpu.to_dict()).device == "cuda" and "device" not in run.to_dict()
+    assert train_spec(on_gpu).device == "cuda" and train_spec(run).device == "cpu"
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="CUDA"):
+            run_experiment("stump_tracks_walkers", tmp_path / "b", scale=0.001, device="cuda")
+        assert not (tmp_path / "b").exists()
