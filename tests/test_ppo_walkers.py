@@ -280,3 +280,14 @@ def test_bench_and_train_pass_device_and_num_envs_through(tmp_path):
         with pytest.raises(ValueError, match="CUDA"):
             run_experiment("stump_tracks_walkers", tmp_path / "b", scale=0.001, device="cuda")
         assert not (tmp_path / "b").exists()
+
+
+def test_values_with_reward_scaling_are_in_the_env_reward_units():
+    s = PPOStudent(STUMP, seed=0, **TINY, **NORM)
+    s.run_episode(np.array([0.5, 5.0]))
+    tasks = np.array([[0.5, 5.0], [2.0, 1.0]])
+    scale = float(np.sqrt(s.norm.ret_rms.var + 1e-8))
+    assert scale != pytest.approx(1.0)
+    raw_obs = np.stack([s._get_eval_env().reset(seed=s.eval_seed + i, options={"task": t})[0]
+                        for i, t in enumerate(tasks)])
+    np.testing.assert_allclose(s.value(tasks), s._values(s.norm.obs(raw_obs, False)) * scale, rtol=1e-6)

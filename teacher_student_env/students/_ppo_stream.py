@@ -93,6 +93,10 @@ class RunningNorm:
         ret[np.asarray(done, bool)] = 0.0
         return out
 
+    def reward_scale(self) -> float:
+        """What the scaled rewards are multiplied by to give raw ones (1 without scaling)."""
+        return float(np.sqrt(self.ret_rms.var + self.EPS)) if self.normalize_reward else 1.0
+
     def state(self) -> dict[str, Any]:
         return {"obs_rms": self.obs_rms.state(), "ret_rms": self.ret_rms.state()}
 

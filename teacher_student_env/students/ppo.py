@@ -701,7 +701,12 @@ class PPOStudent:
 
     def value(self, tasks: Any) -> np.ndarray:
         """The critic's value (discounted with ``gamma``) at each task's initial observation
-        (the evaluation env reset with the task and ``seed=eval_seed + i``), float64 ``(n,)``."""
+        (the evaluation env reset with the task and ``seed=eval_seed + i``), float64 ``(n,)``.
+
+        With ``normalize_reward`` the critic learns scaled rewards; its value is returned in
+        the env's reward units, multiplied back by the current scale (the running standard
+        deviation of the discounted return), so that a teacher never compares scaled values
+        with raw returns."""
         if self.task_space is None:
             raise ValueError("value estimates need a parametric env (tasks)")
         task_arr = check_tasks(tasks, self.task_space, "tasks")
@@ -712,7 +717,8 @@ class PPOStudent:
             obs[i] = np.asarray(o, np.float32).reshape(-1)
         if len(obs) == 0:
             return np.zeros(0)
-        return self._values(self.norm.obs(obs, False))
+        v = self._values(self.norm.obs(obs, False))
+        return v * self.norm.reward_scale() if self.normalize_reward else v
 
     # ------------------------------------------------------------------ state
     @classmethod
