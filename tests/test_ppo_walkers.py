@@ -291,3 +291,26 @@ def test_values_with_reward_scaling_are_in_the_env_reward_units():
     raw_obs = np.stack([s._get_eval_env().reset(seed=s.eval_seed + i, options={"task": t})[0]
                         for i, t in enumerate(tasks)])
     np.testing.assert_allclose(s.value(tasks), s._values(s.norm.obs(raw_obs, False)) * scale, rtol=1e-6)
+
+
+def test_evaluation_only_tasks_in_the_stream_are_played_without_learning():
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
+
+    s = PPOStudent(PointMassGateEnv, seed=0, num_envs=3, **TINY, **NORM)
+    rng = np.random.default_rng(0)
+    issued = {}
+
+    def nxt():
+        t = rng.uniform([-4, 0.5], [4, 8])
+        issued[tuple(t)] = len(issued) % 2 == 0  # every other task evaluation-only
+        return t, issued[tuple(t)]
+
+    before = s.norm.state()
+    out = [s.run_next_episode(nxt) for _ in range(6)]
+    assert all(learned == issued[tuple(task)] for task, _, _, learned in out)
+    assert s.n_episodes == sum(o[3] for o in out)
+    stream = s._stream
+    in_flight_learning = sum(len(stream.rewards[k]) for k in range(3) if stream.active[k] and stream.learn[k])
+    learned_steps = sum(o[2] for o in out if o[3])
+    assert s.total_steps == learned_steps + in_flight_learning  # nothing stored from the others
+    assert s.norm.state() != before
