@@ -31,6 +31,13 @@ single-env ``DummyVecEnv``) or :meth:`PPOStudent.run_episodes` (many tasks at on
 an episode, exactly as in stable-baselines3. The return handed back (to the teacher) is
 undiscounted, or discounted with ``return_gamma`` when given (currot's wrappers give their
 teachers the discounted return, gamma 0.95).
+
+For the walkers (issue 25): :meth:`PPOStudent.run_next_episode` plays ``num_envs`` envs in
+lockstep, each on its own task from the one teacher, and hands back finished episodes one at
+a time (the driver's loop with ``num_envs`` > 1); ``normalize_obs`` / ``normalize_reward`` are
+SB3's ``VecNormalize``; ``fused_update`` computes the minibatch gradients by hand with the two
+networks fused per layer (the same gradients as autograd). Helpers live in ``_ppo_stream`` and
+``_ppo_fused``; ``docs/students.md`` ("PPO on the walkers") describes them.
 """
 
 from __future__ import annotations
