@@ -87,6 +87,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "'reference' (the record shipped for this experiment) or a record's "
                              "path; refused before any run when its conditions (scale, seeds, "
                              "configs) differ from this run's")
+    parser.add_argument("--device", default="cpu",
+                        help="the students' torch device: cpu (default) or cuda (a run may resume "
+                             "on another device)")
     parser.add_argument("--dry-run", action="store_true",
                         help="print what would run (done, partial, missing) and exit")
 
@@ -176,6 +179,7 @@ def run(args: argparse.Namespace) -> int:
         evals=args.evals,
         imports=args.imports,
         progress_every=args.progress_every,
+        device=args.device,
     )
     if summary["failed"]:
         for run_id, msg in summary["failed"].items():

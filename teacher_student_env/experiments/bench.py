@@ -8,6 +8,7 @@ re-reads every result file itself (the executors' word is not taken for it).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -179,6 +180,7 @@ def run_experiment(
     imports: Sequence[str] = (),
     log: Callable[[str], None] | None = None,
     progress_every: float = 30.0,
+    device: str = "cpu",
 ) -> BenchSummary:
     """Run every missing run of ``experiment`` at ``scale`` into ``out``.
 
@@ -200,6 +202,15 @@ def run_experiment(
         check_choice("executor", executor, EXECUTORS)
         check_workers(workers)
     check_float("progress_every", progress_every, 0.0)
+    if not isinstance(device, str) or not device:
+        raise TypeError(f"device must be a string such as 'cpu' or 'cuda'; got {device!r}")
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ValueError(f"device {device!r}: torch finds no CUDA device on this machine")
+    if device != "cpu":  # the students' device (not part of the runs' fingerprints)
+        specs = [dataclasses.replace(s, device=device) for s in specs]
     from .runner import import_user_modules
 
     import_user_modules(imports)
