@@ -14,7 +14,7 @@ per testbed:
   linked by relative path.
 
 Statistical power at a reference record's budget: with 5 seeds a Welch test detects a
-difference of about 1.9 standard deviations with 80% power at p < 0.05; the IQM over seeds x
+difference of about 2.0 standard deviations (3.1 with 3 seeds) with 80% power at p < 0.05; the IQM over seeds x
 configs pools every config, so its interval narrows with the number of configs too.
 """
 
