@@ -12,9 +12,11 @@ name            class                                   paper
 ``spdl``        :class:`baselines.SPDL`                 Klink et al. (self-paced)
 ``target``      :class:`baselines.TargetTeacher`        the target distribution ("Default")
 ``currot``      :class:`baselines.CURROT`               Klink et al. 2022 (optimal transport)
-``robust-plr``  :class:`baselines.RobustPLR`            Jiang et al. 2021 (level replay)
+``robust-plr``  :class:`baselines.RobustPLR`            Jiang et al. 2021 (robust level replay)
+``plr``         spec over :class:`baselines.RobustPLR`  Jiang et al. 2021 (level replay)
 ``accel``       :class:`baselines.ACCEL`                Parker-Holder et al. 2022
 ``sfl``         :class:`baselines.SFL`                  Rutherford et al. 2024
+``cell-lp``     :class:`baselines.CellLP`               a reference LP bandit over cells
 ==============  ======================================  =========================
 
 TeachMyAgent's neural teachers (torch; ``baselines.GoalGAN``, ``baselines.SetterSolver``,
@@ -39,6 +41,7 @@ __all__ = [
     "RIAC",
     "SFL",
     "SPDL",
+    "CellLP",
     "CovarGMM",
     "OracleTeacher",
     "RandomTeacher",
@@ -58,6 +61,7 @@ _LAZY = {
     "RIAC": "baselines.riac",
     "CovarGMM": "baselines.covar_gmm",
     "ALPGMM": "baselines.alp_gmm",
+    "CellLP": "baselines.cell_lp",
     "ADR": "baselines.adr",
     "SPDL": "baselines.spdl",
     "TargetTeacher": "baselines.target_teacher",

@@ -61,9 +61,10 @@ class RayExecutor:
         address: str | None = None,
         init_kwargs: dict | None = None,
     ) -> None:
-        if workers is not None and (not isinstance(workers, int) or workers < 1):
-            raise ValueError(f"workers must be an int >= 1 or None; got {workers!r}")
-        self.workers = workers
+        from ..checks import check_int
+
+        # None (Ray's CPUs) or an int >= 1: TypeError for True or 2.0, ValueError for 0 or -3
+        self.workers = None if workers is None else check_int("workers", workers, 1)
         self.address = address
         #: extra keyword arguments of ``ray.init`` (e.g. ``_temp_dir``)
         self.init_kwargs = dict(init_kwargs or {})

@@ -20,8 +20,11 @@ The walkers declare the original implementation's return scaling ``reward_bounds
 paper's threshold 230 and its expert direction (Stump Tracks: ``(+1, -1)``, from low stumps
 far apart towards high stumps close together).
 
-A teacher with ``set_value_fn`` (SPDL, Robust PLR, ACCEL) gets the student's value estimate
-(:func:`teacher_student_env.student.value_function`) when the student has one.
+A teacher with ``set_value_fn`` (SPDL, Robust PLR, ACCEL, PLR) gets the student's value estimate
+(:func:`teacher_student_env.student.value_function`) when the student has one, the PLR family
+also its per-step values (``last_episode_values``), and every teacher with ``declare_units``
+the units of the student's returns and values; numbers of different units are never
+compared (:mod:`teacher_student_env.units`).
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ import numpy as np
 from ..evaluation import TestSet
 from ..knowledge import declared_knowledge, teacher_params_for
 from .spec import WALKER_ENVS, RunSpec
+from .user_modules import is_factory_ref
 
 __all__ = ["Run", "build_run", "teacher_params_for"]
 
@@ -187,9 +191,9 @@ def _make_student(spec: RunSpec, seed: int) -> tuple[Any, Any, Callable[[], Any]
             raise ValueError(f"student_params for the toy student: {exc}") from None
         # the instance declares (its profile sets reward bounds and thresholds)
         return student, student, None
-    if spec.student not in ("sac", "ppo"):
-        raise ValueError(f"student must be 'sac', 'ppo' or 'toy'; got {spec.student!r} (for your "
-                         "own student, build a Run with Run.from_objects)")
+    if spec.student not in ("sac", "ppo") and not is_factory_ref(spec.student):
+        raise ValueError(f"student must be 'sac', 'ppo', 'toy' or 'module:factory' (your own); "
+                         f"got {spec.student!r}")
     if spec.env is None or spec.env == "toy":
         raise ValueError(f"student {spec.student!r} needs a gymnasium env; got env {spec.env!r}")
     import gymnasium
@@ -204,6 +208,8 @@ def _make_student(spec: RunSpec, seed: int) -> tuple[Any, Any, Callable[[], Any]
 
     if spec.student == "ppo":
         return _make_ppo(spec, seed, params, factory), env_cls, factory
+    if is_factory_ref(spec.student):
+        return _make_user_student(spec, seed, params, factory), env_cls, factory
     from ..students import SACStudent
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # no INFO line per replay buffer
@@ -214,6 +220,34 @@ def _make_student(spec: RunSpec, seed: int) -> tuple[Any, Any, Callable[[], Any]
     except TypeError as exc:
         raise ValueError(f"student_params for SAC: {exc}") from None
     return student, env_cls, factory
+
+
+def _make_user_student(spec: RunSpec, seed: int, params: dict[str, Any],
+                       factory: Callable[[], Any]) -> Any:
+    """``spec.student`` = ``"module:callable"``: ``callable(env_factory, seed=seed,
+    **student_params)`` (``env_factory()`` makes the run's gymnasium env), plus ``device`` and
+    ``num_threads`` when the callable takes them; the result must be a Student (``task_space``
+    and ``run_episode``)."""
+    from .user_modules import resolve_factory
+
+    make = resolve_factory(spec.student)
+    try:
+        sig = inspect.signature(make)
+        takes_any = any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
+        extra = {k: v for k, v in (("device", spec.device), ("num_threads", spec.num_threads))
+                 if takes_any or k in sig.parameters}
+    except (TypeError, ValueError):
+        extra = {}
+    try:
+        student = make(factory, seed=seed, **extra, **params)
+    except TypeError as exc:
+        raise ValueError(f"student {spec.student!r} with student_params {sorted(params)}: "
+                         f"{exc}") from None
+    missing = [a for a in ("task_space", "run_episode") if not hasattr(student, a)]
+    if missing:
+        raise TypeError(f"student factory {spec.student!r} returned a {type(student).__name__}, "
+                        f"which lacks {missing}: a Student needs task_space and run_episode")
+    return student
 
 
 def _make_ppo(spec: RunSpec, seed: int, params: dict[str, Any], factory: Callable[[], Any]) -> Any:
@@ -279,12 +313,43 @@ def build_run(spec: RunSpec) -> Run:
 
 
 def _connect_value_fn(teacher: Any, student: Any) -> None:
-    """A teacher that can use value estimates (``set_value_fn``, e.g. SPDL) gets the
-    student's optional ``value(tasks)`` when it has one (SACStudent: its critic); otherwise it
-    keeps its fallback (SPDL: the observed returns, a Monte-Carlo estimate)."""
-    from ..student import value_function
+    """Connect the student's units and values to a teacher that compares them.
 
-    setter = getattr(teacher, "set_value_fn", None)
+    * ``declare_units(returns=...)``: the unit of the student's returns (``return_unit``,
+      :mod:`teacher_student_env.units`);
+    * ``set_value_fn(fn, unit=...)`` (SPDL, the PLR family): the student's optional
+      ``value(tasks)`` with its ``value_unit``;
+    * ``set_episode_values_fn(fn, unit=...)`` (the PLR family): its optional
+      ``last_episode_values()`` (per-step rewards and values, for dcd's GAE scores).
+
+    A teacher that compares numbers of different units raises a ValueError naming both (e.g.
+    SPDL told to use a SAC critic's discounted values against the walkers' undiscounted
+    threshold of 230). A teacher whose score needs values (``needs_values``) from a student
+    without any raises a ValueError here, before training."""
+    from ..student import episode_values_function, value_function
+    from ..units import return_unit, value_unit
+
+    declare = getattr(teacher, "declare_units", None)
+    if callable(declare):
+        declare(returns=return_unit(student), check=False)  # checked once all are connected
     fn = value_function(student)
-    if callable(setter) and fn is not None:
-        setter(fn)
+    v_unit = value_unit(student) if fn is not None else None
+    # the per-step values first: with them the PLR family never compares R with V(s_0)
+    ep_setter = getattr(teacher, "set_episode_values_fn", None)
+    ep_fn = episode_values_function(student)
+    if callable(ep_setter) and ep_fn is not None and v_unit is not None:
+        ep_setter(ep_fn, unit=v_unit)
+    setter = getattr(teacher, "set_value_fn", None)
+    if callable(setter) and fn is not None and v_unit is not None:
+        setter(fn, unit=v_unit)
+    check = getattr(teacher, "check_units", None)
+    if callable(check):
+        check()
+    if getattr(teacher, "needs_values", False) and getattr(teacher, "value_fn", None) is None \
+            and getattr(teacher, "episode_values_fn", None) is None:
+        raise ValueError(
+            f"teacher {getattr(teacher, 'name', type(teacher).__name__)!r} scores with "
+            f"score={getattr(teacher, 'score', None)!r}, which needs the student's values; "
+            f"{type(student).__name__} gives none with a declared unit (value_unit). Pass "
+            "teacher_params={'score': 'learning_progress'} (|R - R_prev|), or a student with a "
+            "critic")

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import check_real, check_reals
 from ..evaluation import TestSet
 from ..serialization import to_plain
 from .builder import Run
@@ -60,13 +61,15 @@ def play_without_learning(student: Any, task: np.ndarray) -> tuple[float, int]:
         accepts = "learn" in inspect.signature(student.run_episode).parameters
     except (TypeError, ValueError):
         accepts = False
+    who = type(student).__name__
     if accepts:
-        return float(student.run_episode(task, learn=False)), episode_steps(student)
+        return (check_real(f"{who}.run_episode's return", student.run_episode(task, learn=False)),
+                episode_steps(student))
     warnings.warn(
         f"{type(student).__name__}.run_episode takes no learn=...: evaluation-only tasks are "
         "played with student.evaluate and each counts as ONE step of the budget; add a "
         "learn keyword to run_episode for exact step counts", RuntimeWarning, stacklevel=2)
-    return float(np.asarray(student.evaluate(task[None, :])).reshape(-1)[0]), 1
+    return float(check_reals(f"{who}.evaluate's returns", student.evaluate(task[None, :]), 1)[0]), 1
 
 
 class RunContext:
@@ -112,6 +115,8 @@ class RunContext:
         return out
 
     def restore(self, loop_state: dict[str, Any]) -> None:
+        """Counters and callback states from a checkpoint's loop state; a callback whose
+        state does not load gives a ValueError naming it (``callbacks.<name>: ...``)."""
         self.steps = int(loop_state["steps"])
         self.episodes = int(loop_state["episodes"])
         # older checkpoints lack the count: assume training happened (no false warning)
@@ -121,7 +126,11 @@ class RunContext:
         states = loop_state.get("callbacks", {})
         for cb in self.callbacks:
             if cb.name in states:
-                cb.load_state_dict(states[cb.name])
+                try:
+                    cb.load_state_dict(states[cb.name])
+                except (KeyError, IndexError, TypeError, ValueError, OverflowError) as exc:
+                    what = f"the field {exc} is missing" if isinstance(exc, KeyError) else str(exc)
+                    raise ValueError(f"state.callbacks.{cb.name}: {what}") from None
 
     def play_episode(self) -> EpisodeRecord:
         """One turn of the loop: the teacher picks, the student plays, the teacher learns."""
@@ -131,7 +140,9 @@ class RunContext:
         if eval_only:
             ret, length = play_without_learning(self.student, task)
         else:
-            ret = float(self.student.run_episode(task))
+            # no coercion: "1.5", True, np.bool_ are refused, naming the student
+            ret = check_real(f"{type(self.student).__name__}.run_episode's return",
+                             self.student.run_episode(task))
             length = episode_steps(self.student)
         self.teacher.update(task, ret)
         self.steps += length
