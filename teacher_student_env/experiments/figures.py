@@ -87,8 +87,9 @@ def _plt():
 def _colour(teacher: str, i: int, teachers: Sequence[str] | None = None) -> str:
     """The teacher's colour (:data:`COLOURS`); otherwise, with the figure's ``teachers``, the
     colour of its rank among the unknown ones there (:data:`USER_COLOURS`), else the ``i``-th."""
-    if teacher in COLOURS:
-        return COLOURS[teacher]
+    base = teacher.removesuffix("@ref")  # a reference record's runs keep their teacher's colour
+    if base in COLOURS:
+        return COLOURS[base]
     if teachers is not None and teacher in teachers:
         i = [t for t in teachers if t not in COLOURS].index(teacher)
     return USER_COLOURS[i % len(USER_COLOURS)]
@@ -224,6 +225,34 @@ def plot_final_boxplots(rs: ResultSet, path: str | Path) -> Path:
     for ax in list(axes.flat)[len(cids):]:
         ax.set_visible(False)
     fig.suptitle(f"{rs.experiment.get('name', '')}: final performance")
+    return _save(fig, path, plt)
+
+
+def plot_performance_profiles(rs: ResultSet, path: str | Path, *, reps: int = 2000) -> Path | None:
+    """Performance profiles (Agarwal et al. 2021): for each teacher, the fraction of its runs
+    (seeds x the configs every teacher ran) whose final metric exceeds tau, against tau, with a
+    stratified bootstrap 95% band. None when no config is common to all teachers."""
+    from .aggregate import performance_profile, stratified_bootstrap_ci
+    from .report_card import teacher_scores
+
+    _, scores = teacher_scores(rs)
+    if not scores:
+        return None
+    plt = _plt()
+    top = max(float(m.max()) for m in scores.values())
+    taus = np.linspace(0.0, max(top, 1e-9), 101)
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    for i, (t, m) in enumerate(scores.items()):
+        est, lo, hi = stratified_bootstrap_ci(performance_profile, m, taus=taus, reps=reps, seed=0)
+        c = _colour(t, i, list(scores))
+        ax.plot(taus, est, color=c, label=t, linestyle="--" if t.endswith("@ref") else "-")
+        ax.fill_between(taus, lo, hi, color=c, alpha=0.12, linewidth=0)
+    ax.set_xlabel(f"final {_metric_label(rs)} (tau)")
+    ax.set_ylabel("fraction of runs > tau")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
+    ax.set_title(f"{rs.experiment.get('name', '')}: performance profiles (runs over seeds x configs)")
     return _save(fig, path, plt)
 
 
