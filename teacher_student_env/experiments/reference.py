@@ -25,6 +25,8 @@ what it prevents.
 
 * ``write DIR --command "..."``: a record from a finished results directory (``tse bench``'s);
 * ``diff OLD NEW``: which rows (condition, seed) moved between two records, and by how much;
+* ``verify RECORD``: re-run a sample of each teacher's runs with the code installed now (exit 1
+  when one differs);
 * ``leaderboard [--out docs/leaderboard.md]``: the Markdown leaderboard of every shipped record.
 
 To regenerate a record after a change that is meant to alter results: run the study
@@ -63,6 +65,7 @@ __all__ = [
     "record_from_results",
     "reference_path",
     "shipped_records",
+    "verify_record",
     "write_record",
 ]
 
@@ -315,6 +318,44 @@ def import_reference_runs(record: dict[str, Any], root: str | os.PathLike, specs
     return n
 
 
+# ------------------------------------------------------------------------------ verifying
+#: payload keys a re-run must reproduce exactly
+_REPRODUCED = ("x", "y", "final", "curves", "mastered_cubes", "test_map")
+
+
+def verify_record(record: dict[str, Any], *, per_teacher: int = 2, seed: int = 0,
+                  teachers: Iterable[str] | None = None,
+                  workdir: str | os.PathLike | None = None) -> dict[str, list[str]]:
+    """Re-run ``per_teacher`` runs of each teacher of ``record`` (drawn with ``seed``) with the
+    code installed now; returns ``{teacher: [run ids whose curve, final or per-task outcomes
+    differ]}`` (an empty list: reproduced exactly). Toy runs are numpy-deterministic; student
+    runs may differ where torch kernels do (compare with a tolerance there)."""
+    import random
+    import tempfile
+
+    from .kinds import run as execute
+
+    by_teacher: dict[str, list[dict[str, Any]]] = {}
+    for r in record["runs"]:
+        by_teacher.setdefault(r["spec"]["teacher"], []).append(r)
+    wanted = set(teachers) if teachers is not None else set(by_teacher)
+    rng = random.Random(seed)
+    out: dict[str, list[str]] = {}
+    with tempfile.TemporaryDirectory(dir=workdir) as tmp:
+        from .store import RunDir
+
+        for t in sorted(wanted & set(by_teacher)):
+            runs = by_teacher[t]
+            differ = []
+            for r in rng.sample(runs, min(per_teacher, len(runs))):
+                spec = BenchRun.from_dict(r["spec"])
+                payload, _ = execute(spec, RunDir(tmp, spec))
+                if any(payload.get(k) != r["payload"].get(k) for k in _REPRODUCED):
+                    differ.append(spec.run_id)
+            out[t] = differ
+    return out
+
+
 # ---------------------------------------------------------------------------------- diffs
 def diff_records(old: dict[str, Any], new: dict[str, Any], *, tol: float = 0.0) -> list[str]:
     """Rows (``config/teacher/seed_k``) whose final value or curve moved by more than ``tol``,
@@ -411,6 +452,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     d.add_argument("old")
     d.add_argument("new")
     d.add_argument("--tol", type=float, default=0.0)
+    v = sub.add_parser("verify", help="re-run a sample of a record's runs per teacher, now")
+    v.add_argument("record", help="experiment name (the shipped record) or path")
+    v.add_argument("--per-teacher", type=int, default=2)
     lb = sub.add_parser("leaderboard", help="the Markdown leaderboard of the shipped records")
     lb.add_argument("--out", help="write it there (default: print)")
     args = parser.parse_args(argv)
@@ -419,6 +463,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             rec = record_from_results(args.dir, command=args.command)
             path = write_record(rec, args.out or reference_path(rec["experiment"]))
             print(f"{len(rec['runs'])} runs of {rec['experiment']} -> {path} ({path.stat().st_size} bytes)")
+        elif args.cmd == "verify":
+            result = verify_record(load_record(args.record), per_teacher=args.per_teacher)
+            for t, differ in result.items():
+                print(f"{t:20s} {'reproduced' if not differ else 'DIFFERS: ' + ', '.join(differ)}")
+            return 1 if any(result.values()) else 0
         elif args.cmd == "diff":
             moved = diff_records(load_record(args.old), load_record(args.new), tol=args.tol)
             print("\n".join(moved) if moved else "no row moved")
