@@ -1,8 +1,10 @@
-"""The shipped reference records: they load, carry their provenance, re-run identically (a
-sample of toy runs, exactly), and docs/leaderboard.md is the page they generate."""
+"""The shipped reference records: they load, carry their provenance, hold every teacher of
+their study, re-run identically (a sample of toy runs exactly; a point-mass prefix within
+``POINT_MASS_TOL``), and docs/leaderboard.md is the page they generate."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -14,16 +16,36 @@ from teacher_student_env.experiments.reference import (
     load_record,
     shipped_records,
 )
-from teacher_student_env.experiments.spec import BenchRun
+from teacher_student_env.experiments.spec import BenchRun, load_experiment
 from teacher_student_env.experiments.store import RunDir
 
 LEADERBOARD = Path(__file__).resolve().parents[1] / "docs" / "leaderboard.md"
 #: toy runs re-run per record (spread over teachers and configs; each takes about a second)
 SAMPLE = 4
+#: a point-mass prefix (PPO in torch) re-run on the record's machine type and torch version
+#: reproduces it exactly; across CPUs torch's kernels may round differently (docs/benchmarks.md)
+POINT_MASS_TOL = 1e-6
 
 
 def test_records_ship():
-    assert "skill_profiles" in shipped_records()
+    assert {"skill_profiles", "toy_teachers", "point_mass_gate"} <= set(shipped_records())
+
+
+@pytest.mark.parametrize("name", ["skill_profiles", "toy_teachers"])
+def test_record_holds_the_whole_study(name):
+    """Every teacher the experiment file lists, on every config and seed, at full budget."""
+    record = load_record(name)
+    assert record["provenance"]["scale"] == 1.0
+    want = {(s.config_id, s.teacher, s.seed) for s in load_experiment(name).expand()}
+    have = {(r["spec"]["config_id"], r["spec"]["teacher"], r["spec"]["seed"]) for r in record["runs"]}
+    assert have == want
+
+
+def test_skill_profiles_record_holds_every_registered_teacher():
+    from baselines.registry import BUILTIN, BUILTIN_SPECS, TeacherRegistry
+
+    teachers = {r["spec"]["teacher"] for r in load_record("skill_profiles")["runs"]}
+    assert set(TeacherRegistry(BUILTIN, BUILTIN_SPECS).names()) <= teachers
 
 
 @pytest.mark.parametrize("name", shipped_records())
@@ -50,6 +72,24 @@ def test_toy_record_runs_reproduce_exactly(name, tmp_path):
         want = runs[i]["payload"]
         for key in ("x", "y", "final", "curves", "mastered_cubes"):
             assert payload[key] == want[key], (spec.run_id, key)
+
+
+@pytest.mark.slow
+def test_point_mass_prefix_reproduces_the_record(tmp_path):
+    """Random's seed-0 run of the point-mass record, re-run for its first evaluation period
+    (20,480 PPO steps, about 15 s): the evaluations at steps 0 and about 20k are the recorded
+    ones. Random's tasks do not depend on the budget, so a prefix is a prefix of the run."""
+    runs = [r for r in load_record("point_mass_gate")["runs"]
+            if r["spec"]["teacher"] == "random" and r["spec"]["seed"] == 0]
+    assert runs, "the point-mass record has no Random seed-0 run"
+    spec = BenchRun.from_dict(runs[0]["spec"])
+    budget = dict(spec.budget, total_steps=spec.budget["eval_every"])
+    spec = dataclasses.replace(spec, budget=budget)
+    payload, _ = run(spec, RunDir(tmp_path, spec))
+    want = runs[0]["payload"]
+    n = len(payload["y"])
+    assert n == 2 and payload["x"] == want["x"][:n]
+    np.testing.assert_allclose(payload["y"], want["y"][:n], rtol=0, atol=POINT_MASS_TOL)
 
 
 def test_leaderboard_is_current():

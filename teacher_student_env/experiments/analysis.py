@@ -47,6 +47,7 @@ __all__ = [
     "load_results",
     "mean_sem",
     "pairwise_table",
+    "teacher_scores",
     "toy_median_table",
     "unfeasibility_table",
     "welch_p",
@@ -458,3 +459,16 @@ def write_table(
         w.writerow({k: r.get(k, "") for k in keys})
     stem.with_suffix(".csv").write_text(buf.getvalue())
     return md
+
+
+def teacher_scores(rs: ResultSet) -> tuple[list[str], dict[str, np.ndarray]]:
+    """Per teacher, its final metric as a ``(n_seeds, n_configs)`` matrix over the configs every
+    teacher ran (seeds in order; a teacher with fewer seeds than others keeps its own count)."""
+    configs = [c for c in rs.config_ids if all(rs.select(c, t) for t in rs.teachers)]
+    out = {}
+    for t in rs.teachers:
+        cols = [np.array([r.final for r in rs.select(c, t)]) for c in configs]
+        n = min(len(c) for c in cols) if cols else 0
+        if n:
+            out[t] = np.stack([c[:n] for c in cols], axis=1)
+    return configs, out

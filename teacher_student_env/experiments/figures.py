@@ -236,7 +236,7 @@ def plot_performance_profiles(rs: ResultSet, path: str | Path, *, reps: int = 20
     (seeds x the configs every teacher ran) whose final metric exceeds tau, against tau, with a
     stratified bootstrap 95% band. None when no config is common to all teachers."""
     from .aggregate import performance_profile, stratified_bootstrap_ci
-    from .report_card import teacher_scores
+    from .analysis import teacher_scores
 
     _, scores = teacher_scores(rs)
     if not scores:

@@ -412,8 +412,8 @@ def leaderboard_markdown(records: Sequence[dict[str, Any]] | None = None, *, rep
              ("Generated from the reference records shipped in "
              "`teacher_student_env/experiments/reference/` by "
              "`python -m teacher_student_env.experiments.reference leaderboard --out docs/leaderboard.md`; "
-             "`make test` checks that it is current. Scores: the experiment's final metric (percent) per "
-             "run; IQM over seeds x configs (the interquartile mean, Agarwal et al. 2021) with a "
+             "`make test` checks that it is current. Scores: each run's final value of its testbed's metric "
+             "(named under each testbed); IQM over seeds x configs (the interquartile mean, Agarwal et al. 2021) with a "
              f"stratified bootstrap 95% CI ({reps} resamples); P(> Random): probability that a run "
              "beats a Random run on the same config. Each testbed's provenance is in its record."), ""]
     for rec in records:

@@ -80,7 +80,7 @@ def aggregate_table(rs: ResultSet, *, reps: int = 5000) -> list[dict[str, Any]]:
     teacher ran, its stratified bootstrap 95% CI, the mean, and P(> Random) with its CI (when
     Random, or its reference runs, are there). Empty when no config is common to all."""
     from .aggregate import aggregate_mean, iqm, probability_of_improvement, stratified_bootstrap_ci
-    from .report_card import teacher_scores
+    from .analysis import teacher_scores
 
     _, scores = teacher_scores(rs)
     if not scores:

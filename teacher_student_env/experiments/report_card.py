@@ -28,23 +28,10 @@ from typing import Any
 import numpy as np
 
 from .aggregate import iqm, probability_of_improvement, stratified_bootstrap_ci
-from .analysis import ResultSet, load_results
+from .analysis import load_results, teacher_scores
 from .reference import REFERENCE_SUFFIX
 
 __all__ = ["make_report_card", "teacher_scores"]
-
-
-def teacher_scores(rs: ResultSet) -> tuple[list[str], dict[str, np.ndarray]]:
-    """Per teacher, its final metric as a ``(n_seeds, n_configs)`` matrix over the configs every
-    teacher ran (seeds in order; a teacher with fewer seeds than others keeps its own count)."""
-    configs = [c for c in rs.config_ids if all(rs.select(c, t) for t in rs.teachers)]
-    out = {}
-    for t in rs.teachers:
-        cols = [np.array([r.final for r in rs.select(c, t)]) for c in configs]
-        n = min(len(c) for c in cols) if cols else 0
-        if n:
-            out[t] = np.stack([c[:n] for c in cols], axis=1)
-    return configs, out
 
 
 def _find(scores: dict[str, np.ndarray], name: str) -> str | None:

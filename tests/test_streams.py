@@ -1,0 +1,78 @@
+"""Learning streams read back from a student study: every episode in order, every evaluation,
+a lossless round trip through the .npz file (float32), and corrupt or unfinished input refused."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from bench_helpers import toy_student_experiment
+
+from teacher_student_env.experiments import RunDir, run_experiment
+from teacher_student_env.experiments.streams import load_streams, save_streams, streams_from_results
+
+QUIET = {"log": lambda msg: None}
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    root = tmp_path_factory.mktemp("study")
+    exp = toy_student_experiment(total_steps=4000, checkpoint_every=1000, teachers=("random", "oracle"))
+    assert run_experiment(exp, root, executor="inline", **QUIET).ok
+    return exp, root
+
+
+def test_a_stream_holds_every_episode_and_evaluation_in_order(study):
+    exp, root = study
+    streams = streams_from_results(root)
+    assert [s.teacher for s in streams] == ["oracle", "random"]
+    for s in streams:
+        spec = next(sp for sp in exp.expand(1.0) if sp.teacher == s.teacher)
+        rd = RunDir(root, spec)
+        lines = [json.loads(x) for x in (rd.train_dir / "episodes.jsonl").read_text().splitlines() if x]
+        assert len(s.returns) == len(lines)
+        np.testing.assert_array_equal(s.tasks, np.float32([e["task"] for e in lines]))
+        np.testing.assert_array_equal(s.returns, np.float32([e["return"] for e in lines]))
+        assert s.steps[-1] == lines[-1]["step"]
+        payload = rd.read_result()
+        assert s.eval_steps.tolist() == payload["x"]
+        assert s.eval_returns.shape == (len(payload["x"]), 50) and s.probe_tasks.shape == (50, 2)
+        assert s.return_unit == "undiscounted" and len(s.task_names) == 2
+
+
+def test_the_file_round_trips_without_pickles(study, tmp_path):
+    _, root = study
+    streams = streams_from_results(root)
+    path = save_streams(streams, tmp_path / "s.npz", provenance={"commit": "abc"})
+    back, prov = load_streams(path)
+    assert prov == {"commit": "abc"} and len(back) == len(streams)
+    for a, b in zip(streams, back):
+        assert a.meta() == b.meta()
+        for name in ("tasks", "returns", "lengths", "eval_only", "eval_steps", "probe_tasks", "eval_returns"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    with np.load(path, allow_pickle=False) as data:  # readable without pickles
+        assert "index" in data.files
+
+
+def test_corrupt_files_and_unfinished_runs_are_refused(study, tmp_path):
+    _, root = study
+    path = save_streams(streams_from_results(root), tmp_path / "s.npz")
+    arrays = dict(np.load(path, allow_pickle=False))
+    del arrays["0/returns"]
+    np.savez(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(ValueError, match=r"stream 0 lacks \['returns'\]"):
+        load_streams(tmp_path / "bad.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a streams file"):
+        load_streams(tmp_path / "junk.npz")
+    with pytest.raises(ValueError, match="must end in .npz"):
+        save_streams([], tmp_path / "s.json")
+    result = next((root / "runs").glob("*/random/seed_0")) / "result.json"
+    kept = result.read_bytes()
+    result.unlink()
+    try:
+        with pytest.raises(ValueError, match="unfinished or corrupt"):
+            streams_from_results(root)
+    finally:
+        result.write_bytes(kept)
