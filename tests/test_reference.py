@@ -154,3 +154,32 @@ def test_report_card_places_the_teacher_among_the_references(small_record, tmp_p
     assert "| reference |" in text and "| rugged |" in text
     assert main(["report", str(out), "--teacher", "nobody", "--no-figures"]) == 2
     assert "has no finished runs" in capsys.readouterr().err
+
+
+def test_a_study_finished_in_parts_keeps_each_parts_provenance(small_record, tmp_path):
+    from teacher_student_env.experiments.reference import add_to_record, provenance_of
+
+    record, _ = small_record
+    first = dict(record, runs=[r for r in record["runs"] if r["spec"]["teacher"] == "random"])
+    first["fingerprint"] = record["fingerprint"]
+    part = dict(record, runs=[r for r in record["runs"] if r["spec"]["teacher"] == "alp-gmm"],
+                provenance=dict(record["provenance"], commit="f" * 40))
+    merged = add_to_record(first, part)
+    assert merged["runs"] == record["runs"] and merged["fingerprint"] == record["fingerprint"]
+    assert provenance_of(merged, "alp-gmm")["commit"] == "f" * 40
+    assert provenance_of(merged, "random") == record["provenance"]
+    assert load_record(write_record(merged, tmp_path / "m.json.gz")) == merged
+    assert "Added later: alp-gmm" in leaderboard_markdown([merged], reps=200)
+    with pytest.raises(ValueError, match=r"already holds teachers \['alp-gmm'\]"):
+        add_to_record(merged, part)
+    assert add_to_record(merged, part, replace=True)["added"] == [{"teachers": ["alp-gmm"],
+                                                                   "provenance": part["provenance"]}]
+    other = copy.deepcopy(part)
+    for r in other["runs"]:
+        r["spec"]["budget"]["episodes"] += 1
+    other["fingerprint"] = "x"
+    with pytest.raises(ValueError, match="other conditions than the record's: .*budget.episodes"):
+        add_to_record(first, other)
+    bad = dict(merged, added=[{"teachers": ["nobody"], "provenance": {}}])
+    with pytest.raises(ValueError, match="'added'"):
+        load_record(write_record(bad, tmp_path / "bad.json.gz"))

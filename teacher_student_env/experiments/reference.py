@@ -8,6 +8,7 @@ re-running the baselines (``tse bench EXP --teachers mine --import my.py --compa
     {"format": 1, "experiment": name, "fingerprint": <experiment fingerprint>,
      "provenance": {package, version, commit, libraries: {numpy, torch, ...}, experiment_file,
                     experiment_file_sha256, scale, command, date, machine},
+     "added": [{"teachers": [...], "provenance": {...}}, ...]   (optional: later parts),
      "runs": [{"spec": BenchRun.to_dict(), "payload": {x_name, x, y, final, metric, curves,
                episodes, env_steps, test_map?, mastered_cubes?, wall_s?}}, ...]}
 
@@ -24,6 +25,10 @@ what it prevents.
 **Commands** (``python -m teacher_student_env.experiments.reference ...``):
 
 * ``write DIR --command "..."``: a record from a finished results directory (``tse bench``'s);
+  ``--add-to RECORD`` adds that directory's teachers to an existing record of the same
+  conditions instead (a study finished in parts, at different commits: each part keeps its
+  own provenance in the record's ``added`` list; :func:`provenance_of` says which produced a
+  teacher's runs);
 * ``diff OLD NEW``: which rows (condition, seed) moved between two records, and by how much;
 * ``verify RECORD``: re-run a sample of each teacher's runs with the code installed now (exit 1
   when one differs);
@@ -53,6 +58,7 @@ from .spec import BenchRun, canonical_json
 
 __all__ = [
     "RECORD_FORMAT",
+    "add_to_record",
     "REFERENCE_SUFFIX",
     "check_comparable",
     "condition",
@@ -62,6 +68,7 @@ __all__ = [
     "leaderboard_markdown",
     "load_record",
     "provenance",
+    "provenance_of",
     "record_from_results",
     "reference_path",
     "shipped_records",
@@ -243,7 +250,54 @@ def load_record(name_or_path: str | os.PathLike) -> dict[str, Any]:
             raise ValueError(f"{p}: runs[{i}].payload: {exc}") from None
     if experiment_fingerprint(specs) != record["fingerprint"]:
         raise ValueError(f"{p}: the field 'fingerprint' is not that of the record's runs")
+    added = record.get("added", [])
+    teachers = {s.teacher for s in specs}
+    if not isinstance(added, list) or not all(
+            isinstance(a, dict) and isinstance(a.get("teachers"), list) and isinstance(a.get("provenance"), dict)
+            and set(a["teachers"]) <= teachers for a in added):
+        raise ValueError(f"{p}: the field 'added' must list {{'teachers': [names of the record's "
+                         "teachers], 'provenance': {...}}")
     return record
+
+
+def provenance_of(record: dict[str, Any], teacher: str) -> dict[str, Any]:
+    """The provenance of the part of ``record`` that holds ``teacher``'s runs."""
+    for part in reversed(record.get("added", [])):
+        if teacher in part["teachers"]:
+            return part["provenance"]
+    return record["provenance"]
+
+
+def add_to_record(record: dict[str, Any], part: dict[str, Any], *, replace: bool = False) -> dict[str, Any]:
+    """``record`` with the runs of ``part`` (a record of other teachers under the same
+    conditions) added; ``part``'s provenance goes to the ``added`` list. ValueError when the
+    experiments or the conditions differ (naming the first difference), or when ``part``
+    holds a teacher the record has (unless ``replace``: then that teacher's old runs go)."""
+    if part["experiment"] != record["experiment"]:
+        raise ValueError(f"cannot add runs of experiment {part['experiment']!r} to a record of "
+                         f"{record['experiment']!r}")
+    if part["fingerprint"] != record["fingerprint"]:
+        have = {_condition_key(condition(r["spec"])): condition(r["spec"]) for r in record["runs"]}
+        new = {_condition_key(condition(r["spec"])): condition(r["spec"]) for r in part["runs"]}
+        why = next((f"{k[0]} seed {k[1]}: " + (_first_difference(have[k], new[k]) or "?")
+                    for k in sorted(set(have) & set(new)) if have[k] != new[k]), None)
+        if why is None:
+            extra = sorted(set(have) ^ set(new))
+            why = f"conditions present in one only: {', '.join(f'{c} seed {s}' for c, s in extra[:5])}"
+        raise ValueError(f"the runs to add were made under other conditions than the record's: {why}")
+    old_teachers = {r["spec"]["teacher"] for r in record["runs"]}
+    new_teachers = sorted({r["spec"]["teacher"] for r in part["runs"]})
+    both = sorted(old_teachers & set(new_teachers))
+    if both and not replace:
+        raise ValueError(f"the record already holds teachers {both}; pass replace=True "
+                         "(--replace) to replace their runs")
+    runs = [r for r in record["runs"] if r["spec"]["teacher"] not in both] + list(part["runs"])
+    runs.sort(key=lambda r: (r["spec"]["config_id"], r["spec"]["teacher"], r["spec"]["seed"]))
+    added = [dict(a, teachers=[t for t in a["teachers"] if t not in both]) for a in record.get("added", [])]
+    added = [a for a in added if a["teachers"]]
+    out = dict(record, runs=runs, added=[*added, {"teachers": new_teachers, "provenance": part["provenance"]}])
+    out["fingerprint"] = experiment_fingerprint(r["spec"] for r in runs)
+    return out
 
 
 # ----------------------------------------------------------------------------- comparison
@@ -423,7 +477,9 @@ def leaderboard_markdown(records: Sequence[dict[str, Any]] | None = None, *, rep
         lines += [f"## {rec['experiment']}", "",
                   (f"{len(configs)} configs x {n_seeds} seeds; metric "
                   f"`{rec['runs'][0]['payload'].get('metric', rec['runs'][0]['spec']['metric'])}`; "
-                  f"scale {prov.get('scale')}; commit `{prov.get('commit')}`; {prov.get('date')}."), "",
+                  f"scale {prov.get('scale')}; commit `{prov.get('commit')}`; {prov.get('date')}."
+                  + "".join(f" Added later: {', '.join(a['teachers'])} (commit `{a['provenance'].get('commit')}`; "
+                            f"{a['provenance'].get('date')})." for a in rec.get("added", []))), "",
                   "| rank | teacher | IQM | 95% CI | mean | P(> Random) |", "|---|---|---|---|---|---|"]
         rows = []
         for t, m in finals.items():
@@ -448,6 +504,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     w.add_argument("dir")
     w.add_argument("--out", help="record path (default: the shipped record of the experiment)")
     w.add_argument("--command", required=True, help="the tse bench command that made DIR")
+    w.add_argument("--add-to", help="add DIR's teachers to this record (name or path) instead")
+    w.add_argument("--replace", action="store_true", help="with --add-to: replace teachers it holds")
     d = sub.add_parser("diff", help="rows that moved between two records")
     d.add_argument("old")
     d.add_argument("new")
@@ -461,6 +519,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.cmd == "write":
             rec = record_from_results(args.dir, command=args.command)
+            if args.add_to:
+                base = load_record(args.add_to)
+                rec = add_to_record(base, rec, replace=args.replace)
             path = write_record(rec, args.out or reference_path(rec["experiment"]))
             print(f"{len(rec['runs'])} runs of {rec['experiment']} -> {path} ({path.stat().st_size} bytes)")
         elif args.cmd == "verify":
