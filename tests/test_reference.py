@@ -183,3 +183,35 @@ def test_a_study_finished_in_parts_keeps_each_parts_provenance(small_record, tmp
     bad = dict(merged, added=[{"teachers": ["nobody"], "provenance": {}}])
     with pytest.raises(ValueError, match="'added'"):
         load_record(write_record(bad, tmp_path / "bad.json.gz"))
+
+
+def test_one_command_regenerates_a_record_and_says_which_rows_moved(tmp_path):
+    from bench_helpers import tiny_toy_experiment
+
+    from teacher_student_env.experiments.reference import regenerate
+
+    exp = tiny_toy_experiment(episodes=300, seeds=1)
+    target = tmp_path / "rec.json.gz"
+    logs: list[str] = []
+    regenerate(exp, tmp_path / "a", record_path=target, log=logs.append, workers=1)
+    assert logs[0] == "new record: 4 runs" and load_record(target)["runs"]
+    first = load_record(target)
+    logs.clear()
+    regenerate(exp, tmp_path / "b", record_path=target, log=logs.append, workers=1)
+    assert logs[0] == "no row moved"  # deterministic: a re-run moves nothing
+    # a record made by other code (its Oracle rows differ): re-recording the Oracle moves only
+    # its rows, and the other teachers' runs are kept as they were
+    stale = copy.deepcopy(first)
+    for r in stale["runs"]:
+        if r["spec"]["teacher"] == "oracle":
+            r["payload"]["y"] = [v + 1.0 for v in r["payload"]["y"]]
+            r["payload"]["final"] = r["payload"]["y"][-1]
+    write_record(stale, target)
+    logs.clear()
+    regenerate(exp, tmp_path / "c", record_path=target, log=logs.append, workers=1, teachers=["oracle"])
+    lines = logs[0].split("\n")
+    assert len(lines) == 2 and all(line.startswith("moved   ") and "/oracle/" in line for line in lines)
+    after = load_record(target)
+    assert [r for r in after["runs"] if r["spec"]["teacher"] == "random"] == \
+        [r for r in first["runs"] if r["spec"]["teacher"] == "random"]
+    assert after["added"][0]["teachers"] == ["oracle"]

@@ -32,11 +32,15 @@ what it prevents.
 * ``diff OLD NEW``: which rows (condition, seed) moved between two records, and by how much;
 * ``verify RECORD``: re-run a sample of each teacher's runs with the code installed now (exit 1
   when one differs);
-* ``leaderboard [--out docs/leaderboard.md]``: the Markdown leaderboard of every shipped record.
+* ``leaderboard [--out docs/leaderboard.md]``: the Markdown leaderboard of every shipped record;
+* ``regenerate EXP --out DIR [--teachers a,b] [--workers N]``: the one command after a change
+  meant to alter results: runs the study (resuming DIR), prints the rows that moved against
+  the shipped record, replaces it (only the named teachers' runs with ``--teachers``) and
+  regenerates ``docs/leaderboard.md`` when it sits beside the package (a clone).
 
-To regenerate a record after a change that is meant to alter results: run the study
-(``tse bench EXP --out DIR``), ``write DIR --out NEW``, ``diff OLD NEW`` to see the rows that
-moved, replace the file, then regenerate the leaderboard.
+To regenerate a record after a change that is meant to alter results: ``regenerate EXP --out
+DIR`` (or by hand: ``tse bench EXP --out DIR``, ``write DIR --out NEW``, ``diff OLD NEW`` to see
+the rows that moved, replace the file, then regenerate the leaderboard).
 """
 
 from __future__ import annotations
@@ -58,8 +62,8 @@ from .spec import BenchRun, canonical_json
 
 __all__ = [
     "RECORD_FORMAT",
-    "add_to_record",
     "REFERENCE_SUFFIX",
+    "add_to_record",
     "check_comparable",
     "condition",
     "diff_records",
@@ -71,6 +75,7 @@ __all__ = [
     "provenance_of",
     "record_from_results",
     "reference_path",
+    "regenerate",
     "shipped_records",
     "verify_record",
     "write_record",
@@ -495,6 +500,40 @@ def leaderboard_markdown(records: Sequence[dict[str, Any]] | None = None, *, rep
     return "\n".join(lines)
 
 
+# ----------------------------------------------------------------------------- regenerate
+#: the leaderboard page of a clone (absent from an installed package)
+_LEADERBOARD = Path(__file__).resolve().parents[2] / "docs" / "leaderboard.md"
+
+
+def regenerate(experiment: Any, out: str | os.PathLike, *, workers: int | None = None,
+               teachers: Sequence[str] | None = None, record_path: str | os.PathLike | None = None,
+               log: Any = print) -> int:
+    """Re-run ``experiment`` (a name or an Experiment) at full budget into ``out`` (resuming), log the rows that moved
+    against its record (``record_path``, default the shipped one), replace the record (only
+    ``teachers``' runs when given, the others kept) and regenerate the clone's leaderboard.
+    Returns 0."""
+    from .bench import run_experiment
+
+    name = experiment if isinstance(experiment, str) else experiment.name
+    target = Path(record_path) if record_path is not None else reference_path(name)
+    old = load_record(target) if target.exists() else None
+    summary = run_experiment(experiment, out, workers=workers, teachers=teachers)
+    if not summary.ok:
+        raise ValueError(f"{out}: some runs failed; the record is left as it was")
+    command = f"tse bench {name} --out {out}" + (f" --teachers {','.join(teachers)}" if teachers else "")
+    new = record_from_results(out, command=command)
+    if teachers is not None and old is not None:
+        new = add_to_record(old, new, replace=True)
+    moved = diff_records(old, new) if old is not None else [f"new record: {len(new['runs'])} runs"]
+    log("\n".join(moved) if moved else "no row moved")
+    write_record(new, target)
+    log(f"{len(new['runs'])} runs -> {target}")
+    if record_path is None and _LEADERBOARD.parent.is_dir():
+        _LEADERBOARD.write_text(leaderboard_markdown() + "\n")
+        log(f"leaderboard -> {_LEADERBOARD}")
+    return 0
+
+
 # ------------------------------------------------------------------------------------ CLI
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m teacher_student_env.experiments.reference",
@@ -515,6 +554,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     v.add_argument("--per-teacher", type=int, default=2)
     lb = sub.add_parser("leaderboard", help="the Markdown leaderboard of the shipped records")
     lb.add_argument("--out", help="write it there (default: print)")
+    rg = sub.add_parser("regenerate", help="re-run a study, show the rows that moved, replace its record")
+    rg.add_argument("experiment")
+    rg.add_argument("--out", required=True, help="results directory of the re-run (resumed if present)")
+    rg.add_argument("--teachers", help="comma-separated: re-record only these teachers")
+    rg.add_argument("--workers", type=int, default=None)
     args = parser.parse_args(argv)
     try:
         if args.cmd == "write":
@@ -529,6 +573,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             for t, differ in result.items():
                 print(f"{t:20s} {'reproduced' if not differ else 'DIFFERS: ' + ', '.join(differ)}")
             return 1 if any(result.values()) else 0
+        elif args.cmd == "regenerate":
+            return regenerate(args.experiment, args.out, workers=args.workers,
+                              teachers=args.teachers.split(",") if args.teachers else None)
         elif args.cmd == "diff":
             moved = diff_records(load_record(args.old), load_record(args.new), tol=args.tol)
             print("\n".join(moved) if moved else "no row moved")
