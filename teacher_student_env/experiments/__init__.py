@@ -14,6 +14,10 @@ by :mod:`.ray_executor`, torch only by student runs.
 * :mod:`.aggregate`: IQM, stratified bootstrap CIs, probability of improvement, performance
   profiles, two-seed CVaR, ratios to a reference teacher.
 * :mod:`.figures`: the paper's figures as PNG (matplotlib).
+* :mod:`.reference`: the shipped reference records (provenance, comparison, regeneration,
+  the leaderboard).
+* :mod:`.streams`: learning streams of student studies as plain data (for fitting and
+  checking simulated students).
 """
 
 from __future__ import annotations
