@@ -158,3 +158,16 @@ def test_plot_says_so_when_every_run_scores_zero(tmp_path):
     other = tmp_path / "other"
     synthetic_results(other, {("gate", "currot"): [0.0, 1.0], ("gate", "random"): [0.0, 0.0]})
     assert "every run scores 0" not in make_report(other, figures=False)["text"]
+
+
+def test_knowledge_levels_keep_their_teachers_colour():
+    # toy_teachers draws "adr+low" and "adr+high": they took user colours by rank, so RIAC, ADR
+    # and SFL were all drawn orange in one figure
+    from teacher_student_env.experiments import load_experiment
+    from teacher_student_env.experiments.figures import COLOURS, _colour
+
+    teachers = load_experiment("toy_teachers").teachers
+    colours = {t: _colour(t, i, teachers) for i, t in enumerate(teachers)}
+    assert colours["adr+high"] == COLOURS["adr"] and colours["robust-plr+no"] == COLOURS["robust-plr"]
+    assert colours["adr+low"] != colours["adr+high"]
+    assert len(set(colours.values())) == len(colours)

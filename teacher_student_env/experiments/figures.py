@@ -93,6 +93,13 @@ def _colour(teacher: str, i: int, teachers: Sequence[str] | None = None) -> str:
     base = teacher.removesuffix("@ref")  # a reference record's runs keep their teacher's colour
     if base in COLOURS:
         return COLOURS[base]
+    name, _, label = base.partition("+")  # a knowledge level ("adr+high"): the teacher's colour,
+    if label and name in COLOURS:         # darker at the lower level ("+low")
+        if label != "low":
+            return COLOURS[name]
+        from matplotlib.colors import to_hex, to_rgb
+
+        return to_hex(tuple(0.55 * c for c in to_rgb(COLOURS[name])))
     if teachers is not None and teacher in teachers:
         i = [t for t in teachers if t not in COLOURS].index(teacher)
     return USER_COLOURS[i % len(USER_COLOURS)]
