@@ -311,6 +311,21 @@ class CalibratedStudent:
     def value(self, tasks: Any) -> np.ndarray:
         return self._vec.expected_returns(tasks)[0]
 
+    def evaluate_episodes(self, tasks: Any, *, gamma: float) -> dict[str, np.ndarray]:
+        """The discounted evaluation protocol (:func:`teacher_student_env.evaluation.evaluate`
+        with ``gamma``): the model's returns are already in its ``return_unit``, so ``gamma``
+        must be that unit's (ValueError naming both otherwise); ``returns`` and
+        ``discounted_returns`` are then the same noisy evaluation returns, and ``success`` is
+        drawn with probability the competence at each task."""
+        from .units import discounted, gamma_of
+
+        if gamma_of(self.return_unit) is None or discounted(gamma) != self.return_unit:
+            raise ValueError(f"evaluate_episodes(gamma={gamma}) asks for {discounted(gamma)} returns; this "
+                             f"calibrated student's returns are {self.return_unit}")
+        returns = self.evaluate(tasks)
+        success = self._vec.rng.random(returns.shape[0]) < self.competence(tasks)
+        return {"returns": returns, "discounted_returns": returns.copy(), "success": success}
+
     def competence(self, tasks: Any) -> np.ndarray:
         """``(n,)`` competence in [0, 1] at ``tasks`` (``(n, d)``)."""
         p = self.params
@@ -326,7 +341,7 @@ class CalibratedStudent:
 
 def make_calibrated_student(env_factory: Callable[[], Any] | None = None, *, seed: int | None = None,
                             task_space: Any = None, params: dict[str, Any] | None = None,
-                            **kwargs: Any) -> CalibratedStudent:
+                            max_anchors: int = 256) -> CalibratedStudent:
     """The factory ``tse train``/``tse bench --student teacher_student_env.calibrated:make_calibrated_student``
     call: the task space from ``task_space`` or the env's (``env_factory().task_space``), the
     model from ``params`` (a :class:`CalibratedParams` dict)."""
@@ -336,7 +351,7 @@ def make_calibrated_student(env_factory: Callable[[], Any] | None = None, *, see
         env = env_factory()
         task_space = getattr(env, "task_space", None) or getattr(env.unwrapped, "task_space", None)
         env.close()
-    return CalibratedStudent(task_space, params, seed=seed, **kwargs)
+    return CalibratedStudent(task_space, params, seed=seed, max_anchors=max_anchors)
 
 
 def replay_streams(params: CalibratedParams, task_space: Any, tasks: Sequence[np.ndarray],
