@@ -38,10 +38,25 @@ from gymnasium import spaces
 from teacher_student_env.checks import check_float, check_int
 from teacher_student_env.teacher import Teacher
 
-__all__ = ["ACL", "MAX_ARMS"]
+__all__ = ["ACL", "MAX_ARMS", "REFERENCE_BINS", "auto_bins"]
 
 #: The most arms (``n_bins ** d``) an ACL teacher accepts: its state holds three floats per arm.
 MAX_ARMS = 1_000_000
+
+
+#: currot's bins per dimension (its 2-D point mass), kept by ``n_bins="auto"`` while they fit
+REFERENCE_BINS = 50
+
+
+def auto_bins(d: int) -> int:
+    """``n_bins="auto"`` in ``d`` dimensions: :data:`REFERENCE_BINS` while ``50 ** d`` arms fit
+    in :data:`MAX_ARMS`, else the largest ``n`` with ``n ** d <= MAX_ARMS``."""
+    if REFERENCE_BINS ** d <= MAX_ARMS:
+        return REFERENCE_BINS
+    n = 1
+    while (n + 1) ** d <= MAX_ARMS:
+        n += 1
+    return n
 
 
 def _logsumexp(w: np.ndarray) -> float:
@@ -59,7 +74,10 @@ class ACL(Teacher):
     task_space: bounded 1-D Box, shape ``(d,)``.
     seed: seed of the teacher's generator.
     reward_bounds: optional ``(lo, hi)`` return scaling (the progress uses scaled returns).
-    n_bins: bins per dimension, >= 1 (50); ``n_bins ** d`` must not exceed :data:`MAX_ARMS`.
+    n_bins: bins per dimension, an int >= 1 with ``n_bins ** d`` at most :data:`MAX_ARMS`, or
+        ``"auto"`` (the default): currot's 50 while ``50 ** d`` fits (d <= 3), else the most
+        bins per dimension that fit (31 in 4-D, 10 in 6-D, 3 in 12-D). The reference bins only
+        2-D and 3-D spaces; above that the choice is ours (documented in ``docs/teachers.md``).
     eta: Exp3.S step size, > 0 (0.025).
     eps: exploration rate of the arm draw, in [0, 1] (0.2).
     """
@@ -72,16 +90,16 @@ class ACL(Teacher):
         *,
         seed: int | None = None,
         reward_bounds: tuple[float, float] | None = None,
-        n_bins: int = 50,
+        n_bins: int | str = "auto",
         eta: float = 0.025,
         eps: float = 0.2,
         **hyperparameters: Any,
     ) -> None:
         super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
-        self.n_bins = check_int("n_bins", n_bins, 1)
+        d = self.task_space.shape[0]
+        self.n_bins = auto_bins(d) if isinstance(n_bins, str) and n_bins == "auto" else check_int("n_bins", n_bins, 1)
         self.eta = check_float("eta", eta, 0.0, lo_open=True)
         self.eps = check_float("eps", eps, 0.0, 1.0)
-        d = self.task_space.shape[0]
         if self.n_bins ** d > MAX_ARMS:
             raise ValueError(f"n_bins={self.n_bins} gives n_bins ** d = {self.n_bins ** d} arms for "
                              f"d={d}; at most {MAX_ARMS} (use fewer bins per dimension)")
