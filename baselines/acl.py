@@ -38,7 +38,7 @@ from gymnasium import spaces
 from teacher_student_env.checks import check_float, check_int
 from teacher_student_env.teacher import Teacher
 
-__all__ = ["ACL", "MAX_ARMS", "REFERENCE_BINS", "auto_bins"]
+__all__ = ["ACL", "AUTO_MAX_ARMS", "MAX_ARMS", "REFERENCE_BINS", "auto_bins"]
 
 #: The most arms (``n_bins ** d``) an ACL teacher accepts: its state holds three floats per arm.
 MAX_ARMS = 1_000_000
@@ -48,13 +48,17 @@ MAX_ARMS = 1_000_000
 REFERENCE_BINS = 50
 
 
+#: the most arms ``n_bins="auto"`` takes above 3-D (an update costs O(arms): about 3 ms at 10^5)
+AUTO_MAX_ARMS = 100_000
+
+
 def auto_bins(d: int) -> int:
     """``n_bins="auto"`` in ``d`` dimensions: :data:`REFERENCE_BINS` while ``50 ** d`` arms fit
-    in :data:`MAX_ARMS`, else the largest ``n`` with ``n ** d <= MAX_ARMS``."""
+    in :data:`MAX_ARMS` (d <= 3), else the largest ``n`` with ``n ** d <= AUTO_MAX_ARMS``."""
     if REFERENCE_BINS ** d <= MAX_ARMS:
         return REFERENCE_BINS
     n = 1
-    while (n + 1) ** d <= MAX_ARMS:
+    while (n + 1) ** d <= AUTO_MAX_ARMS:
         n += 1
     return n
 
@@ -76,7 +80,8 @@ class ACL(Teacher):
     reward_bounds: optional ``(lo, hi)`` return scaling (the progress uses scaled returns).
     n_bins: bins per dimension, an int >= 1 with ``n_bins ** d`` at most :data:`MAX_ARMS`, or
         ``"auto"`` (the default): currot's 50 while ``50 ** d`` fits (d <= 3), else the most
-        bins per dimension that fit (31 in 4-D, 10 in 6-D, 3 in 12-D). The reference bins only
+        bins per dimension with at most :data:`AUTO_MAX_ARMS` arms (17 in 4-D, 6 in 6-D, 2 in
+        12-D). The reference bins only
         2-D and 3-D spaces; above that the choice is ours (documented in ``docs/teachers.md``).
     eta: Exp3.S step size, > 0 (0.025).
     eps: exploration rate of the arm draw, in [0, 1] (0.2).

@@ -43,16 +43,16 @@ def test_acl_registered_and_checks_its_arguments():
 
 
 def test_acl_auto_bins_keep_the_reference_up_to_3d_and_fit_the_arm_limit_above():
-    from baselines.acl import MAX_ARMS, auto_bins
+    from baselines.acl import AUTO_MAX_ARMS, auto_bins
 
-    assert [auto_bins(d) for d in (1, 2, 3, 4, 6, 12)] == [50, 50, 50, 31, 10, 3]
+    assert [auto_bins(d) for d in (1, 2, 3, 4, 6, 12)] == [50, 50, 50, 17, 6, 2]
     for d in (4, 6, 12):
-        assert auto_bins(d) ** d <= MAX_ARMS < (auto_bins(d) + 1) ** d
+        assert auto_bins(d) ** d <= AUTO_MAX_ARMS < (auto_bins(d) + 1) ** d
     big = make_task_space(np.zeros(6), np.ones(6))
-    assert ACL(big, seed=0).n_arms == 10 ** 6
+    assert ACL(big, seed=0).n_arms == 6 ** 6
     with pytest.raises(ValueError, match="n_bins=50 gives"):
         ACL(big, n_bins=50)  # an explicit count is never shrunk silently
-    assert ACL(make_task_space([0.0] * 5, [1.0] * 5)).n_bins == 15  # 50 ** 5 arms would not fit
+    assert ACL(make_task_space([0.0] * 5, [1.0] * 5)).n_bins == 10  # 50 ** 5 arms would not fit
 
 
 def test_acl_bins_tasks_and_draws_inside_the_chosen_bin():
