@@ -76,3 +76,29 @@ def test_corrupt_files_and_unfinished_runs_are_refused(study, tmp_path):
             streams_from_results(root)
     finally:
         result.write_bytes(kept)
+
+
+def test_discounted_training_returns_take_the_discounted_evaluations(study, tmp_path):
+    """The point mass's teacher sees discounted returns; its evaluations log both. A stream
+    must not mix the discounted training returns with undiscounted evaluation returns."""
+    import shutil
+
+    from teacher_student_env.experiments.streams import stream_from_run
+
+    _, root = study
+    src = next((root / "runs").glob("*/random/seed_0"))
+    run = tmp_path / "runs" / "toy2d" / "random" / "seed_0"
+    shutil.copytree(src, run)
+    cfg = json.loads((run / "train" / "config.json").read_text())
+    cfg["spec"]["student_params"] = {"return_gamma": 0.95}
+    (run / "train" / "config.json").write_text(json.dumps(cfg))
+    evals_path = run / "train" / "evals.jsonl"
+    lines = [json.loads(x) for x in evals_path.read_text().splitlines() if x]
+    with pytest.raises(ValueError, match=r"discounted\(gamma=0.95\) but the evaluation at step 0"):
+        stream_from_run(run)
+    for e in lines:
+        e["gamma"], e["discounted_returns"] = 0.95, [r / 10 for r in e["returns"]]
+    evals_path.write_text("".join(json.dumps(e) + "\n" for e in lines))
+    s = stream_from_run(run)
+    assert s.return_unit == "discounted(gamma=0.95)"
+    np.testing.assert_allclose(s.eval_returns, np.float32([e["discounted_returns"] for e in lines]))

@@ -16,7 +16,9 @@ checked against (a model of how a deep-RL student's competence grows with practi
   ``{i}/eval_returns`` (n_evals, k) float32.
 
 Returns are in the run's declared unit (``return_unit``: ``"discounted(gamma=0.95)"`` for the
-point mass, whose student reports discounted returns; ``"undiscounted"`` otherwise).
+point mass, whose student reports discounted returns to the teacher; ``"undiscounted"``
+otherwise), the training episodes' and the evaluations' alike (the evaluations' discounted
+returns where the unit is discounted; a log without them is refused).
 
 Command: ``python -m teacher_student_env.experiments.streams write DIR --out FILE.npz`` (a
 finished ``tse bench`` results directory of a student study), ``... show FILE.npz``.
@@ -82,6 +84,23 @@ def _return_unit(run_spec: dict[str, Any]) -> str:
     return "undiscounted" if gamma in (None, 1, 1.0) else f"discounted(gamma={float(gamma):g})"
 
 
+def _eval_returns(run_dir: Path, evals: list[dict[str, Any]], unit: str) -> np.ndarray:
+    """The evaluations' returns in the training returns' unit: ``discounted_returns`` (at the
+    same gamma) where the teacher saw discounted returns, else ``returns``; ValueError naming
+    both units when the log cannot give them."""
+    from ..units import gamma_of
+
+    gamma = gamma_of(unit)
+    if gamma is None:
+        return np.asarray([e["returns"] for e in evals], dtype=np.float32)
+    for e in evals:
+        if "discounted_returns" not in e or e.get("gamma") is None or float(e["gamma"]) != gamma:
+            raise ValueError(f"{run_dir}: the training returns are {unit} but the evaluation at step "
+                             f"{e.get('step')} has no discounted returns at gamma {gamma} (its gamma: "
+                             f"{e.get('gamma')}); a stream holds one unit")
+    return np.asarray([e["discounted_returns"] for e in evals], dtype=np.float32)
+
+
 def _read_jsonl(path: Path) -> list[dict[str, Any]]:
     from ..run.files import read_jsonl
 
@@ -103,6 +122,8 @@ def stream_from_run(run_dir: str | os.PathLike) -> LearningStream:
     evals = _read_jsonl(train / "evals.jsonl")
     if not episodes or not evals:
         raise ValueError(f"{run_dir}: no episodes or no evaluations logged")
+    unit = _return_unit(config["spec"])
+    eval_returns = _eval_returns(run_dir, evals, unit)
     space = test_set["task_space"]
     d = len(space["low"])
     tasks = np.asarray([e["task"] for e in episodes], dtype=np.float32).reshape(len(episodes), d)
@@ -111,14 +132,14 @@ def stream_from_run(run_dir: str | os.PathLike) -> LearningStream:
         student=str(config["spec"].get("student")),
         task_names=tuple(space.get("names") or [f"p{i}" for i in range(d)]),
         task_low=tuple(float(v) for v in space["low"]), task_high=tuple(float(v) for v in space["high"]),
-        return_unit=_return_unit(config["spec"]),
+        return_unit=unit,
         tasks=tasks,
         returns=np.asarray([e["return"] for e in episodes], dtype=np.float32),
         lengths=np.asarray([e["length"] for e in episodes], dtype=np.int32),
         eval_only=np.asarray([bool(e.get("eval_only", False)) for e in episodes], dtype=bool),
         eval_steps=np.asarray([e["step"] for e in evals], dtype=np.int64),
         probe_tasks=np.asarray(test_set["tasks"], dtype=np.float32).reshape(-1, d),
-        eval_returns=np.asarray([e["returns"] for e in evals], dtype=np.float32),
+        eval_returns=eval_returns,
     )
 
 
@@ -195,6 +216,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     w.add_argument("dir")
     w.add_argument("--out", required=True, help="FILE.npz")
     w.add_argument("--command", default="", help="the tse bench command that produced DIR")
+    w.add_argument("--provenance-from", help="a reference record of the same study (name or path): "
+                   "its provenance (the code that ran the study) instead of this code's")
     s = sub.add_parser("show", help="list the streams of a file")
     s.add_argument("file")
     args = parser.parse_args(argv)
@@ -206,6 +229,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             streams = streams_from_results(args.dir)
             prov = provenance(experiment_file=exp.get("source"), scale=exp.get("scale", 1.0),
                               command=args.command)
+            if args.provenance_from:
+                from .reference import load_record
+
+                written_by = prov
+                prov = dict(load_record(args.provenance_from)["provenance"])
+                prov["streams_written_by"] = {"commit": written_by["commit"], "date": written_by["date"]}
             path = save_streams(streams, args.out, provenance=prov)
             print(f"{len(streams)} streams -> {path} ({path.stat().st_size} bytes)")
         else:
