@@ -298,9 +298,11 @@ class CalibratedStudent:
         self.value_unit = self.params.return_unit
         self.last_episode_length = self.params.episode_length
 
-    def run_episode(self, task: Any) -> float:
+    def run_episode(self, task: Any, *, learn: bool = True) -> float:
+        """One episode on ``task``: a noisy return; the student learns from it unless
+        ``learn=False`` (an evaluation-only episode, counted as ``episode_length`` steps)."""
         t = check_task(task, self.task_space)
-        return float(self._vec.run_episodes_batch(t[None, :])[0])
+        return float(self._vec.run_episodes_batch(t[None, :], learn=bool(learn))[0])
 
     def evaluate(self, tasks: Any) -> np.ndarray:
         exp = self._vec.expected_returns(tasks)[0]

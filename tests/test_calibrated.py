@@ -150,3 +150,12 @@ def test_a_fit_recovers_the_curves_of_streams_the_model_made():
     fitted = curve_errors(fit.params, streams, max_anchors=64)
     assert fitted.max() < 0.8 and fitted.mean() < 0.25 * untrained.mean()
     assert fit.params.noise == pytest.approx(0.5, rel=0.4) and fit.params.episode_length == 50
+
+
+def test_an_evaluation_only_episode_leaves_the_student_unchanged():
+    s = CalibratedStudent(SPACE, PARAMS, seed=0)
+    before = s.value(HARD[None])[0]
+    s.run_episode(HARD, learn=False)
+    assert s.value(HARD[None])[0] == before
+    s.run_episode(HARD)
+    assert s.value(HARD[None])[0] > before
