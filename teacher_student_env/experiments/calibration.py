@@ -125,10 +125,8 @@ def fit_calibrated(streams: Sequence[LearningStream], *, max_replays: int = 400,
                    options={"maxfev": max_replays, "xtol": 1e-3, "ftol": 1e-4})
     x = np.clip(res.x, [b[0] for b in bounds], [b[1] for b in bounds])
     et, ee = errors(x)
-    fitted = params_of(x)
-    tp, _ = replay_streams(fitted, space, tasks, learn, probes, eval_eps, max_anchors=max_anchors)
-    noise = math.sqrt(float(np.mean(np.concatenate([(p - y) ** 2 for p, y in zip(tp, train_y)]))))
-    return FitResult(dataclasses.replace(fitted, noise=noise), et + ee, et, ee, replays)
+    noise = math.sqrt(et * var_train)  # the RMS of the training residuals (et is their MSE / variance)
+    return FitResult(dataclasses.replace(params_of(x), noise=noise), et + ee, et, ee, replays)
 
 
 def describe(params: CalibratedParams) -> dict[str, Any]:

@@ -282,13 +282,14 @@ def add_to_record(record: dict[str, Any], part: dict[str, Any], *, replace: bool
         raise ValueError(f"cannot add runs of experiment {part['experiment']!r} to a record of "
                          f"{record['experiment']!r}")
     if part["fingerprint"] != record["fingerprint"]:
-        have = {_condition_key(condition(r["spec"])): condition(r["spec"]) for r in record["runs"]}
-        new = {_condition_key(condition(r["spec"])): condition(r["spec"]) for r in part["runs"]}
-        why = next((f"{k[0]} seed {k[1]}: " + (_first_difference(have[k], new[k]) or "?")
-                    for k in sorted(set(have) & set(new)) if have[k] != new[k]), None)
-        if why is None:
-            extra = sorted(set(have) ^ set(new))
-            why = f"conditions present in one only: {', '.join(f'{c} seed {s}' for c, s in extra[:5])}"
+        try:  # the part's conditions that differ from the record's, or that it lacks
+            check_comparable(record, [BenchRun.from_dict(r["spec"]) for r in part["runs"]])
+        except ValueError as exc:
+            why = str(exc)
+        else:  # the part is a subset: the record's conditions it lacks
+            new = {_condition_key(condition(r["spec"])) for r in part["runs"]}
+            missing = sorted({_condition_key(condition(r["spec"])) for r in record["runs"]} - new)
+            why = f"conditions the part lacks: {', '.join(f'{c} seed {s}' for c, s in missing[:5])}"
         raise ValueError(f"the runs to add were made under other conditions than the record's: {why}")
     old_teachers = {r["spec"]["teacher"] for r in record["runs"]}
     new_teachers = sorted({r["spec"]["teacher"] for r in part["runs"]})

@@ -101,14 +101,9 @@ def _eval_returns(run_dir: Path, evals: list[dict[str, Any]], unit: str) -> np.n
     return np.asarray([e["discounted_returns"] for e in evals], dtype=np.float32)
 
 
-def _read_jsonl(path: Path) -> list[dict[str, Any]]:
-    from ..run.files import read_jsonl
-
-    return list(read_jsonl(path))
-
-
 def stream_from_run(run_dir: str | os.PathLike) -> LearningStream:
     """The stream of one finished student run (``DIR/runs/<config>/<teacher>/seed_<k>``)."""
+    from ..run.files import read_jsonl
     from .store import read_spec_file
 
     run_dir = Path(run_dir)
@@ -118,8 +113,8 @@ def stream_from_run(run_dir: str | os.PathLike) -> LearningStream:
     train = run_dir / "train"
     config = json.loads((train / "config.json").read_text())
     test_set = json.loads((train / "test_set.json").read_text())
-    episodes = _read_jsonl(train / "episodes.jsonl")
-    evals = _read_jsonl(train / "evals.jsonl")
+    episodes = read_jsonl(train / "episodes.jsonl")
+    evals = read_jsonl(train / "evals.jsonl")
     if not episodes or not evals:
         raise ValueError(f"{run_dir}: no episodes or no evaluations logged")
     unit = _return_unit(config["spec"])
