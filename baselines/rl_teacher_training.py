@@ -27,7 +27,9 @@ one torch thread by default).
 
 from __future__ import annotations
 
+import functools
 import math
+import pickle  # only for its UnpicklingError: torch.load(weights_only=True) raises it
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -43,6 +45,9 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from baselines.rl_teacher import (
+    DEFAULT_CHECKPOINT,
+    V1_CHECKPOINT,
+    V2_CHECKPOINT,
     WindowPolicy,
     WindowValue,
     add_search_head,
@@ -51,7 +56,9 @@ from baselines.rl_teacher import (
     save_checkpoint,
     widen_return_features,
 )
+from baselines.rl_teacher_config import RLTeacherTrainingConfig, StudentFamily
 from teacher_student_env.checks import check_float
+from teacher_student_env.serialization import load_state, rng_from_state, rng_state, save_state
 from teacher_student_env.toy import MASTERED_COUNT, MAX_COUNT
 from teacher_student_env.toy_profiles import ProfileDistribution, SkillProfile
 
@@ -59,6 +66,9 @@ __all__ = [
     "DEFAULT_GROUPS",
     "HELD_OUT_PROFILE_SEED",
     "TRAIN_PROFILE_SEED",
+    "RLTeacherTrainer",
+    "RLTeacherTrainingConfig",
+    "StudentFamily",
     "ToyTrainingGroup",
     "evaluate_policy",
     "make_actor",
@@ -319,6 +329,35 @@ class ToyTrainingGroup:
         self._obs = obs
         return rew, done
 
+    def state_dict(self) -> dict[str, Any]:
+        """Plain data of the group (its env, generator and bookkeeping), for exact resume."""
+        return {"group": "ToyTrainingGroup", "env": self.env.state_dict(), "rng": rng_state(self.rng),
+                "flip": self.flip.copy(), "lo": self.lo.copy(), "span": self.span.copy(),
+                "zpd_high": self.zpd_high.copy(), "explored": self.explored.copy(),
+                "obs": np.asarray(self._obs).copy(), "mastered": self.mastered.copy(),
+                "episode_return": self.episode_return.copy(),
+                "finished": [list(f) for f in self.finished]}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output of a group built with the same arguments."""
+        if not isinstance(state, dict) or state.get("group") != "ToyTrainingGroup":
+            raise ValueError("state must be a dict from ToyTrainingGroup.state_dict()")
+        arrays = {k: np.asarray(state[k]) for k in ("flip", "lo", "span", "zpd_high", "explored",
+                                                     "obs", "mastered", "episode_return")}
+        for k, v in arrays.items():
+            if v.shape[:1] != (self.B,):
+                raise ValueError(f"ToyTrainingGroup state: {k} has shape {v.shape}; expected ({self.B}, ...)")
+        rng = rng_from_state(state["rng"])
+        self.env.load_state_dict(state["env"])
+        self.rng.bit_generator.state = rng.bit_generator.state
+        self.flip, self.lo, self.span = (arrays[k].astype(np.float64) for k in ("flip", "lo", "span"))
+        self.zpd_high = arrays["zpd_high"].astype(np.float64)
+        self.explored = arrays["explored"].astype(bool)
+        self._obs = arrays["obs"].astype(np.float32)
+        self.mastered = arrays["mastered"].astype(np.float64)
+        self.episode_return = arrays["episode_return"].astype(np.float64)
+        self.finished = [(float(a), float(b), int(c)) for a, b, c in state["finished"]]
+
 def make_actor(policy: WindowPolicy) -> ProbabilisticActor:
     """torchrl actor: ``WindowPolicy`` -> independent Gaussian, writing ``action`` (the env
     clips it to [-1, 1]^d; the log-probability is that of the unclipped sample)."""
@@ -377,8 +416,15 @@ def train_rl_teacher(
     checkpoint: str | None = None,
     log: Callable[[str], None] | None = print,
     log_every: int = 50,
+    config: RLTeacherTrainingConfig | None = None,
 ) -> tuple[WindowPolicy, dict[str, Any]]:
     """Train a :class:`WindowPolicy` teacher with PPO on random toy spaces.
+
+    ``config`` (an :class:`~baselines.rl_teacher_config.RLTeacherTrainingConfig`, e.g. with
+    calibrated or user student families) replaces every training keyword below; ``stop_after``,
+    ``save_every``, ``checkpoint``, ``log`` and ``log_every`` still apply. The keywords are
+    the config's fields, with ``groups`` ``(n_dims, irrelevant_dims, cubes)`` and
+    ``profiles`` (None or ``"mixture"``) for its toy families.
 
     ``total_steps`` counts teacher steps (= student episodes) over all groups. Returns the
     policy and a plain-data summary (config, per-iteration mean reward of finished episodes);
@@ -408,158 +454,361 @@ def train_rl_teacher(
     a uniform task (see :class:`~baselines.rl_teacher.WindowPolicy`); added to a loaded policy
     without one at a constant probability of 0.2 (:func:`~baselines.rl_teacher.add_search_head`).
     """
-    if reward not in ("zpd", "competence", "return"):
-        raise ValueError(f"reward must be 'zpd', 'competence' or 'return'; got {reward!r}")
-    if total_steps < 1 or num_students < 1 or rollout_len < 1:
-        raise ValueError("total_steps, num_students and rollout_len must be >= 1")
-    random_task_ratio = check_float("random_task_ratio", random_task_ratio, 0.0, 1.0, hi_open=True)
-    if stop_after is not None and (isinstance(stop_after, bool) or not isinstance(
-            stop_after, (int, np.integer)) or stop_after < 1):
-        raise ValueError(f"stop_after must be None or an int >= 1 (teacher steps); got {stop_after!r}")
-    if profiles not in (None, "mixture"):
-        raise ValueError(f"profiles must be None or 'mixture'; got {profiles!r}")
-    init_policy = None
-    if init_checkpoint is not None:
-        init_policy, init_cfg = load_checkpoint(init_checkpoint)
-        window, hidden = int(init_cfg["window"]), int(init_cfg["hidden"])
-        if max_scale is None:  # the checkpoint's scale bound, unless one is asked for
-            max_scale = init_cfg.get("max_scale")
-        if return_features is None:
-            return_features = init_policy.return_features
-        if return_features != init_policy.return_features:
-            init_policy = widen_return_features(init_policy, return_features)
-        if search_head is None:
-            search_head = init_policy.search_head
-        if search_head and not init_policy.search_head:
-            init_policy = add_search_head(init_policy)
-        elif init_policy.search_head and not search_head:
-            raise ValueError("search_head=False cannot start from a checkpoint with a search head")
-    if return_features is None:
-        return_features = 1
-    search_head = bool(search_head)
-    mixture = None if profiles is None else profile_mixture(profile_pool, profile_seed,
-                                                            upweight=profile_upweight)
-    torch.set_num_threads(int(num_threads))
-    config = {
-        "seed": seed, "total_steps": total_steps, "num_students": num_students,
-        "budget_range": list(budget_range), "window": window, "hidden": hidden,
-        "max_scale": max_scale, "return_features": return_features, "search_head": search_head,
-        "reward": reward, "mirror": mirror, "profiles": profiles,
-        "profile_pool": profile_pool if profiles else None,
-        "profile_seed": profile_seed if profiles else None,
-        "profile_upweight": dict(profile_upweight or {}) if profiles else None,
-        "init_checkpoint": None if init_checkpoint is None else Path(init_checkpoint).name,
-        "critic_warmup": critic_warmup, "random_task_ratio": random_task_ratio,
-        "stop_after": stop_after,
-        "rollout_len": rollout_len, "epochs": epochs,
-        "minibatch_size": minibatch_size, "lr": lr, "gamma": gamma, "lmbda": lmbda,
-        "clip_epsilon": clip_epsilon, "entropy_coeff": entropy_coeff,
-        "groups": [[n, i, list(c)] for n, i, c in groups],
-    }
-    rng = np.random.default_rng(seed)
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(seed)
-        policy = WindowPolicy(window=window, hidden=hidden, max_scale=max_scale,
-                              return_features=return_features, search_head=search_head)
-        if init_policy is not None:
-            policy.load_state_dict(init_policy.state_dict())
-        value = WindowValue(window=window, hidden=hidden, return_features=return_features)
-        actor, critic = make_actor(policy), make_critic(value)
-        envs = [
-            ToyTrainingGroup(num_students, n, irr, cubes, window=window, budget_range=budget_range,
-                             reward=reward, rng=np.random.default_rng(rng.integers(2**63)),
-                             mirror=mirror, profiles=mixture,
-                             random_task_ratio=random_task_ratio)
-            for n, irr, cubes in groups
-        ]
-        adv = GAE(gamma=gamma, lmbda=lmbda, value_network=critic, average_gae=False)
-        loss_fn = ClipPPOLoss(
-            actor, critic, clip_epsilon=clip_epsilon, entropy_coeff=entropy_coeff,
-            normalize_advantage=True, critic_coeff=0.5, loss_critic_type="l2",
-        )
-        params = list(policy.parameters()) + list(value.parameters())
-        opt = torch.optim.Adam(params, lr=lr)
-        gen = torch.Generator().manual_seed(seed)
-        steps, it, t0 = 0, 0, time.perf_counter()
-        n_iters = max(1, total_steps // (num_students * rollout_len))
-        curve: list[list[float]] = []
-        group_reward = [float("nan")] * len(envs)
-        group_scale = [float("nan")] * len(envs)
-        end = total_steps if stop_after is None else min(total_steps, int(stop_after))
-        while steps < end:
-            env = envs[it % len(envs)]
-            frac = steps / total_steps
-            for g in opt.param_groups:
-                g["lr"] = lr * (1.0 - frac)
-            tds, rewards, scales = [], [], []
-            obs = env.obs()
-            with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
-                for _ in range(rollout_len):
-                    td = TensorDict(_to_td(obs), batch_size=[env.B])
-                    actor(td)
-                    rew, done = env.step(td["action"].numpy())
-                    obs = env.obs()
-                    nxt = TensorDict(_to_td(obs), batch_size=[env.B])
-                    nxt["reward"] = torch.from_numpy(rew.astype(np.float32))[:, None]
-                    nxt["done"] = torch.from_numpy(done)[:, None]
-                    nxt["terminated"] = torch.from_numpy(done)[:, None]
-                    td["next"] = nxt
-                    td["explored"] = torch.from_numpy(env.explored.copy())
-                    tds.append(td.exclude("loc", "scale"))
-                    rewards.append(rew.mean())
-                    scales.append(float(td["scale"][..., : env.d].mean()))  # not the switch's
-                batch = torch.stack(tds, dim=1)  # (B, T)
-                adv(batch)
-            group_reward[it % len(envs)] = float(np.mean(rewards))
-            group_scale[it % len(envs)] = float(np.mean(scales))
-            flat = batch.reshape(-1)
-            if random_task_ratio > 0.0:  # the policy's own choices only
-                flat = flat[~flat["explored"]]
-            n = flat.shape[0]
-            for _ in range(epochs):
-                perm = torch.randperm(n, generator=gen)
-                for s in range(0, n, minibatch_size):
-                    mb = flat[perm[s : s + minibatch_size]]
-                    losses = loss_fn(mb)
-                    loss = losses["loss_critic"]
-                    if steps >= critic_warmup:
-                        loss = loss + losses["loss_objective"] + losses["loss_entropy"]
-                    opt.zero_grad()
-                    loss.backward()
-                    torch.nn.utils.clip_grad_norm_(params, max_grad_norm)
-                    opt.step()
-            steps += env.B * rollout_len
-            it += 1
-            if checkpoint is not None and save_every and it % save_every == 0:
-                _save_progress(checkpoint, policy, config, steps, t0)
-            if it % log_every == 0 or steps >= end:
-                fin = [f for e in envs for f in e.finished]
-                for e in envs:
-                    e.finished.clear()
-                mean_m = float(np.mean([f[1] for f in fin])) if fin else float("nan")
-                mean_r = float(np.mean([f[0] / f[2] for f in fin])) if fin else float("nan")
-                curve.append([steps, float(np.mean(rewards)), mean_r, mean_m, len(fin)])
-                if log is not None:
-                    log(f"it {it}/{n_iters} steps {steps} reward/step {np.mean(rewards):.3f} "
-                        f"finished {len(fin)} ep reward/step {mean_r:.3f} %mastered {mean_m:.1f} "
-                        f"groups {' '.join(f'{g:.2f}' for g in group_reward)} "
-                        f"scale {' '.join(f'{g:.2f}' for g in group_scale)} "
-                        f"({time.perf_counter() - t0:.0f} s)")
-    summary = {"config": config, "curve": curve, "seconds": time.perf_counter() - t0,
-               "steps_done": steps}
+    if config is None:
+        if reward not in ("zpd", "competence", "return"):
+            raise ValueError(f"reward must be 'zpd', 'competence' or 'return'; got {reward!r}")
+        if total_steps < 1 or num_students < 1 or rollout_len < 1:
+            raise ValueError("total_steps, num_students and rollout_len must be >= 1")
+        random_task_ratio = check_float("random_task_ratio", random_task_ratio, 0.0, 1.0, hi_open=True)
+        if profiles not in (None, "mixture"):
+            raise ValueError(f"profiles must be None or 'mixture'; got {profiles!r}")
+        family = "toy" if profiles is None else "profiles"
+        config = RLTeacherTrainingConfig(
+            seed=seed, total_steps=total_steps,
+            students=tuple(StudentFamily(family, int(n), int(i), tuple(int(k) for k in c))
+                           for n, i, c in groups),
+            num_students=num_students, budget_range=tuple(budget_range), window=window,
+            hidden=hidden, max_scale=max_scale, reward=reward, mirror=mirror,
+            profile_pool=profile_pool, profile_seed=profile_seed,
+            profile_upweight=dict(profile_upweight or {}), init_checkpoint=init_checkpoint,
+            critic_warmup=critic_warmup, random_task_ratio=random_task_ratio,
+            return_features=return_features, search_head=search_head, rollout_len=rollout_len,
+            epochs=epochs, minibatch_size=minibatch_size, lr=lr, gamma=gamma, lmbda=lmbda,
+            clip_epsilon=clip_epsilon, entropy_coeff=entropy_coeff, max_grad_norm=max_grad_norm,
+            num_threads=num_threads)
+    trainer = RLTeacherTrainer(config, stop_after=stop_after, log=log, log_every=log_every)
+    trainer.run(checkpoint=checkpoint, save_every=save_every)
     if checkpoint is not None:
-        _save_progress(checkpoint, policy, config, steps, t0)
-    return policy, summary
+        trainer.save_policy(checkpoint)
+    return trainer.policy, trainer.summary()
 
 
-def _save_progress(path: str, policy: WindowPolicy, config: dict[str, Any], steps: int,
-                   t0: float) -> None:
-    """The training checkpoint: the policy with its training config, the budget and uniform
-    share :class:`~baselines.rl_teacher.RLTeacher` defaults to, and how far the run got."""
-    save_checkpoint(path, policy, {
-        "training": config, "default_budget": int(config["budget_range"][1]),
-        "random_task_ratio": config["random_task_ratio"],
-        "steps_done": steps, "train_seconds": time.perf_counter() - t0})
+#: Shipped checkpoint names ``init_checkpoint`` also accepts.
+SHIPPED_CHECKPOINTS = {"default": DEFAULT_CHECKPOINT, "v1": V1_CHECKPOINT, "v2": V2_CHECKPOINT}
+#: Version of the training-state files (``state.json`` + ``state.pt``).
+STATE_FORMAT = 1
+
+
+def _import_factory(ref: str) -> Callable[..., Any]:
+    """``"package.module:callable"`` imported with importlib (``file.py:callable`` references
+    are resolved by ``tse train-teacher`` and passed in ``factories``)."""
+    import importlib
+
+    module_part, _, attr = ref.rpartition(":")
+    if module_part.endswith(".py"):
+        raise ValueError(f"student family {ref!r}: a file reference is resolved by tse "
+                         "train-teacher; from Python pass factories={ref: callable}")
+    try:
+        obj: Any = importlib.import_module(module_part)
+    except ImportError as exc:
+        raise ValueError(f"student family {ref!r}: cannot import {module_part!r} ({exc})") from None
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"student family {ref!r}: {module_part} has no {attr!r}")
+        obj = getattr(obj, part)
+    if not callable(obj):
+        raise TypeError(f"student family {ref!r} is not callable")
+    return obj
+
+
+class RLTeacherTrainer:
+    """One RL-teacher training run with its whole state explicit (PPO via torchrl).
+
+    Built from an :class:`~baselines.rl_teacher_config.RLTeacherTrainingConfig`;
+    :meth:`run` trains until ``total_steps`` (or ``stop_after``, or ``until``);
+    :meth:`state_dict` / :meth:`load_state_dict` and :meth:`save` / :meth:`load` hold
+    everything the run depends on (networks, optimiser, torch and numpy generators, every
+    group's students and windows), so that a run saved and resumed continues exactly as the
+    uninterrupted run would have. ``factories`` maps a user family's ``"module:callable"`` to
+    its callable (resolved by the caller; default: imported by module name).
+    """
+
+    def __init__(self, config: RLTeacherTrainingConfig, *, stop_after: int | None = None,
+                 log: Callable[[str], None] | None = print, log_every: int = 50,
+                 factories: dict[str, Callable[..., Any]] | None = None) -> None:
+        if not isinstance(config, RLTeacherTrainingConfig):
+            raise TypeError(f"config must be an RLTeacherTrainingConfig; got {type(config).__name__}")
+        if stop_after is not None and (isinstance(stop_after, bool) or not isinstance(
+                stop_after, (int, np.integer)) or stop_after < 1):
+            raise ValueError(f"stop_after must be None or an int >= 1 (teacher steps); got {stop_after!r}")
+        if config.random_task_ratio >= 1.0:
+            raise ValueError(f"random_task_ratio must be in [0, 1); got {config.random_task_ratio}")
+        self.config, self.log, self.log_every = config, log, int(log_every)
+        self.factories = dict(factories or {})
+        c = config
+        window, hidden, max_scale = c.window, c.hidden, c.max_scale
+        return_features, search_head = c.return_features, c.search_head
+        init_policy = None
+        if c.init_checkpoint is not None:
+            init_policy, init_cfg = load_checkpoint(SHIPPED_CHECKPOINTS.get(c.init_checkpoint, c.init_checkpoint))
+            window, hidden = int(init_cfg["window"]), int(init_cfg["hidden"])
+            if max_scale is None:  # the checkpoint's scale bound, unless one is asked for
+                max_scale = init_cfg.get("max_scale")
+            if return_features is None:
+                return_features = init_policy.return_features
+            if return_features != init_policy.return_features:
+                init_policy = widen_return_features(init_policy, return_features)
+            if search_head is None:
+                search_head = init_policy.search_head
+            if search_head and not init_policy.search_head:
+                init_policy = add_search_head(init_policy)
+            elif init_policy.search_head and not search_head:
+                raise ValueError("search_head=False cannot start from a checkpoint with a search head")
+        if return_features is None:
+            return_features = 1
+        search_head = bool(search_head)
+        self.window = window
+        mixture = (profile_mixture(c.profile_pool, c.profile_seed, upweight=c.profile_upweight or None)
+                   if c.uses_profiles else None)
+        torch.set_num_threads(int(c.num_threads))
+        toy = [f for f in c.students if f.is_toy]
+        self.train_config: dict[str, Any] = {
+            "seed": c.seed, "total_steps": c.total_steps, "num_students": c.num_students,
+            "budget_range": list(c.budget_range), "window": window, "hidden": hidden,
+            "max_scale": max_scale, "return_features": return_features, "search_head": search_head,
+            "reward": c.reward, "mirror": c.mirror, "profiles": "mixture" if mixture else None,
+            "profile_pool": c.profile_pool if mixture else None,
+            "profile_seed": c.profile_seed if mixture else None,
+            "profile_upweight": dict(c.profile_upweight or {}) if mixture else None,
+            "init_checkpoint": None if c.init_checkpoint is None else Path(c.init_checkpoint).name,
+            "critic_warmup": c.critic_warmup, "random_task_ratio": c.random_task_ratio,
+            "stop_after": stop_after,
+            "rollout_len": c.rollout_len, "epochs": c.epochs,
+            "minibatch_size": c.minibatch_size, "lr": c.lr, "gamma": c.gamma, "lmbda": c.lmbda,
+            "clip_epsilon": c.clip_epsilon, "entropy_coeff": c.entropy_coeff,
+            "groups": [[f.n_dims, f.irrelevant_dims, list(f.cubes)] for f in toy],
+        }
+        if len(toy) != len(c.students):
+            self.train_config["students"] = [f.to_dict() for f in c.students]
+        rng = np.random.default_rng(c.seed)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(c.seed)
+            self.policy = WindowPolicy(window=window, hidden=hidden, max_scale=max_scale,
+                                       return_features=return_features, search_head=search_head)
+            if init_policy is not None:
+                self.policy.load_state_dict(init_policy.state_dict())
+            self.value = WindowValue(window=window, hidden=hidden, return_features=return_features)
+            actor, critic = make_actor(self.policy), make_critic(self.value)
+            self.groups = [self._make_group(i, f, mixture, np.random.default_rng(rng.integers(2**63)))
+                           for i, f in enumerate(c.students)]
+            self.adv = GAE(gamma=c.gamma, lmbda=c.lmbda, value_network=critic, average_gae=False)
+            self.actor = actor
+            self.loss_fn = ClipPPOLoss(
+                actor, critic, clip_epsilon=c.clip_epsilon, entropy_coeff=c.entropy_coeff,
+                normalize_advantage=True, critic_coeff=0.5, loss_critic_type="l2",
+            )
+            self.params = list(self.policy.parameters()) + list(self.value.parameters())
+            self.opt = torch.optim.Adam(self.params, lr=c.lr)
+            self.gen = torch.Generator().manual_seed(c.seed)
+            self._torch_rng = torch.get_rng_state()
+        self.steps, self.iteration = 0, 0
+        self.n_iters = max(1, c.total_steps // (c.num_students * c.rollout_len))
+        self.curve: list[list[float]] = []
+        self.group_reward = [float("nan")] * len(self.groups)
+        self.group_scale = [float("nan")] * len(self.groups)
+        self.end = c.total_steps if stop_after is None else min(c.total_steps, int(stop_after))
+        self.seconds = 0.0
+
+    def _make_group(self, i: int, f: StudentFamily, mixture: ProfileDistribution | None,
+                    rng: np.random.Generator) -> Any:
+        c = self.config
+        reward = f.reward_for(c.reward)
+        if f.is_toy:
+            return ToyTrainingGroup(c.num_students, f.n_dims, f.irrelevant_dims, f.cubes,
+                                    window=self.window, budget_range=c.budget_range, reward=reward,
+                                    rng=rng, mirror=c.mirror,
+                                    profiles=mixture if f.family == "profiles" else None,
+                                    random_task_ratio=c.random_task_ratio)
+        from baselines.rl_teacher_students import StudentGroup, make_calibrated_block
+
+        if f.family == "calibrated":
+            factory = functools.partial(make_calibrated_block, base=f.params or None,
+                                        n_dims=f.n_dims, spread=f.spread)
+        else:
+            fn = self.factories.get(f.family) or _import_factory(f.family)
+            factory = functools.partial(fn, **f.params)
+        return StudentGroup(factory, num_students=c.num_students, block_size=f.block_size,
+                            window=self.window, budget_range=c.budget_range, reward=reward,
+                            rng=rng, return_bounds=f.return_bounds,
+                            random_task_ratio=c.random_task_ratio,
+                            name=f"students[{i}] ({f.family})")
+
+    @property
+    def done(self) -> bool:
+        """Whether the run has reached its end (``total_steps`` or ``stop_after``)."""
+        return self.steps >= self.end
+
+    def run(self, until: int | None = None, *, checkpoint: str | None = None, save_every: int = 0,
+            save_dir: str | Path | None = None) -> None:
+        """Train until ``until`` teacher steps (default: the run's end). Every ``save_every``
+        iterations (0: never) write the policy to ``checkpoint`` and/or the whole state to
+        ``save_dir`` (:meth:`save`)."""
+        end = self.end if until is None else min(self.end, int(until))
+        t0 = time.perf_counter()
+        seconds0 = self.seconds
+        with torch.random.fork_rng(devices=[]):
+            torch.set_rng_state(self._torch_rng)
+            while self.steps < end:
+                self._iteration()
+                self.seconds = seconds0 + time.perf_counter() - t0
+                if save_every and self.iteration % save_every == 0:
+                    self._torch_rng = torch.get_rng_state()
+                    if checkpoint is not None:
+                        self.save_policy(checkpoint)
+                    if save_dir is not None:
+                        self.save(save_dir)
+            self._torch_rng = torch.get_rng_state()
+        self.seconds = seconds0 + time.perf_counter() - t0
+
+    def _iteration(self) -> None:
+        c = self.config
+        env = self.groups[self.iteration % len(self.groups)]
+        frac = self.steps / c.total_steps
+        for g in self.opt.param_groups:
+            g["lr"] = c.lr * (1.0 - frac)
+        tds, rewards, scales = [], [], []
+        obs = env.obs()
+        with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+            for _ in range(c.rollout_len):
+                td = TensorDict(_to_td(obs), batch_size=[env.B])
+                self.actor(td)
+                rew, done = env.step(td["action"].numpy())
+                obs = env.obs()
+                nxt = TensorDict(_to_td(obs), batch_size=[env.B])
+                nxt["reward"] = torch.from_numpy(rew.astype(np.float32))[:, None]
+                nxt["done"] = torch.from_numpy(done)[:, None]
+                nxt["terminated"] = torch.from_numpy(done)[:, None]
+                td["next"] = nxt
+                td["explored"] = torch.from_numpy(env.explored.copy())
+                tds.append(td.exclude("loc", "scale"))
+                rewards.append(rew.mean())
+                scales.append(float(td["scale"][..., : env.d].mean()))  # not the switch's
+            batch = torch.stack(tds, dim=1)  # (B, T)
+            self.adv(batch)
+        k = self.iteration % len(self.groups)
+        self.group_reward[k] = float(np.mean(rewards))
+        self.group_scale[k] = float(np.mean(scales))
+        flat = batch.reshape(-1)
+        if c.random_task_ratio > 0.0:  # the policy's own choices only
+            flat = flat[~flat["explored"]]
+        n = flat.shape[0]
+        for _ in range(c.epochs):
+            perm = torch.randperm(n, generator=self.gen)
+            for s in range(0, n, c.minibatch_size):
+                mb = flat[perm[s : s + c.minibatch_size]]
+                losses = self.loss_fn(mb)
+                loss = losses["loss_critic"]
+                if self.steps >= c.critic_warmup:
+                    loss = loss + losses["loss_objective"] + losses["loss_entropy"]
+                self.opt.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(self.params, c.max_grad_norm)
+                self.opt.step()
+        self.steps += env.B * c.rollout_len
+        self.iteration += 1
+        if self.iteration % self.log_every == 0 or self.steps >= self.end:
+            fin = [f for e in self.groups for f in e.finished]
+            for e in self.groups:
+                e.finished.clear()
+            mean_m = float(np.mean([f[1] for f in fin])) if fin else float("nan")
+            mean_r = float(np.mean([f[0] / f[2] for f in fin])) if fin else float("nan")
+            self.curve.append([self.steps, float(np.mean(rewards)), mean_r, mean_m, len(fin)])
+            if self.log is not None:
+                self.log(f"it {self.iteration}/{self.n_iters} steps {self.steps} reward/step "
+                         f"{np.mean(rewards):.3f} finished {len(fin)} ep reward/step {mean_r:.3f} "
+                         f"%mastered {mean_m:.1f} "
+                         f"groups {' '.join(f'{g:.2f}' for g in self.group_reward)} "
+                         f"scale {' '.join(f'{g:.2f}' for g in self.group_scale)} "
+                         f"({self.seconds:.0f} s)")
+
+    # ------------------------------------------------------------------ results
+    def summary(self) -> dict[str, Any]:
+        """Plain data: the training config, the curve rows ``[steps, reward/step, episode
+        reward/step, final % mastered (competence), finished episodes]``, seconds, steps."""
+        return {"config": self.train_config, "curve": [list(r) for r in self.curve],
+                "seconds": self.seconds, "steps_done": self.steps}
+
+    def save_policy(self, path: str | Path) -> None:
+        """The policy checkpoint (``.pt`` + ``.json``) that ``baselines.make("rl-teacher",
+        space, checkpoint=path)`` loads, with the training config and how far the run got."""
+        save_checkpoint(path, self.policy, {
+            "training": self.train_config, "default_budget": int(self.train_config["budget_range"][1]),
+            "random_task_ratio": self.train_config["random_task_ratio"],
+            "steps_done": self.steps, "train_seconds": self.seconds})
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """``(tensors, plain)``: the torch part (networks, optimiser, generators; for
+        ``torch.save``) and the plain-data rest (counters, curve, every group's state)."""
+        tensors = {"policy": self.policy.state_dict(), "value": self.value.state_dict(),
+                   "optimizer": self.opt.state_dict(), "gen": self.gen.get_state(),
+                   "torch_rng": self._torch_rng.clone()}
+
+        def nan_free(xs: list[float]) -> list[float | None]:
+            return [None if math.isnan(x) else x for x in xs]
+
+        plain = {"format": STATE_FORMAT, "config": self.config.to_dict(), "end": self.end,
+                 "steps": self.steps, "iteration": self.iteration,
+                 "curve": [nan_free(r) for r in self.curve],
+                 "group_reward": nan_free(self.group_reward),
+                 "group_scale": nan_free(self.group_scale), "seconds": self.seconds,
+                 "groups": [g.state_dict() for g in self.groups]}
+        return tensors, plain
+
+    def load_state_dict(self, tensors: dict[str, Any], plain: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output of a run with an equal config; ValueError naming
+        the config fields that differ."""
+        if not isinstance(plain, dict) or plain.get("format") != STATE_FORMAT:
+            raise ValueError(f"training state: format {plain.get('format') if isinstance(plain, dict) else None!r} "
+                             f"is not {STATE_FORMAT}")
+        theirs = RLTeacherTrainingConfig.from_dict(plain["config"]).to_dict()
+        mine = self.config.to_dict()
+        differ = sorted(k for k in mine if mine[k] != theirs.get(k))
+        if differ:
+            raise ValueError(f"training state: its config differs from this run's in {differ}")
+        if len(plain["groups"]) != len(self.groups):
+            raise ValueError("training state: wrong number of groups")
+
+        def nans(xs: list[Any]) -> list[float]:
+            return [float("nan") if x is None else x for x in xs]
+
+        self.policy.load_state_dict(tensors["policy"])
+        self.value.load_state_dict(tensors["value"])
+        self.opt.load_state_dict(tensors["optimizer"])
+        self.gen.set_state(tensors["gen"])
+        self._torch_rng = tensors["torch_rng"].clone()
+        for g, s in zip(self.groups, plain["groups"], strict=True):
+            g.load_state_dict(s)
+        self.steps, self.iteration = int(plain["steps"]), int(plain["iteration"])
+        self.curve = [nans(r) for r in plain["curve"]]
+        self.group_reward, self.group_scale = nans(plain["group_reward"]), nans(plain["group_scale"])
+        self.seconds = float(plain["seconds"])
+
+    def save(self, directory: str | Path) -> Path:
+        """Write the whole training state into ``directory`` (``state.pt``: tensors, read back
+        with ``weights_only=True``; ``state.json`` (+ ``.npz``): the rest; never pickles of
+        objects) and the policy as ``teacher.pt`` + ``teacher.json``."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        tensors, plain = self.state_dict()
+        tmp = directory / "state.pt.tmp"
+        torch.save(tensors, tmp)
+        tmp.replace(directory / "state.pt")
+        save_state(directory / "state.json", plain)
+        self.save_policy(directory / "teacher.pt")
+        return directory
+
+    def load(self, directory: str | Path) -> None:
+        """Continue from :meth:`save`'s files; ValueError when they are missing or corrupt."""
+        directory = Path(directory)
+        for name in ("state.pt", "state.json"):
+            if not (directory / name).is_file():
+                raise ValueError(f"{directory}: no {name} (not a training state written by save())")
+        try:
+            tensors = torch.load(directory / "state.pt", map_location="cpu", weights_only=True)
+        except (OSError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:  # truncated or foreign
+            raise ValueError(f"{directory / 'state.pt'}: corrupt training state ({exc})") from None
+        self.load_state_dict(tensors, load_state(directory / "state.json"))
 
 
 def evaluate_policy(

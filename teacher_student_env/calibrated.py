@@ -51,6 +51,7 @@ from .checks import check_float, check_int, check_seed
 from .spaces import as_task_space, check_task, check_tasks
 
 __all__ = [
+    "POINT_MASS_GATE_FIT",
     "CalibratedParams",
     "CalibratedStudent",
     "VectorCalibratedStudent",
@@ -123,6 +124,17 @@ class CalibratedParams:
                 data[name] = tuple(data[name])
         return cls(**data)
 
+
+
+#: The model fitted to the point-mass gate's PPO streams (seeds 0-2 of the 9 teachers of
+#: ``benchmarks/data/point_mass_gate_ppo_streams.npz``, ``python -m benchmarks.calibrated_students``,
+#: 2026-12-23; values rounded to 3 significant digits as ``benchmarks/RESULTS.md`` gives them).
+#: Tasks: (gate position, gate width) normalised to [0, 1]^2; returns: discounted (gamma
+#: 0.95); 86 environment steps per episode on average.
+POINT_MASS_GATE_FIT = CalibratedParams(
+    learning_rate=0.00095, floor=0.43, transfer_width=0.115, forgetting=0.00056,
+    return_low=0.52, return_high=15.3, noise=3.6, offset=-1.84, easiness=(0.02, 3.31),
+    curvature=(-6.35, -1.52), episode_length=86, return_unit="discounted(gamma=0.95)")
 
 def _anchors(d: int, max_anchors: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None]:
     """``(anchors (M, d), grid axis (G,) or None)``: a regular grid of ``G`` points per

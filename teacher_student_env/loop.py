@@ -478,3 +478,35 @@ class VectorCTSLoop:
     def observation(self) -> np.ndarray:
         """``(B, obs_size)`` float32 teacher observations (layout of :class:`CTSLoop`), a copy."""
         return self._obs.copy()
+
+    def state_dict(self) -> dict[str, Any]:
+        """Plain data (arrays copied): the budgets, episode counts and observation window.
+
+        For ``teacher_reward="return"`` only; ALP's per-loop history is not serialised here
+        (ValueError), so that a resumed run never continues from a silently emptied history.
+        """
+        if self.teacher_reward != "return":
+            raise ValueError('VectorCTSLoop.state_dict() supports teacher_reward="return" only; '
+                             f"this loop has {self.teacher_reward!r}")
+        return {"loop": "VectorCTSLoop", "B": self.B, "d": self.d, "history": self.history,
+                "capacity": self.capacity, "n": self.n.copy(),
+                "max_episodes": self.max_episodes.copy(), "obs": self._obs.copy()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output of a loop of the same shape; ValueError otherwise
+        (this loop is then unchanged)."""
+        if not isinstance(state, dict) or state.get("loop") != "VectorCTSLoop":
+            raise ValueError("state must be a dict from VectorCTSLoop.state_dict()")
+        self.state_dict()  # the reward check
+        mine = {"B": self.B, "d": self.d, "history": self.history, "capacity": self.capacity}
+        theirs = {k: state.get(k) for k in mine}
+        if theirs != mine:
+            raise ValueError(f"VectorCTSLoop state: configuration {theirs} differs from this loop's {mine}")
+        n = np.asarray(state["n"], dtype=np.int64)
+        m = np.asarray(state["max_episodes"], dtype=np.int64)
+        obs = np.asarray(state["obs"], dtype=np.float32)
+        if n.shape != (self.B,) or m.shape != (self.B,) or obs.shape != self._obs.shape:
+            raise ValueError("VectorCTSLoop state: n, max_episodes or obs has the wrong shape")
+        if np.any(m < 1) or np.any(m > self.capacity) or np.any(n < 0) or np.any(n > m):
+            raise ValueError(f"VectorCTSLoop state: counts must satisfy 0 <= n <= max_episodes <= {self.capacity}")
+        self.n, self.max_episodes, self._obs = n.copy(), m.copy(), obs.copy()

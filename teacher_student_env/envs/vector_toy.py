@@ -44,6 +44,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..checks import check_seed
 from ..loop import VectorCTSLoop, make_teacher_observation_space
+from ..serialization import rng_from_state, rng_state
 from ..spaces import _numeric_array, denormalise_task
 from ..toy import ToyStudent, VectorToyStudent
 from ..toy_profiles import ProfileDistribution
@@ -397,6 +398,50 @@ class VectorToyTeacherEnv(VectorEnv):
             else:
                 self._done |= truncations
         return obs, rewards, terminations, truncations, infos
+
+    def state_dict(self) -> dict[str, Any]:
+        """Plain data of the whole vector env (students, loops, generators, per-row profile
+        names), so that :meth:`load_state_dict` continues exactly as this env would have.
+        Needs ``teacher_reward="return"`` (see :meth:`VectorCTSLoop.state_dict`)."""
+        if not self._started:
+            raise ValueError("VectorToyTeacherEnv.state_dict(): call reset() first")
+        return {
+            "env": "VectorToyTeacherEnv",
+            "students": self.students.state_dict(),
+            "loop": self.loop.state_dict(),
+            "np_random": rng_state(self.np_random),
+            "sub_rngs": [rng_state(g) for g in self._sub_rngs],
+            "profile_names": [str(n) for n in self.profile_names],
+            "done": self._done.copy(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output of an env built with the same arguments;
+        ValueError naming what does not fit."""
+        if not isinstance(state, dict) or state.get("env") != "VectorToyTeacherEnv":
+            raise ValueError("state must be a dict from VectorToyTeacherEnv.state_dict()")
+        names = state["profile_names"]
+        done = np.asarray(state["done"])
+        if len(names) != self.num_envs or done.shape != (self.num_envs,) or done.dtype != np.bool_:
+            raise ValueError(f"VectorToyTeacherEnv state: profile_names and done must have "
+                             f"{self.num_envs} entries")
+        if len(state["sub_rngs"]) not in (0, self.num_envs):
+            raise ValueError(f"VectorToyTeacherEnv state: sub_rngs must have 0 or {self.num_envs} entries")
+        np_random = rng_from_state(state["np_random"])
+        sub_rngs = [rng_from_state(g) for g in state["sub_rngs"]]
+        before = (self.loop.state_dict(), self.students.state_dict())
+        try:
+            self.loop.load_state_dict(state["loop"])
+            self.students.load_state_dict(state["students"])
+        except Exception:  # leave this env as it was
+            self.loop.load_state_dict(before[0])
+            self.students.load_state_dict(before[1])
+            raise
+        self._np_random = np_random
+        self._sub_rngs = sub_rngs
+        self.profile_names = np.array(names, dtype=object)
+        self._done = done.copy()
+        self._started = True
 
     def close_extras(self, **kwargs: Any) -> None:
         pass
