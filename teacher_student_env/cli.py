@@ -23,6 +23,7 @@ __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 #: Subcommand modules under ``teacher_student_env.commands`` (one registration line each).
 SUBCOMMANDS: tuple[str, ...] = (
     "train",
+    "train-teacher",  # baselines.rl_teacher_training (the RL teacher)
     "evaluate",
     "bench", "plot", "report",  # teacher_student_env.experiments (the benchmark suite)
     "render",
