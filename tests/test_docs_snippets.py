@@ -174,3 +174,48 @@ def test_quickstart_journeys_run_as_written_at_small_budgets(tmp_path, capsys):
     out = capsys.readouterr().out
     assert out.count("mastered at the end of the budget") == 2
     assert "updates" in out or not has_torchrl
+
+
+def _block_after(doc: str, marker: str, lang: str) -> str:
+    text = (DOCS / doc).read_text()
+    start = text.index(marker)
+    match = re.search(rf"```{lang}\n(.*?)```", text[start:], re.DOTALL)
+    assert match, f"no {lang} block after {marker!r} in {doc}"
+    return match.group(1)
+
+
+def test_rl_teacher_user_path_runs_as_written(tmp_path, monkeypatch, capsys):
+    """docs/rl_teacher.md, 'Your students, your RL teacher': the simulator, the config, the
+    command (at a small budget) and the registration, as a user copies them."""
+    import pytest
+
+    pytest.importorskip("torchrl")
+    import baselines
+    from teacher_student_env.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "my_students.py").write_text(
+        _block_after("rl_teacher.md", "Your students' simulator (`my_students.py`):", "python"))
+    (tmp_path / "teacher.toml").write_text(
+        _block_after("rl_teacher.md", "The config (`teacher.toml`):", "toml"))
+    commands = _block_after("rl_teacher.md", "**3. Train.**", "bash")
+    assert "tse train-teacher teacher.toml --out runs/my-rlt" in commands
+    assert main(["train-teacher", "teacher.toml", "--out", "runs/my-rlt", "--set", "total_steps=16384",
+                 "--set", "num_students=64", "--no-progress"]) == 0
+    assert "done: 16,384/16,384" in capsys.readouterr().out
+    registry = baselines.TeacherRegistry()  # keep the process-wide table untouched
+    monkeypatch.setattr(baselines, "register", registry.register)
+    runpy.run_path(_write(tmp_path / "my_rl_teacher.py",
+                   _block_after("rl_teacher.md", "The teacher's registration (`my_rl_teacher.py`):",
+                                "python")))
+    from gymnasium import spaces
+
+    teacher = registry.make("my-rl-teacher", spaces.Box(0.0, 1.0, (2,)), seed=0)
+    assert teacher.get_params()["checkpoint"] == str((tmp_path / "runs/my-rlt/teacher.pt").resolve())
+    task = teacher.sample_task()
+    assert task.shape == (2,) and np.all((task >= 0) & (task <= 1))
+
+
+def _write(path: Path, text: str) -> str:
+    path.write_text(text)
+    return str(path)
