@@ -10,22 +10,23 @@ import pytest
 
 pytest.importorskip("torchrl")
 
-from gymnasium import spaces  # noqa: E402
+from gymnasium import spaces
 
-import baselines  # noqa: E402
-from baselines.rl_teacher_config import RLTeacherTrainingConfig, StudentFamily  # noqa: E402
-from baselines.rl_teacher_students import (  # noqa: E402
+import baselines
+from baselines.rl_teacher_config import RLTeacherTrainingConfig, StudentFamily
+from baselines.rl_teacher_students import (
     StudentGroup,
     draw_calibrated_params,
     make_calibrated_block,
 )
-from baselines.rl_teacher_training import RLTeacherTrainer, train_rl_teacher  # noqa: E402
-from teacher_student_env.calibrated import POINT_MASS_GATE_FIT  # noqa: E402
-from teacher_student_env.cli import main  # noqa: E402
-from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv  # noqa: E402
-from teacher_student_env.loop import VectorCTSLoop  # noqa: E402
+from baselines.rl_teacher_training import RLTeacherTrainer, train_rl_teacher
+from teacher_student_env.calibrated import POINT_MASS_GATE_FIT
+from teacher_student_env.cli import main
+from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
+from teacher_student_env.loop import VectorCTSLoop
 
-SMALL = dict(num_students=8, budget_range=(20, 60), rollout_len=16, minibatch_size=64, profile_pool=8)
+SMALL = {"num_students": 8, "budget_range": (20, 60), "rollout_len": 16, "minibatch_size": 64,
+         "profile_pool": 8}
 
 
 class LineStudents:
@@ -176,7 +177,7 @@ def test_student_group_replaces_finished_blocks_and_scales_returns():
                      rng=np.random.default_rng(0), stagger=False)
     seeds = g.seeds.copy()
     for i in range(5):
-        rew, done = g.step(np.full((4, 1), 0.5))
+        _, done = g.step(np.full((4, 1), 0.5))
         assert done.all() == (i == 4)
     assert not np.array_equal(g.seeds, seeds)  # new students after the budget
     assert g.obs()["valid"].sum() == 0  # their windows start empty
