@@ -55,6 +55,8 @@ class OracleTeacher(Teacher):
     """
 
     name = "oracle"
+    #: an expert curriculum is testbed knowledge: 230 is a walker return (Stump Tracks)
+    required_knowledge = ("threshold",)
 
     def __init__(
         self,

@@ -264,7 +264,14 @@ def teacher_params_for(teacher: str, teacher_cls: type, declared: dict[str, dict
     accepted = accepted_parameters(teacher_cls)
     star = {k: v for k, v in declared.get("*", {}).items() if accepted is None or k in accepted}
     key = teacher.strip().lower().replace("_", "-")
-    merged = {**star, **declared.get(key, {}), **user}
+    own = declared.get(key, {})
+    missing = [n for n in getattr(teacher_cls, "required_knowledge", ()) if n not in own and n not in user]
+    if missing:
+        raise ValueError(
+            f"teacher {teacher!r} needs {missing} from the env (a teacher_defaults entry "
+            f"{key!r}) or from you (teacher params): its defaults hold for one testbed only, and "
+            f"this env declares no {key!r} entry (declared: {sorted(declared)})")
+    merged = {**star, **own, **user}
     if isinstance(merged.get("reward_bounds"), list):
         merged["reward_bounds"] = tuple(merged["reward_bounds"])
     return copy.deepcopy(merged)

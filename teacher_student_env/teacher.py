@@ -71,6 +71,11 @@ class Teacher:
 
     #: Registry name of the teacher (set by subclasses, e.g. ``"alp-gmm"``).
     name: ClassVar[str] = "teacher"
+    #: Parameters a run built from a spec must get from the env's own entry for this teacher
+    #: (``teacher_defaults()[name]``) or from the user, never from the class defaults: their
+    #: defaults hold for one testbed only (the Oracle's 230 is a walker return).
+    #: :func:`~teacher_student_env.knowledge.teacher_params_for` refuses the run otherwise.
+    required_knowledge: ClassVar[tuple[str, ...]] = ()
 
     def __init__(
         self,

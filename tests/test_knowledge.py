@@ -157,3 +157,25 @@ def test_the_run_builder_gives_spdl_the_students_value_when_it_has_one():
                                              "success_threshold_unit": "discounted(gamma=0.99)"}))
     disc.teacher.update_many(disc.teacher.sample_tasks(40), np.zeros(40))
     assert disc.teacher.value_source == "value_fn"
+
+
+def test_oracle_needs_an_expert_curriculum_from_the_env_or_the_user():
+    """The Oracle's threshold (230) is a walker return: on an env that declares no expert
+    curriculum (the point-mass gate's discounted returns reach about 15) a spec-built Oracle
+    would never move its window. It is refused, naming what is missing, unless given."""
+    import gymnasium as gym
+
+    from teacher_student_env.run import RunSpec
+    from teacher_student_env.run.builder import build_run
+
+    gate = gym.make("teacher_student_env/PointMassGate-v0").unwrapped
+    with pytest.raises(ValueError, match=r"'oracle' needs \['threshold'\] from the env"):
+        baselines.make("oracle", knowledge=gate)
+    with pytest.raises(ValueError, match="declares no 'oracle' entry"):
+        build_run(RunSpec(env="point-mass-gate", teacher="oracle", student="ppo", total_steps=100))
+    assert baselines.make("oracle", knowledge=gate, threshold=4.0).threshold == 4.0
+    # the envs that declare one keep building it
+    from teacher_student_env.envs.point_mass import PointMassReachEnv
+
+    reach = baselines.make("oracle", knowledge=PointMassReachEnv())
+    assert reach.threshold == PointMassReachEnv.mastered_threshold
