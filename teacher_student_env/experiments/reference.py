@@ -497,8 +497,29 @@ def leaderboard_markdown(records: Sequence[dict[str, Any]] | None = None, *, rep
             rank = 1 + sum(r[0] > est for r in rows)  # ties share a rank
             p = "" if poi is None else f"{poi:.2f}"
             lines.append(f"| {rank} | {t} | {est:.1f} | [{lo:.1f}, {hi:.1f}] | {mean:.1f} | {p} |")
+        absent = _absent_builtins(rec)
+        if absent:
+            lines += ["", "Built-in teachers without runs here: " + "; ".join(
+                f"{t} ({LEFT_OUT.get((rec['experiment'], t), 'not run yet')})" for t in absent) + "."]
         lines.append("")
     return "\n".join(lines)
+
+
+#: Why a built-in teacher has no runs in a record, per (experiment, teacher).
+LEFT_OUT: dict[tuple[str, str], str] = {
+    ("point_mass_gate", "oracle"): ("the env declares no expert curriculum, and a spec-built Oracle "
+                                    "is refused without one: `Teacher.required_knowledge`"),
+}
+
+
+def _absent_builtins(rec: dict[str, Any]) -> list[str]:
+    """The built-in teachers (``baselines.registry``'s own table, not what a process has
+    registered since) with no run in ``rec`` (a knowledge-level condition ``name+level``
+    counts for ``name``)."""
+    from baselines.registry import BUILTIN, BUILTIN_SPECS
+
+    present = {r["spec"]["teacher"].split("+", 1)[0] for r in rec["runs"]}
+    return sorted((set(BUILTIN) | set(BUILTIN_SPECS)) - present)
 
 
 # ----------------------------------------------------------------------------- regenerate
