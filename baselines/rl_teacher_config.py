@@ -29,10 +29,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from teacher_student_env.checks import check_float, check_int
 
 __all__ = ["BUILTIN_FAMILIES", "TEACHER_REWARDS", "RLTeacherTrainingConfig", "StudentFamily"]
 
@@ -48,24 +49,6 @@ _DEFAULT_TOY_FAMILIES: tuple[tuple[int, int, tuple[int, ...]], ...] = (
     (3, 0, (3, 4, 5, 7)),
     (1, 3, (6, 12, 20)),
 )
-
-
-def _check_int(name: str, value: Any, lo: int, hi: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise TypeError(f"{name} must be an int; got {value!r}")
-    if value < lo or (hi is not None and value > hi):
-        raise ValueError(f"{name} must be in [{lo}, {hi if hi is not None else 'inf'}]; got {value}")
-    return int(value)
-
-
-def _check_float(name: str, value: Any, lo: float, hi: float, *, lo_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"{name} must be a number; got {value!r}")
-    v = float(value)
-    if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
-        bracket = "(" if lo_open else "["
-        raise ValueError(f"{name} must be a finite number in {bracket}{lo}, {hi}]; got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -102,21 +85,21 @@ class StudentFamily:
         if not isinstance(fam, str) or not (fam in BUILTIN_FAMILIES or ":" in fam):
             raise ValueError(f"family must be one of {BUILTIN_FAMILIES} or a 'module:callable' "
                              f"factory; got {fam!r}")
-        _check_int("n_dims", self.n_dims, 1, 12)
-        _check_int("irrelevant_dims", self.irrelevant_dims, 0, 50)
+        check_int("n_dims", self.n_dims, 1, 12)
+        check_int("irrelevant_dims", self.irrelevant_dims, 0, 50)
         if self.irrelevant_dims and not self.is_toy:
             raise ValueError(f"irrelevant_dims applies to the toy families only (family {fam!r})")
         cubes = self.cubes
         if isinstance(cubes, (str, bytes)) or not isinstance(cubes, (list, tuple)) or not cubes:
             raise TypeError(f"cubes must be a non-empty list of ints; got {cubes!r}")
-        object.__setattr__(self, "cubes", tuple(_check_int(f"cubes[{i}]", c, 1, 1000)
+        object.__setattr__(self, "cubes", tuple(check_int(f"cubes[{i}]", c, 1, 1000)
                                                 for i, c in enumerate(cubes)))
         if not isinstance(self.params, dict):
             raise TypeError(f"params must be a table/dict; got {self.params!r}")
         if self.params and self.is_toy:
             raise ValueError(f"params applies to the calibrated and factory families (family {fam!r})")
-        _check_float("spread", self.spread, 0.0, 10.0)
-        _check_int("block_size", self.block_size, 1, 1 << 16)
+        check_float("spread", self.spread, 0.0, 10.0)
+        check_int("block_size", self.block_size, 1, 1 << 16)
         if self.reward is not None and self.reward not in TEACHER_REWARDS:
             raise ValueError(f"reward must be one of {TEACHER_REWARDS} or None; got {self.reward!r}")
         if self.reward == "zpd" and not self.is_toy:
@@ -126,8 +109,8 @@ class StudentFamily:
             rb = self.return_bounds
             if not isinstance(rb, (list, tuple)) or len(rb) != 2:
                 raise ValueError(f"return_bounds must be (lo, hi); got {rb!r}")
-            lo = _check_float("return_bounds[0]", rb[0], -1e12, 1e12)
-            hi = _check_float("return_bounds[1]", rb[1], -1e12, 1e12)
+            lo = check_float("return_bounds[0]", rb[0], -1e12, 1e12)
+            hi = check_float("return_bounds[1]", rb[1], -1e12, 1e12)
             if not hi > lo:
                 raise ValueError(f"return_bounds must have hi > lo; got {rb!r}")
             object.__setattr__(self, "return_bounds", (lo, hi))
@@ -236,14 +219,14 @@ class RLTeacherTrainingConfig:
     """torch threads."""
 
     def __post_init__(self) -> None:
-        _check_int("seed", self.seed, 0, 2**63 - 1)
-        _check_int("total_steps", self.total_steps, 1)
+        check_int("seed", self.seed, 0, 2**63 - 1)
+        check_int("total_steps", self.total_steps, 1)
         fams = self.students
         if isinstance(fams, (str, bytes, dict)) or not isinstance(fams, (list, tuple)) or not fams:
             raise TypeError(f"students must be a non-empty list of student families; got {fams!r}")
         fams = tuple(f if isinstance(f, StudentFamily) else StudentFamily.from_dict(f) for f in fams)
         object.__setattr__(self, "students", fams)
-        b = _check_int("num_students", self.num_students, 1, 1 << 16)
+        b = check_int("num_students", self.num_students, 1, 1 << 16)
         for i, f in enumerate(fams):
             if not f.is_toy and b % f.block_size:
                 raise ValueError(f"students[{i}].block_size={f.block_size} must divide "
@@ -251,39 +234,39 @@ class RLTeacherTrainingConfig:
         br = self.budget_range
         if not isinstance(br, (list, tuple)) or len(br) != 2:
             raise ValueError(f"budget_range must be (lo, hi); got {br!r}")
-        lo = _check_int("budget_range[0]", br[0], 1, 10_000_000)
-        hi = _check_int("budget_range[1]", br[1], lo, 10_000_000)
+        lo = check_int("budget_range[0]", br[0], 1, 10_000_000)
+        hi = check_int("budget_range[1]", br[1], lo, 10_000_000)
         object.__setattr__(self, "budget_range", (lo, hi))
-        _check_int("window", self.window, 1, 1024)
-        _check_int("hidden", self.hidden, 1, 4096)
+        check_int("window", self.window, 1, 1024)
+        check_int("hidden", self.hidden, 1, 4096)
         if self.max_scale is not None:
-            _check_float("max_scale", self.max_scale, 0.0, 100.0, lo_open=True)
+            check_float("max_scale", self.max_scale, 0.0, 100.0, lo_open=True)
         if self.reward not in TEACHER_REWARDS:
             raise ValueError(f"reward must be one of {TEACHER_REWARDS}; got {self.reward!r}")
         if not isinstance(self.mirror, bool):
             raise TypeError(f"mirror must be a bool; got {self.mirror!r}")
-        _check_int("profile_pool", self.profile_pool, 1, 1 << 20)
-        _check_int("profile_seed", self.profile_seed, 0, 2**63 - 1)
+        check_int("profile_pool", self.profile_pool, 1, 1 << 20)
+        check_int("profile_seed", self.profile_seed, 0, 2**63 - 1)
         if not isinstance(self.profile_upweight, dict):
             raise TypeError(f"profile_upweight must be a table/dict; got {self.profile_upweight!r}")
         if self.init_checkpoint is not None and not isinstance(self.init_checkpoint, str):
             raise TypeError(f"init_checkpoint must be a path or None; got {self.init_checkpoint!r}")
-        _check_int("critic_warmup", self.critic_warmup, 0)
-        _check_float("random_task_ratio", self.random_task_ratio, 0.0, 1.0)
+        check_int("critic_warmup", self.critic_warmup, 0)
+        check_float("random_task_ratio", self.random_task_ratio, 0.0, 1.0, hi_open=True)
         if self.return_features not in (None, 1, 2):
             raise ValueError(f"return_features must be 1, 2 or None; got {self.return_features!r}")
         if self.search_head not in (None, True, False):
             raise TypeError(f"search_head must be a bool or None; got {self.search_head!r}")
-        _check_int("rollout_len", self.rollout_len, 1, 1 << 16)
-        _check_int("epochs", self.epochs, 1, 1000)
-        _check_int("minibatch_size", self.minibatch_size, 1)
-        _check_float("lr", self.lr, 0.0, 1.0, lo_open=True)
-        _check_float("gamma", self.gamma, 0.0, 1.0)
-        _check_float("lmbda", self.lmbda, 0.0, 1.0)
-        _check_float("clip_epsilon", self.clip_epsilon, 0.0, 10.0, lo_open=True)
-        _check_float("entropy_coeff", self.entropy_coeff, 0.0, 100.0)
-        _check_float("max_grad_norm", self.max_grad_norm, 0.0, 1e6, lo_open=True)
-        _check_int("num_threads", self.num_threads, 1, 1024)
+        check_int("rollout_len", self.rollout_len, 1, 1 << 16)
+        check_int("epochs", self.epochs, 1, 1000)
+        check_int("minibatch_size", self.minibatch_size, 1)
+        check_float("lr", self.lr, 0.0, 1.0, lo_open=True)
+        check_float("gamma", self.gamma, 0.0, 1.0)
+        check_float("lmbda", self.lmbda, 0.0, 1.0)
+        check_float("clip_epsilon", self.clip_epsilon, 0.0, 10.0, lo_open=True)
+        check_float("entropy_coeff", self.entropy_coeff, 0.0, 100.0)
+        check_float("max_grad_norm", self.max_grad_norm, 0.0, 1e6, lo_open=True)
+        check_int("num_threads", self.num_threads, 1, 1024)
 
     @property
     def uses_profiles(self) -> bool:

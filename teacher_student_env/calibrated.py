@@ -22,8 +22,14 @@ with ``w = transfer_width``.
 * **Forgetting**: after each episode every anchor moves back towards its initial value by the
   fraction ``forgetting``.
 * **Returns**: an episode's return is ``return_low + (return_high - return_low) c(z)`` plus
-  Gaussian noise of std ``noise`` (in the return unit the model is fitted in); evaluations use
-  the same expectation and noise, without learning.
+  Gaussian noise of std ``noise`` (in the return unit the model is fitted in), with
+  ``return_model="linear"`` (default); with ``"pass_fail"`` the episode passes with
+  probability ``c(z)`` and returns ``return_high`` (else ``return_low``), plus the same noise:
+  the same expectation, the bimodal returns of a goal-reaching task. Evaluations use the same
+  returns, without learning.
+* **Values**: :meth:`CalibratedStudent.last_episode_values` reports the episode as one step
+  whose value is the expected return before it (the model's own critic), so that teachers that
+  score tasks by a critic's errors (PLR's positive value loss) can run on the model.
 
 Units: ``learning_rate`` and ``floor`` are competence per episode (``learning_rate`` at full
 readiness), ``forgetting`` a fraction per episode, ``transfer_width`` normalised task units,
@@ -62,6 +68,10 @@ __all__ = [
 MAX_ANCHORS = 1024
 
 
+#: How an episode's return follows from the competence at its task (see the module docstring).
+RETURN_MODELS = ("linear", "pass_fail")
+
+
 @dataclass(frozen=True)
 class CalibratedParams:
     """The model's parameters (units in the module docstring); validated at construction."""
@@ -78,6 +88,7 @@ class CalibratedParams:
     curvature: tuple[float, ...] = ()
     episode_length: int = 1
     return_unit: str = "undiscounted"
+    return_model: str = "linear"
 
     def __post_init__(self) -> None:
         bounds = {"learning_rate": (0.0, 1.0), "floor": (0.0, 1.0), "transfer_width": (1e-3, 10.0),
@@ -94,6 +105,8 @@ class CalibratedParams:
         object.__setattr__(self, "episode_length", check_int("episode_length", self.episode_length, 1))
         if not isinstance(self.return_unit, str) or not self.return_unit:
             raise ValueError(f"return_unit must be a unit string; got {self.return_unit!r}")
+        if self.return_model not in RETURN_MODELS:
+            raise ValueError(f"return_model must be one of {RETURN_MODELS}; got {self.return_model!r}")
 
     def for_dims(self, d: int) -> CalibratedParams:
         """These parameters with ``easiness``/``curvature`` of length ``d`` (empty -> zeros);
@@ -239,6 +252,8 @@ class VectorCalibratedStudent:
         """Every row back to the untrained student (the noise generator keeps its state)."""
         self.competence_grid = np.tile(self.model.initial, (self.num_students, 1))
         self.episodes = 0
+        self.last_expected = np.zeros(self.num_students)
+        self.last_passed: np.ndarray | None = None
 
     def _normalise(self, tasks: np.ndarray) -> np.ndarray:
         return np.clip((tasks - self._low) / self._span, 0.0, 1.0)
@@ -257,13 +272,26 @@ class VectorCalibratedStudent:
         t = self._check_batch(tasks)
         k = self.model.kernel(self._normalise(t))
         c = self.model.competence(self.competence_grid, k)
-        returns = self.model.expected_return(c)
-        if self.params.noise:
-            returns = returns + self.params.noise * self.rng.standard_normal(self.num_students)
+        self.last_expected = self.model.expected_return(c)
+        returns = self._draw_returns(c)
         mask = None if learn is True else np.asarray(learn, dtype=np.float64).reshape(self.num_students)
         if learn is not False:
             self.model.learn(self.competence_grid, k, c, mask)
         self.episodes += 1
+        return returns
+
+    def _draw_returns(self, c: np.ndarray) -> np.ndarray:
+        """Returns at competences ``c`` (any shape): the expectation (linear) or a pass/fail
+        draw, plus the Gaussian noise. Sets :attr:`last_passed` (pass/fail draws; else None)."""
+        p = self.params
+        if p.return_model == "pass_fail":
+            self.last_passed = self.rng.random(c.shape) < c
+            returns = np.where(self.last_passed, p.return_high, p.return_low).astype(np.float64)
+        else:
+            self.last_passed = None
+            returns = self.model.expected_return(c)
+        if p.noise:
+            returns = returns + p.noise * self.rng.standard_normal(c.shape)
         return returns
 
     def expected_returns(self, tasks: Any) -> np.ndarray:
@@ -309,18 +337,24 @@ class CalibratedStudent:
         self.return_unit = self.params.return_unit
         self.value_unit = self.params.return_unit
         self.last_episode_length = self.params.episode_length
+        self._last: tuple[np.ndarray, float, float] | None = None
 
     def run_episode(self, task: Any, *, learn: bool = True) -> float:
         """One episode on ``task``: a noisy return; the student learns from it unless
         ``learn=False`` (an evaluation-only episode, counted as ``episode_length`` steps)."""
         t = check_task(task, self.task_space)
-        return float(self._vec.run_episodes_batch(t[None, :], learn=bool(learn))[0])
+        ret = float(self._vec.run_episodes_batch(t[None, :], learn=bool(learn))[0])
+        self._last = (t.copy(), ret, float(self._vec.last_expected[0]))
+        return ret
 
     def evaluate(self, tasks: Any) -> np.ndarray:
-        exp = self._vec.expected_returns(tasks)[0]
-        if self.params.noise:
-            exp = exp + self.params.noise * self._vec.rng.standard_normal(exp.shape[0])
-        return exp
+        """``(n,)`` returns at ``tasks`` as episodes would give them (noise, pass/fail), no learning."""
+        if self.params.return_model == "linear":  # (the draws of the first version, kept)
+            exp = self._vec.expected_returns(tasks)[0]
+            if self.params.noise:
+                exp = exp + self.params.noise * self._vec.rng.standard_normal(exp.shape[0])
+            return exp
+        return self._vec._draw_returns(self.competence(tasks))
 
     def value(self, tasks: Any) -> np.ndarray:
         return self._vec.expected_returns(tasks)[0]
@@ -337,8 +371,28 @@ class CalibratedStudent:
             raise ValueError(f"evaluate_episodes(gamma={gamma}) asks for {discounted(gamma)} returns; this "
                              f"calibrated student's returns are {self.return_unit}")
         returns = self.evaluate(tasks)
-        success = self._vec.rng.random(returns.shape[0]) < self.competence(tasks)
+        if self._vec.last_passed is not None and self.params.return_model == "pass_fail":
+            success = self._vec.last_passed.copy()  # the same draw as the returns
+        else:
+            success = self._vec.rng.random(returns.shape[0]) < self.competence(tasks)
         return {"returns": returns, "discounted_returns": returns.copy(), "success": success}
+
+    def last_episode_values(self) -> Any:
+        """The last episode as one step: its return as the reward and the expected return
+        before it as the value (:class:`~teacher_student_env.student.EpisodeValues`, in the
+        discounted unit of ``return_unit``); ValueError before any episode or when the
+        returns are not discounted (a value must have the discount it is compared in)."""
+        from .student import EpisodeValues
+        from .units import gamma_of
+
+        gamma = gamma_of(self.return_unit)
+        if gamma is None:
+            raise ValueError(f"last_episode_values needs discounted returns; this model's are {self.return_unit}")
+        if self._last is None:
+            raise ValueError("last_episode_values: no episode played yet")
+        task, ret, value = self._last
+        return EpisodeValues(task=task, rewards=np.array([ret]), values=np.array([value]),
+                             bootstrap=0.0, gamma=float(gamma))
 
     def competence(self, tasks: Any) -> np.ndarray:
         """``(n,)`` competence in [0, 1] at ``tasks`` (``(n, d)``)."""

@@ -4,6 +4,8 @@ recovers the curves of streams the model itself produced."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from gymnasium import spaces
@@ -159,3 +161,30 @@ def test_an_evaluation_only_episode_leaves_the_student_unchanged():
     assert s.value(HARD[None])[0] == before
     s.run_episode(HARD)
     assert s.value(HARD[None])[0] > before
+
+
+def test_pass_fail_returns_are_bimodal_with_the_same_expectation_and_values_are_reported():
+    disc = dataclasses.replace(PARAMS, return_model="pass_fail", noise=0.0,
+                               return_unit="discounted(gamma=0.95)")
+    s = CalibratedStudent(SPACE, disc, seed=3)
+    with pytest.raises(ValueError, match="no episode played yet"):
+        s.last_episode_values()
+    expected = s.value(HARD[None])[0]
+    ret = s.run_episode(HARD)
+    assert ret in (disc.return_low, disc.return_high)
+    ep = s.last_episode_values()
+    assert ep.rewards.tolist() == [ret] and ep.values[0] == pytest.approx(expected, rel=1e-12)
+    assert ep.gamma == 0.95
+    # the expectation is the linear model's: the mean of many evaluations
+    probe = np.tile(HARD, (4000, 1))
+    evals = s.evaluate(probe)
+    assert set(np.unique(evals)) <= {disc.return_low, disc.return_high}
+    assert evals.mean() == pytest.approx(s.value(HARD[None])[0], abs=0.05 * (disc.return_high - disc.return_low))
+    out = s.evaluate_episodes(probe[:50], gamma=0.95)
+    assert np.array_equal(out["success"], out["returns"] == disc.return_high)
+    with pytest.raises(ValueError, match="return_model must be one of"):
+        dataclasses.replace(PARAMS, return_model="bimodal")
+    with pytest.raises(ValueError, match="needs discounted returns"):
+        undisc = CalibratedStudent(SPACE, dataclasses.replace(PARAMS, return_unit="undiscounted"), seed=0)
+        undisc.run_episode(HARD)
+        undisc.last_episode_values()
