@@ -15,6 +15,7 @@ parameters as JSON (``--params-out``).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import tempfile
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from teacher_student_env.calibrated import POINT_MASS_GATE_FIT, CalibratedParams
 from teacher_student_env.experiments import Experiment, load_experiment, run_experiment
 from teacher_student_env.experiments.analysis import load_results
 from teacher_student_env.experiments.calibration import curve_errors, describe, fit_calibrated
@@ -71,6 +73,12 @@ def main() -> None:
     ap.add_argument("--closed-loop-teachers", default=None, help="default: every teacher of the streams")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--params-out", default=None)
+    ap.add_argument("--params", default="fit",
+                    help="fit (default: fit on the training seeds), point-mass-fit (the shipped "
+                         "POINT_MASS_GATE_FIT, no fit) or a JSON file of CalibratedParams")
+    ap.add_argument("--return-model", choices=["linear", "pass_fail"], default=None,
+                    help="replace the parameters' return model")
+    ap.add_argument("--noise", type=float, default=None, help="replace the parameters' noise")
     ap.add_argument("--closed-loop-out", default=None, help="keep the closed-loop results directory")
     args = ap.parse_args()
 
@@ -83,19 +91,32 @@ def main() -> None:
     print(f"{len(streams)} streams ({len(teachers)} teachers; commit {prov.get('commit')}); "
           f"fit on seeds {sorted(train_seeds)} ({len(train)} streams), held out {sorted(held_seeds)} ({len(held)})")
 
-    t0 = time.process_time()
-    fit = fit_calibrated(train, max_replays=args.max_replays)
-    fit_s = time.process_time() - t0
-    print(f"\nfit: {fit.replays} replays in {fit_s:.0f} CPU s; loss {fit.loss:.3f} "
-          f"(training returns {fit.train_error:.3f}, evaluation curves {fit.eval_error:.3f}, "
-          "each an MSE over its targets' variance)")
+    if args.params == "fit":
+        t0 = time.process_time()
+        fit = fit_calibrated(train, max_replays=args.max_replays)
+        fit_s = time.process_time() - t0
+        print(f"\nfit: {fit.replays} replays in {fit_s:.0f} CPU s; loss {fit.loss:.3f} "
+              f"(training returns {fit.train_error:.3f}, evaluation curves {fit.eval_error:.3f}, "
+              "each an MSE over its targets' variance)")
+        params = fit.params
+    elif args.params == "point-mass-fit":
+        params = POINT_MASS_GATE_FIT
+        print("\nparameters: POINT_MASS_GATE_FIT (no fit)")
+    else:
+        params = CalibratedParams.from_dict(json.loads(Path(args.params).read_text()))
+        print(f"\nparameters: {args.params} (no fit)")
+    changes = {k: v for k, v in (("return_model", args.return_model), ("noise", args.noise)) if v is not None}
+    if changes:
+        params = dataclasses.replace(params, **changes)
+        print(f"replaced: {changes}")
     print("| parameter | value |\n|---|---|")
-    for k, v in describe(fit.params).items():
+    for k, v in describe(params).items():
         print(f"| {k} | {v} |")
+    print(f"| return model | {params.return_model} |")
     if args.params_out:
-        Path(args.params_out).write_text(json.dumps(fit.params.to_dict(), indent=1) + "\n")
+        Path(args.params_out).write_text(json.dumps(params.to_dict(), indent=1) + "\n")
 
-    model_err = curve_errors(fit.params, held)
+    model_err = curve_errors(params, held)
     print("\nheld-out curve RMSE (mean evaluation return on the 100 probe gates, return units), per teacher:")
     print("| teacher | streams | model (given the stream's tasks) | teacher-blind mean curve | same teacher's training mean curve |")
     print("|---|---|---|---|---|")
@@ -116,7 +137,7 @@ def main() -> None:
     print(f"| all | {len(held)} | {arr[:, 0].mean():.2f} | {arr[:, 1].mean():.2f} | {np.nanmean(arr[:, 2]):.2f} |")
 
     cl_teachers = args.closed_loop_teachers.split(",") if args.closed_loop_teachers else teachers
-    finals, wall = closed_loop(fit.params, cl_teachers, args.closed_loop_seeds, args.workers, args.closed_loop_out)
+    finals, wall = closed_loop(params, cl_teachers, args.closed_loop_seeds, args.workers, args.closed_loop_out)
     real = {t: np.mean([s.eval_returns[-1].mean() for s in streams if s.teacher == t]) for t in cl_teachers}
     pred = {t: float(np.mean(finals[t])) for t in cl_teachers}
     print(f"\nclosed loop: {len(cl_teachers)} teachers x {args.closed_loop_seeds} seeds teaching the fitted "

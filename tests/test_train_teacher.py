@@ -259,3 +259,13 @@ def _source_of_line_students():
     import inspect
 
     return [inspect.getsource(LineStudents), inspect.getsource(make_line_students)]
+
+
+def test_the_shipped_training_configs_parse():
+    from pathlib import Path
+
+    files = sorted((Path(__file__).resolve().parent.parent / "benchmarks" / "rl_teacher_configs").glob("*.toml"))
+    assert files
+    for f in files:
+        cfg = RLTeacherTrainingConfig.from_file(f)
+        assert cfg.students and cfg.total_steps >= 1
