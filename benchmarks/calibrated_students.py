@@ -112,7 +112,6 @@ def main() -> None:
     print("| parameter | value |\n|---|---|")
     for k, v in describe(params).items():
         print(f"| {k} | {v} |")
-    print(f"| return model | {params.return_model} |")
     if args.params_out:
         Path(args.params_out).write_text(json.dumps(params.to_dict(), indent=1) + "\n")
 
