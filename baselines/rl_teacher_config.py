@@ -28,21 +28,21 @@ A family is one of
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from teacher_student_env.checks import check_float, check_int
 
-__all__ = ["BUILTIN_FAMILIES", "TEACHER_REWARDS", "RLTeacherTrainingConfig", "StudentFamily"]
+__all__ = ["BUILTIN_FAMILIES", "DEFAULT_TOY_FAMILIES", "TEACHER_REWARDS", "RLTeacherTrainingConfig", "StudentFamily"]
 
 #: The families built in (anything else must be a ``module:callable`` factory reference).
 BUILTIN_FAMILIES = ("toy", "profiles", "calibrated")
 #: The teacher rewards (see :mod:`baselines.rl_teacher_training`).
 TEACHER_REWARDS = ("zpd", "competence", "return")
 
-_DEFAULT_TOY_FAMILIES: tuple[tuple[int, int, tuple[int, ...]], ...] = (
+#: (relevant dims, irrelevant dims, cubes-per-dim choices) of the shipped teacher's toy groups.
+DEFAULT_TOY_FAMILIES: tuple[tuple[int, int, tuple[int, ...]], ...] = (
     (1, 0, (5, 8, 12, 16, 25, 30)),
     (2, 0, (4, 5, 6, 7, 8, 9, 12, 14)),
     (2, 2, (4, 6, 8, 12)),
@@ -150,7 +150,7 @@ class StudentFamily:
 
 def default_families() -> tuple[StudentFamily, ...]:
     """The shipped teacher's groups: five toy dimensions under the profile mixture."""
-    return tuple(StudentFamily("profiles", n, i, c) for n, i, c in _DEFAULT_TOY_FAMILIES)
+    return tuple(StudentFamily("profiles", n, i, c) for n, i, c in DEFAULT_TOY_FAMILIES)
 
 
 @dataclass(frozen=True)
@@ -294,18 +294,9 @@ class RLTeacherTrainingConfig:
     @classmethod
     def from_file(cls, path: str | Path) -> RLTeacherTrainingConfig:
         """Read a ``.toml`` (``[[students]]`` tables for the families) or ``.json`` file."""
-        import tomllib
+        from teacher_student_env.serialization import read_config_file
 
-        path = Path(path)
-        try:
-            raw = path.read_bytes()
-        except OSError as exc:
-            raise ValueError(f"config {path}: cannot read it ({exc})") from None
-        try:
-            data = tomllib.loads(raw.decode()) if path.suffix == ".toml" else json.loads(raw)
-        except (UnicodeDecodeError, ValueError) as exc:
-            kind = "TOML" if path.suffix == ".toml" else "JSON"
-            raise ValueError(f"config {path}: not valid {kind} ({exc})") from None
+        data = read_config_file(path, "config")
         try:
             return cls.from_dict(data)
         except (TypeError, ValueError) as exc:

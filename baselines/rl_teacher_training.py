@@ -56,7 +56,7 @@ from baselines.rl_teacher import (
     save_checkpoint,
     widen_return_features,
 )
-from baselines.rl_teacher_config import RLTeacherTrainingConfig, StudentFamily
+from baselines.rl_teacher_config import DEFAULT_TOY_FAMILIES, RLTeacherTrainingConfig, StudentFamily
 from teacher_student_env.checks import check_float
 from teacher_student_env.serialization import load_state, rng_from_state, rng_state, save_state
 from teacher_student_env.toy import MASTERED_COUNT, MAX_COUNT
@@ -85,13 +85,7 @@ OBS_KEYS = ["tasks", "returns", "valid", "budget"]
 ZPD_HIGH = (MASTERED_COUNT + 1) / MAX_COUNT
 
 #: (relevant dims, irrelevant dims, cubes-per-dim choices) of the training groups.
-DEFAULT_GROUPS: tuple[tuple[int, int, tuple[int, ...]], ...] = (
-    (1, 0, (5, 8, 12, 16, 25, 30)),
-    (2, 0, (4, 5, 6, 7, 8, 9, 12, 14)),
-    (2, 2, (4, 6, 8, 12)),
-    (3, 0, (3, 4, 5, 7)),
-    (1, 3, (6, 12, 20)),
-)
+DEFAULT_GROUPS: tuple[tuple[int, int, tuple[int, ...]], ...] = DEFAULT_TOY_FAMILIES
 
 
 #: Seed of the pool of random profile combinations drawn for training (``profiles="mixture"``).

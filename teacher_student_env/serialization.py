@@ -25,6 +25,7 @@ __all__ = [
     "from_plain",
     "load_json",
     "load_state",
+    "read_config_file",
     "rng_from_state",
     "rng_state",
     "save_json",
@@ -197,6 +198,27 @@ def load_json(path: str | os.PathLike) -> Any:
         return from_json(text)
     except (ValueError, TypeError, RecursionError) as exc:
         raise ValueError(f"{path}: {exc}") from None
+
+
+def read_config_file(path: str | os.PathLike, what: str = "config") -> dict[str, Any]:
+    """A config file as a dict: ``.toml`` through ``tomllib``, anything else as JSON.
+    ValueError naming ``what`` and the file when it cannot be read, is not valid TOML/JSON, or
+    does not hold a table/object."""
+    import tomllib
+
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"{what} {path}: cannot read it ({exc})") from None
+    kind = "TOML" if path.suffix == ".toml" else "JSON"
+    try:
+        out = tomllib.loads(data.decode()) if kind == "TOML" else json.loads(data)
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise ValueError(f"{what} {path}: not valid {kind} ({exc})") from None
+    if not isinstance(out, dict):
+        raise ValueError(f"{what} {path}: must hold a table/object")  # noqa: TRY004 (a bad file)
+    return out
 
 
 _NPZ_KEY = "__npz__"

@@ -94,22 +94,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def read_spec_file(path: Path) -> dict[str, Any]:
     """A spec file as a dict: ``.toml`` through ``tomllib``, anything else as JSON."""
-    import json
-
-    import tomllib
+    from teacher_student_env.serialization import read_config_file
 
     try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise ValueError(f"--config {path}: cannot read it ({exc})") from None
-    try:
-        out = tomllib.loads(data.decode()) if path.suffix == ".toml" else json.loads(data)
-    except (UnicodeDecodeError, ValueError) as exc:
-        kind = "TOML" if path.suffix == ".toml" else "JSON"
-        raise ValueError(f"--config {path}: not valid {kind} ({exc})") from None
-    if not isinstance(out, dict):
-        raise ValueError(f"--config {path}: must hold a table/object of RunSpec fields")  # noqa: TRY004 (a bad file)
-    return out
+        return read_config_file(path, "--config")
+    except ValueError as exc:
+        if "must hold a table" in str(exc):
+            raise ValueError(f"--config {path}: must hold a table/object of RunSpec fields") from None
+        raise
 
 
 def _layer(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
