@@ -302,6 +302,11 @@ class RLTeacherTrainingConfig:
         except (TypeError, ValueError) as exc:
             raise ValueError(f"config {path}: {exc}") from None
 
+    def differences(self, other: RLTeacherTrainingConfig) -> list[str]:
+        """The names of the fields whose values differ from ``other``'s, sorted."""
+        mine, theirs = self.to_dict(), other.to_dict()
+        return sorted(k for k in mine if mine[k] != theirs[k])
+
     def replace(self, **changes: Any) -> RLTeacherTrainingConfig:
         """A copy with ``changes`` (validated)."""
         return dataclasses.replace(self, **changes)

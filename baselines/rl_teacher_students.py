@@ -40,6 +40,7 @@ __all__ = [
     "VectorStudent",
     "draw_calibrated_params",
     "make_calibrated_block",
+    "policy_actions",
 ]
 
 
@@ -65,6 +66,29 @@ class VectorStudent(Protocol):
     num_students: int
 
     def run_episodes_batch(self, tasks: np.ndarray) -> np.ndarray: ...
+
+
+def policy_actions(actions: np.ndarray, d: int, rng: np.random.Generator,
+                   random_task_ratio: float) -> tuple[np.ndarray, np.ndarray]:
+    """A training group's actions ``(B, d)`` in [-1, 1]^d from the policy's ``(B, d)``, or
+    ``(B, d + 1)`` with its search switch (last entry > 0: a uniform task instead), with a
+    ``random_task_ratio`` share of rows also replaced by uniform tasks (as RLTeacher does).
+    Returns ``(actions, explored)``: ``explored`` marks the rows the ratio replaced (the PPO
+    loss leaves them out; the switch's rows are the policy's choice and stay in)."""
+    a = np.array(actions, dtype=np.float64)
+    B = a.shape[0]
+    if a.shape[1] == d + 1:
+        search = a[:, d] > 0.0
+        a = a[:, :d]
+    else:
+        search = np.zeros(B, dtype=bool)
+    explored = np.zeros(B, dtype=bool)
+    if random_task_ratio > 0.0:
+        explored = rng.random(B) < random_task_ratio
+        search = search | explored
+    if search.any():
+        a[search] = rng.uniform(-1.0, 1.0, (int(search.sum()), d))
+    return a, explored
 
 
 def _log_factor(rng: np.random.Generator, spread: float, factor: float) -> float:
@@ -243,17 +267,7 @@ class StudentGroup:
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Play ``actions`` ``(B, d)`` (or ``(B, d + 1)`` with a search switch); returns
         ``(reward, done)``; finished blocks are replaced by fresh students."""
-        a = np.array(actions, dtype=np.float64)
-        if a.shape[1] == self.d + 1:
-            search = a[:, self.d] > 0.0
-            a = a[:, : self.d]
-        else:
-            search = np.zeros(self.B, dtype=bool)
-        if self.random_task_ratio > 0.0:
-            self.explored = self.rng.random(self.B) < self.random_task_ratio
-            search = search | self.explored
-        if search.any():
-            a[search] = self.rng.uniform(-1.0, 1.0, (int(search.sum()), self.d))
+        a, self.explored = policy_actions(actions, self.d, self.rng, self.random_task_ratio)
         tasks = denormalise_task(np.clip(a, -1.0, 1.0), self.task_space)
         ret = np.concatenate([
             np.asarray(blk.run_episodes_batch(tasks[j * self.block_size:(j + 1) * self.block_size]),
@@ -272,9 +286,8 @@ class StudentGroup:
         done = self.loop.exhausted.copy()
         if done.any():
             blocks = np.flatnonzero(done.reshape(self.n_blocks, self.block_size).all(axis=1))
-            comp = self._competence() if self.reward == "competence" else np.zeros(self.B)
-            for i in np.flatnonzero(done):
-                self.finished.append((float(self.episode_return[i]), float(comp[i]),
+            for i in np.flatnonzero(done):  # (self.competence: this step's, zeros for "return")
+                self.finished.append((float(self.episode_return[i]), float(self.competence[i]),
                                       int(self.loop.max_episodes[i])))
             budgets = self._budgets(blocks.size)
             for j in blocks:

@@ -57,6 +57,7 @@ from baselines.rl_teacher import (
     widen_return_features,
 )
 from baselines.rl_teacher_config import DEFAULT_TOY_FAMILIES, RLTeacherTrainingConfig, StudentFamily
+from baselines.rl_teacher_students import policy_actions
 from teacher_student_env.checks import check_float
 from teacher_student_env.serialization import load_state, rng_from_state, rng_state, save_state
 from teacher_student_env.toy import MASTERED_COUNT, MAX_COUNT
@@ -277,17 +278,7 @@ class ToyTrainingGroup:
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Play ``actions`` ``(B, d)``, or ``(B, d + 1)`` from a policy with a search head
         (last entry > 0: a uniform task instead); returns ``(reward, done)``."""
-        a = np.array(actions, dtype=np.float64)
-        if a.shape[1] == self.d + 1:  # the policy's own search switch (its choice: trained on)
-            search = a[:, self.d] > 0.0
-            a = a[:, : self.d]
-        else:
-            search = np.zeros(self.B, dtype=bool)
-        if self.random_task_ratio > 0.0:  # as RLTeacher does: some tasks are uniform instead
-            self.explored = self.rng.random(self.B) < self.random_task_ratio
-            search = search | self.explored
-        if search.any():
-            a[search] = self.rng.uniform(-1.0, 1.0, (int(search.sum()), self.d))
+        a, self.explored = policy_actions(actions, self.d, self.rng, self.random_task_ratio)
         a = a * self.flip if self.mirror else a
         useful = None
         if self.profiles is not None and self.reward == "zpd":
@@ -448,12 +439,7 @@ def train_rl_teacher(
     a uniform task (see :class:`~baselines.rl_teacher.WindowPolicy`); added to a loaded policy
     without one at a constant probability of 0.2 (:func:`~baselines.rl_teacher.add_search_head`).
     """
-    if config is None:
-        if reward not in ("zpd", "competence", "return"):
-            raise ValueError(f"reward must be 'zpd', 'competence' or 'return'; got {reward!r}")
-        if total_steps < 1 or num_students < 1 or rollout_len < 1:
-            raise ValueError("total_steps, num_students and rollout_len must be >= 1")
-        random_task_ratio = check_float("random_task_ratio", random_task_ratio, 0.0, 1.0, hi_open=True)
+    if config is None:  # (the config checks every other keyword)
         if profiles not in (None, "mixture"):
             raise ValueError(f"profiles must be None or 'mixture'; got {profiles!r}")
         family = "toy" if profiles is None else "profiles"
@@ -525,8 +511,6 @@ class RLTeacherTrainer:
         if stop_after is not None and (isinstance(stop_after, bool) or not isinstance(
                 stop_after, (int, np.integer)) or stop_after < 1):
             raise ValueError(f"stop_after must be None or an int >= 1 (teacher steps); got {stop_after!r}")
-        if config.random_task_ratio >= 1.0:
-            raise ValueError(f"random_task_ratio must be in [0, 1); got {config.random_task_ratio}")
         self.config, self.log, self.log_every = config, log, int(log_every)
         self.factories = dict(factories or {})
         c = config
@@ -755,9 +739,7 @@ class RLTeacherTrainer:
         if not isinstance(plain, dict) or plain.get("format") != STATE_FORMAT:
             raise ValueError(f"training state: format {plain.get('format') if isinstance(plain, dict) else None!r} "
                              f"is not {STATE_FORMAT}")
-        theirs = RLTeacherTrainingConfig.from_dict(plain["config"]).to_dict()
-        mine = self.config.to_dict()
-        differ = sorted(k for k in mine if mine[k] != theirs.get(k))
+        differ = self.config.differences(RLTeacherTrainingConfig.from_dict(plain["config"]))
         if differ:
             raise ValueError(f"training state: its config differs from this run's in {differ}")
         if len(plain["groups"]) != len(self.groups):

@@ -85,9 +85,7 @@ def resolve_config(args: argparse.Namespace):
                 raise ValueError("--set changes the config; a resume keeps the run's (give no --set)")
             return run_cfg, True
         if cfg != run_cfg:
-            mine, theirs = cfg.to_dict(), run_cfg.to_dict()
-            differ = sorted(k for k in mine if mine[k] != theirs[k])
-            raise ValueError(f"--resume: the config differs from the run's in {differ} "
+            raise ValueError(f"--resume: the config differs from the run's in {cfg.differences(run_cfg)} "
                              f"({args.out / 'config.json'})")
         return run_cfg, True
     if saved.exists() and not args.resume:
