@@ -1,91 +1,59 @@
-"""The paper's baseline teachers and the teacher registry.
+"""The paper's baseline teachers, the other teachers of the benchmark, and the teacher registry.
 
-==============  ======================================  =========================
-name            class                                   paper
-==============  ======================================  =========================
-``random``      :class:`baselines.RandomTeacher`        Sec. 4.2 "Random"
-``oracle``      :class:`baselines.OracleTeacher`        Sec. 4.2, App. B, Alg. 2
-``riac``        :class:`baselines.RIAC`                 Sec. 4.1, App. B
-``covar-gmm``   :class:`baselines.CovarGMM`             Sec. 4.1, App. B
-``alp-gmm``     :class:`baselines.ALPGMM`               Sec. 4.1, Alg. 1
-``adr``         :class:`baselines.ADR`                  TeachMyAgent (OpenAI 2019)
-``spdl``        :class:`baselines.SPDL`                 Klink et al. (self-paced)
-``target``      :class:`baselines.TargetTeacher`        the target distribution ("Default")
-``currot``      :class:`baselines.CURROT`               Klink et al. 2022 (optimal transport)
-``robust-plr``  :class:`baselines.RobustPLR`            Jiang et al. 2021 (robust level replay)
-``plr``         spec over :class:`baselines.RobustPLR`  Jiang et al. 2021 (level replay)
-``accel``       :class:`baselines.ACCEL`                Parker-Holder et al. 2022
-``sfl``         :class:`baselines.SFL`                  Rutherford et al. 2024
-``cell-lp``     :class:`baselines.CellLP`               a reference LP bandit over cells
-``acl``         :class:`baselines.ACL`                  Graves et al. 2017 (Exp3.S)
-``vds``         :class:`baselines.VDS`                  Zhang, Abbeel & Pinto 2020
-``paired``      :class:`baselines.PAIRED`               Dennis et al. 2020 (regret)
-==============  ======================================  =========================
+``baselines.make(name, task_space, seed=0, **hyperparameters)`` builds any registered teacher
+(``baselines.names()`` lists them; ``baselines.spec(name)`` says what each one is:
+its entry point, keyword defaults, source, knowledge and extra). The table of the built-in
+ones, generated from their specs, is in the README and ``docs/teachers.md``
+(``print(baselines.teacher_table())``). Your own teacher joins them with
+``baselines.register(name, MyTeacher)``.
 
-TeachMyAgent's neural teachers (torch; ``baselines.GoalGAN``, ``baselines.SetterSolver``,
-registered as ``goal-gan`` and ``setter-solver``) are imported only when used.
-
-``baselines.make(name, task_space, seed=0, **hyperparameters)`` builds any of them, or a teacher
-registered with ``baselines.register(name, cls)``. The teacher classes are imported lazily on
-first attribute access, so ``import baselines`` is cheap. See ``docs/teachers.md``.
+Every teacher class is importable from here (``baselines.ALPGMM``, ``baselines.RobustPLR``,
+``baselines.RLTeacher``, ...); they are imported lazily on first attribute access, so
+``import baselines`` is cheap and the torch-based ones (GoalGAN, Setter-Solver, the RL
+teacher) cost nothing until used. See ``docs/teachers.md``.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from .registry import TeacherRegistry, default_registry, make, names, register, teacher_class
+from .registry import (
+    BUILTIN_TEACHERS,
+    TeacherRegistry,
+    TeacherSpec,
+    default_registry,
+    make,
+    names,
+    register,
+    spec,
+    teacher_class,
+    teacher_table,
+)
 
-__all__ = [
-    "ACCEL",
-    "ACL",
-    "ADR",
-    "ALPGMM",
-    "CURROT",
-    "PAIRED",
-    "RIAC",
-    "SFL",
-    "SPDL",
-    "VDS",
-    "CellLP",
-    "CovarGMM",
-    "OracleTeacher",
-    "RandomTeacher",
-    "RobustPLR",
-    "TargetTeacher",
-    "TeacherRegistry",
-    "default_registry",
-    "make",
-    "names",
-    "register",
-    "teacher_class",
-]
-
-_LAZY = {
-    "RandomTeacher": "baselines.random_teacher",
-    "OracleTeacher": "baselines.oracle",
-    "RIAC": "baselines.riac",
-    "CovarGMM": "baselines.covar_gmm",
-    "ALPGMM": "baselines.alp_gmm",
-    "CellLP": "baselines.cell_lp",
-    "ADR": "baselines.adr",
-    "SPDL": "baselines.spdl",
-    "TargetTeacher": "baselines.target_teacher",
-    "CURROT": "baselines.currot",
-    "RobustPLR": "baselines.plr",
+#: class name -> module, for lazy attribute access: every built-in spec's entry point, and the
+#: deprecated subclasses that specs replaced (kept for one release; they warn when built)
+_CLASSES: dict[str, str] = {
+    **{s.class_name: s.module for s in BUILTIN_TEACHERS},
     "ACCEL": "baselines.plr",
-    "SFL": "baselines.sfl",
-    "GoalGAN": "baselines.goal_gan",  # torch
-    "SetterSolver": "baselines.setter_solver",  # torch
-    "ACL": "baselines.acl",
-    "VDS": "baselines.vds",
-    "PAIRED": "baselines.paired",
 }
+
+#: (the classes that need an extra, torch, stay out of ``from baselines import *``; a test
+#: checks that this list holds every other class of :data:`_CLASSES`)
+__all__ = [
+    "ACCEL", "ACL", "ADR", "ALPGMM", "BUILTIN_TEACHERS", "CURROT", "PAIRED", "RIAC", "SFL",
+    "SPDL", "VDS", "CellLP", "CovarGMM", "OracleTeacher", "RandomTeacher", "RobustPLR",
+    "TargetTeacher", "TeacherRegistry", "TeacherSpec", "default_registry", "make", "names",
+    "register", "spec", "teacher_class", "teacher_table",
+]
 
 
 def __getattr__(name: str) -> Any:
-    if name in _LAZY:
+    if name in _CLASSES:
         import importlib
 
-        return getattr(importlib.import_module(_LAZY[name]), name)
+        return getattr(importlib.import_module(_CLASSES[name]), name)
     raise AttributeError(f"module 'baselines' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_CLASSES))

@@ -48,30 +48,9 @@ class ALPGMM(GMMTeacher):
     name = "alp-gmm"
     n_extra = 1
 
-    def __init__(
-        self,
-        task_space: spaces.Box,
-        *,
-        seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
-        fit_rate: int = 250,
-        window: int = 250,
-        n_components: tuple[int, int] = (2, 10),
-        random_task_ratio: float = 0.2,
-        gmm_backend: str = "numpy",
-        **hyperparameters: Any,
-    ) -> None:
-        super().__init__(
-            task_space,
-            seed=seed,
-            reward_bounds=reward_bounds,
-            fit_rate=fit_rate,
-            window=window,
-            n_components=n_components,
-            random_task_ratio=random_task_ratio,
-            gmm_backend=gmm_backend,
-            **hyperparameters,
-        )
+    def __init__(self, task_space: spaces.Box, **hyperparameters: Any) -> None:
+        # the parameters are GMMTeacher's (see the class docstring): declared once, there
+        super().__init__(task_space, **hyperparameters)
         self._db = NearestNeighbourALP(self._dim)
         self._alps = np.empty(1024)
         self._pending_t = np.empty((min(self.fit_rate, 1024), self._dim))

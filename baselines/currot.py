@@ -62,8 +62,8 @@ from scipy.spatial import cKDTree
 from teacher_student_env.checks import check_float, check_int
 from teacher_student_env.distributions import as_distribution
 from teacher_student_env.teacher import Teacher
-from teacher_student_env.units import check_unit
 
+from ._knowledge import CurriculumKnowledgeMixin
 from ._value_fn import UnitsMixin
 
 __all__ = ["CURROT", "nadaraya_watson"]
@@ -107,7 +107,7 @@ def nadaraya_watson(x: np.ndarray, y: np.ndarray, query: np.ndarray, bandwidth: 
     return np.einsum("ij,ij->i", w, yy) / w.sum(axis=1)
 
 
-class CURROT(UnitsMixin, Teacher):
+class CURROT(CurriculumKnowledgeMixin, UnitsMixin, Teacher):
     """CURROT (source: psclklnk/currot deep_sprl/teachers/spl/currot.py and
     wasserstein_interpolation.py; defaults from deep_sprl/experiments/point_mass_2d_experiment.py
     and deep_sprl/teachers/spl/currot_tma.py).
@@ -135,34 +135,23 @@ class CURROT(UnitsMixin, Teacher):
 
     name = "currot"
 
+    knowledge_help = ("the initial and target task distributions (distributions or their dicts) "
+                      "and success_threshold (delta, the raw return a particle's region must keep)")
+
     def __init__(
         self,
         task_space: spaces.Box,
         *,
-        seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
-        initial_distribution: Any = None,
-        target_distribution: Any = None,
-        success_threshold: float | None = None,
         n_samples: int = 100,
         update_interval: int = 20,
         epsilon: float | None = None,
         wait_until_threshold: bool = True,
-        success_threshold_unit: str = "undiscounted",
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
-        self.success_threshold_unit = check_unit("success_threshold_unit", success_threshold_unit)
+        # seed, reward_bounds and the knowledge (success_threshold, initial_distribution,
+        # target_distribution, success_threshold_unit) are declared by the bases
+        super().__init__(task_space, **hyperparameters)
         self._units_checked = False
-        missing = [n for n, v in (("initial_distribution", initial_distribution),
-                                  ("target_distribution", target_distribution),
-                                  ("success_threshold", success_threshold)) if v is None]
-        if missing:
-            raise ValueError(
-                f"CURROT needs {', '.join(missing)}: the initial and target task distributions "
-                "(distributions or their dicts) and success_threshold (delta, the raw return a "
-                "particle's region must keep)")
-        self.success_threshold = check_float("success_threshold", success_threshold)
         self.n_samples = check_int("n_samples", n_samples, 2)
         self.update_interval = check_int("update_interval", update_interval, 1, self.n_samples - 1)
         low, high = self.task_space.low, self.task_space.high
@@ -175,8 +164,8 @@ class CURROT(UnitsMixin, Teacher):
         if not isinstance(wait_until_threshold, (bool, np.bool_)):
             raise TypeError("wait_until_threshold must be a bool")
         self.wait_until_threshold = bool(wait_until_threshold)
-        init = as_distribution(initial_distribution, self.task_space, "initial_distribution")
-        target = as_distribution(target_distribution, self.task_space, "target_distribution")
+        init = as_distribution(self._initial_arg, self.task_space, "initial_distribution")
+        target = as_distribution(self._target_arg, self.task_space, "target_distribution")
         self.initial_distribution = init.to_dict()
         self.target_distribution = target.to_dict()
         self._target = target

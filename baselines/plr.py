@@ -65,6 +65,7 @@ range, e.g. 0.2 of stump heights in [0, 5]).
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -78,7 +79,7 @@ from teacher_student_env.units import check_unit
 from ._pending import PendingTasks
 from ._value_fn import ValueFnMixin, discounted_return, positive_value_loss
 
-__all__ = ["ACCEL", "PLR_DEFAULTS", "SCORES", "RobustPLR"]
+__all__ = ["ACCEL", "ACCEL_DEFAULTS", "PLR_DEFAULTS", "SCORES", "RobustPLR"]
 
 #: the scores: dcd's two (they need the student's values) and the return-based one
 SCORES = ("positive_value_loss", "max_mc", "learning_progress")
@@ -126,6 +127,8 @@ class RobustPLR(ValueFnMixin, Teacher):
     """
 
     name = "robust-plr"
+    #: states written by the deprecated ACCEL subclass load here (the same algorithm)
+    state_aliases = ("ACCEL",)
 
     def __init__(
         self,
@@ -499,52 +502,28 @@ class RobustPLR(ValueFnMixin, Teacher):
         self._last_eval_only = bool(state["last_eval_only"])
 
 
+#: The registry's ``"accel"``: ACCEL (Parker-Holder et al., ICML 2022) as keyword defaults over
+#: :class:`RobustPLR`: Robust PLR with mutation of replayed tasks (source: facebookresearch/dcd
+#: envs/runners/adversarial_runner.py and level_replay/level_sampler.py; defaults from
+#: train_scripts/grid_configs/bipedal/bipedal_accel.json: ``replay_prob=0.9``,
+#: ``editor_prob=1.0``, ``num_edits=3``; dcd's edits, ``edit_mode="dcd"``). New tasks come from
+#: ``new_level_distribution``, the env's easy distribution where it declares one (dcd's
+#: ``BipedalWalker-Adversarial-Easy`` generator), else uniform.
+#: (``editor_prob``, ``num_edits`` and ``edit_mode`` are already Robust PLR's defaults.)
+ACCEL_DEFAULTS: dict[str, Any] = {"mutation": True, "replay_prob": 0.9}
+
+
 class ACCEL(RobustPLR):
-    """ACCEL: Robust PLR with mutation of replayed tasks (source: facebookresearch/dcd
-    envs/runners/adversarial_runner.py and level_replay/level_sampler.py; defaults from
-    train_scripts/grid_configs/bipedal/bipedal_accel.json: ``replay_prob=0.9``,
-    ``editor_prob=1.0``, ``num_edits=3``; dcd's edits, ``edit_mode="dcd"``; see
-    :class:`RobustPLR` for the parameters). New tasks come from ``new_level_distribution``,
-    the env's easy distribution where it declares one (dcd's ``BipedalWalker-Adversarial-Easy``
-    generator), else uniform."""
+    """Deprecated: ``baselines.make("accel", space)`` builds ACCEL, a spec over
+    :class:`RobustPLR` with :data:`ACCEL_DEFAULTS`. This subclass (same defaults, same
+    results) is kept for one release and warns when built."""
 
     name = "accel"
 
-    def __init__(
-        self,
-        task_space: spaces.Box,
-        *,
-        seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
-        new_level_distribution: Any = None,
-        buffer_size: int = 1000,
-        replay_prob: float = 0.9,
-        rho: float = 0.5,
-        temperature: float = 0.1,
-        staleness_coef: float = 0.5,
-        score: str = "positive_value_loss",
-        gae_lambda: float = 0.9,
-        train_on_new: bool = False,
-        replay_schedule: str = "proportionate",
-        mutation: bool = True,
-        editor_prob: float = 1.0,
-        num_edits: int = 3,
-        edit_mode: str = "dcd",
-        edit_step: Any = 0.04,
-        mutation_std: float = 0.04,
-        edit_batch_size: int = 16,
-        n_edit_levels: int = 4,
-        **hyperparameters: Any,
-    ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds,
-                         new_level_distribution=new_level_distribution, buffer_size=buffer_size,
-                         replay_prob=replay_prob, rho=rho, temperature=temperature,
-                         staleness_coef=staleness_coef, score=score, gae_lambda=gae_lambda,
-                         train_on_new=train_on_new, replay_schedule=replay_schedule,
-                         mutation=mutation, editor_prob=editor_prob, num_edits=num_edits,
-                         edit_mode=edit_mode, edit_step=edit_step, mutation_std=mutation_std,
-                         edit_batch_size=edit_batch_size, n_edit_levels=n_edit_levels,
-                         **hyperparameters)
+    def __init__(self, task_space: spaces.Box, **hyperparameters: Any) -> None:
+        warnings.warn("baselines.ACCEL is deprecated: use baselines.make('accel', task_space, ...), "
+                      "a spec over RobustPLR", DeprecationWarning, stacklevel=2)
+        super().__init__(task_space, **{**ACCEL_DEFAULTS, **hyperparameters})
 
 
 #: The registry's ``"plr"``: the original Prioritized Level Replay (Jiang, Grefenstette and

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +45,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 __all__ = [
     "DEFAULT_CHECKPOINT",
     "RETURN_FEATURES",
+    "SHIPPED_CHECKPOINTS",
     "V1_CHECKPOINT",
     "V2_CHECKPOINT",
     "RLTeacher",
@@ -68,6 +70,10 @@ V1_CHECKPOINT = DEFAULT_CHECKPOINT.with_name("rl_teacher_v1.pt")
 #: The second shipped default (issue 19's first profile-mixture policy: v1 fine-tuned for
 #: 6.35M steps), byte-identical (teacher name ``rl-teacher-v2``).
 V2_CHECKPOINT = DEFAULT_CHECKPOINT.with_name("rl_teacher_v2.pt")
+#: The shipped checkpoints by name: ``checkpoint="v1"`` is :data:`V1_CHECKPOINT` (the
+#: registry's ``rl-teacher-v1`` and ``-v2`` are specs over :class:`RLTeacher` with these).
+SHIPPED_CHECKPOINTS: dict[str, Path] = {"default": DEFAULT_CHECKPOINT, "v1": V1_CHECKPOINT,
+                                        "v2": V2_CHECKPOINT}
 
 CONFIG_FORMAT = 1
 
@@ -359,9 +365,10 @@ class RLTeacher(Teacher):
     seed:
         Seed of the teacher's generator (used for the policy's sampling noise).
     checkpoint:
-        Path of a ``.pt`` written by :func:`save_checkpoint` (its ``.json`` config beside it);
-        ``None``: the class's :attr:`default_checkpoint` (for ``rl-teacher`` the default
-        checkpoint shipped in ``baselines/checkpoints``).
+        Path of a ``.pt`` written by :func:`save_checkpoint` (its ``.json`` config beside it),
+        or the name of a shipped one (:data:`SHIPPED_CHECKPOINTS`: ``"default"``, ``"v1"``,
+        ``"v2"``); ``None``: the class's :attr:`default_checkpoint` (the default checkpoint
+        shipped in ``baselines/checkpoints``).
     deterministic:
         Propose the policy's mean (clipped to the box) instead of sampling.
     budget:
@@ -379,6 +386,8 @@ class RLTeacher(Teacher):
     """
 
     name = "rl-teacher"
+    #: states of the deprecated RLTeacherV1 / RLTeacherV2 (checkpoint None meant theirs) load here
+    state_aliases = ("RLTeacherV1", "RLTeacherV2")
     #: The checkpoint loaded when ``checkpoint`` is None.
     default_checkpoint: Path = DEFAULT_CHECKPOINT
 
@@ -399,9 +408,8 @@ class RLTeacher(Teacher):
             raise ValueError(f"checkpoint must be a path or None; got {checkpoint!r}")
         self.checkpoint = None if checkpoint is None else str(checkpoint)
         self.deterministic = bool(deterministic)
-        self.policy, self.config = load_checkpoint(
-            self.default_checkpoint if self.checkpoint is None else self.checkpoint
-        )
+        path = self.default_checkpoint if self.checkpoint is None else self.checkpoint
+        self.policy, self.config = load_checkpoint(SHIPPED_CHECKPOINTS.get(str(path), path))
         if budget is None:
             budget = int(self.config.get("default_budget", 20000))
         if not isinstance(budget, (int, np.integer)) or isinstance(budget, bool) or budget < 1:
@@ -479,6 +487,14 @@ class RLTeacher(Teacher):
         self._hist_tasks = np.concatenate([self._hist_tasks, x])[-self.window :]
         self._hist_returns = np.concatenate([self._hist_returns, returns])[-self.window :]
 
+    @classmethod
+    def _upgrade_state(cls, state: dict[str, Any]) -> dict[str, Any]:
+        shipped = {"RLTeacherV1": "v1", "RLTeacherV2": "v2"}.get(state["teacher"])
+        params = state.get("params")
+        if shipped and isinstance(params, dict) and params.get("checkpoint") is None:
+            state = {**state, "params": {**params, "checkpoint": shipped}}
+        return super()._upgrade_state(state)
+
     def _get_state(self) -> dict[str, Any]:
         return {"tasks": self._hist_tasks.copy(), "returns": self._hist_returns.copy()}
 
@@ -510,21 +526,28 @@ class RLTeacher(Teacher):
         return out
 
 
+def _deprecated_variant(checkpoint: str):
+    def __init__(self: RLTeacher, task_space: spaces.Box, **hyperparameters: Any) -> None:
+        warnings.warn(f"baselines.rl_teacher.{type(self).__name__} is deprecated: use "
+                      f"baselines.make('rl-teacher-{checkpoint}', ...), a spec over RLTeacher "
+                      f"with checkpoint={checkpoint!r}", DeprecationWarning, stacklevel=2)
+        RLTeacher.__init__(self, task_space, **{"checkpoint": checkpoint, **hyperparameters})
+    return __init__
+
+
 class RLTeacherV1(RLTeacher):
-    """:class:`RLTeacher` with the first shipped checkpoint (:data:`V1_CHECKPOINT`) as its
-    default: trained on reference-shaped toy spaces (learning starts at the low corner), so
-    results recorded with ``rl-teacher`` before the profile-mixture checkpoint can be rerun
-    under the name ``rl-teacher-v1``."""
+    """Deprecated: ``baselines.make("rl-teacher-v1")``, :class:`RLTeacher` with
+    ``checkpoint="v1"`` (:data:`V1_CHECKPOINT`, trained on reference-shaped toy spaces); kept
+    for one release, warns when built."""
 
     name = "rl-teacher-v1"
-    default_checkpoint = V1_CHECKPOINT
+    __init__ = _deprecated_variant("v1")
 
 
 class RLTeacherV2(RLTeacher):
-    """:class:`RLTeacher` with the second shipped checkpoint (:data:`V2_CHECKPOINT`): v1
-    fine-tuned over the skill-profile mixture for 6.35M steps, the default between the first
-    and the final issue-19 checkpoints, so that results recorded with it can be rerun under the
-    name ``rl-teacher-v2``."""
+    """Deprecated: ``baselines.make("rl-teacher-v2")``, :class:`RLTeacher` with
+    ``checkpoint="v2"`` (:data:`V2_CHECKPOINT`, v1 fine-tuned over the skill-profile mixture);
+    kept for one release, warns when built."""
 
     name = "rl-teacher-v2"
-    default_checkpoint = V2_CHECKPOINT
+    __init__ = _deprecated_variant("v2")

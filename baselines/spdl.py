@@ -62,8 +62,8 @@ from teacher_student_env.checks import check_choice, check_float, check_int, che
 from teacher_student_env.distributions import GaussianMixture, TaskDistribution, as_distribution
 from teacher_student_env.teacher import Teacher
 from teacher_student_env.threads import single_threaded
-from teacher_student_env.units import check_unit
 
+from ._knowledge import CurriculumKnowledgeMixin
 from ._value_fn import ValueFnMixin
 
 __all__ = ["SPDL"]
@@ -140,7 +140,7 @@ class _Gauss:
         return kl, self._pack_grad(-P_t @ delta, g_L)
 
 
-class SPDL(ValueFnMixin, Teacher):
+class SPDL(CurriculumKnowledgeMixin, ValueFnMixin, Teacher):
     """Self-Paced Deep RL (source: psclklnk/currot deep_sprl/teachers/spl/self_paced_teacher_v2.py;
     defaults from deep_sprl/experiments/point_mass_2d_experiment.py).
 
@@ -173,36 +173,26 @@ class SPDL(ValueFnMixin, Teacher):
 
     name = "spdl"
 
+    knowledge_help = ("the initial and target task distributions (distributions or their dicts; "
+                      "'random' and 'wide' for TeachMyAgent's no-knowledge defaults) and "
+                      "success_threshold, the expected raw return to reach before moving to the target")
+
     def __init__(
         self,
         task_space: spaces.Box,
         *,
-        seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
-        initial_distribution: Any = None,
-        target_distribution: Any = None,
-        success_threshold: float | None = None,
         update_interval: int = 20,
         max_kl: float = 0.25,
         std_lower_bound: Any = None,
         kl_threshold: float | None = None,
         use_value_fn: bool = True,
-        success_threshold_unit: str = "undiscounted",
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        # seed, reward_bounds and the knowledge (success_threshold, initial_distribution,
+        # target_distribution, success_threshold_unit) are declared by the bases
+        super().__init__(task_space, **hyperparameters)
         d = self.task_space.shape[0]
-        self.success_threshold_unit = check_unit("success_threshold_unit", success_threshold_unit)
-        missing = [n for n, v in (("initial_distribution", initial_distribution),
-                                  ("target_distribution", target_distribution),
-                                  ("success_threshold", success_threshold)) if v is None]
-        if missing:
-            raise ValueError(
-                f"SPDL needs {', '.join(missing)}: the initial and target task distributions "
-                "(distributions or their dicts; 'random' and 'wide' for TeachMyAgent's "
-                "no-knowledge defaults) and success_threshold, the expected raw return to reach "
-                "before moving to the target")
-        self.success_threshold = check_float("success_threshold", success_threshold)
+        initial_distribution, target_distribution = self._initial_arg, self._target_arg
         self.update_interval = check_int("update_interval", update_interval, 2)
         self.max_kl = check_float("max_kl", max_kl, 0.0, lo_open=True)
         if not isinstance(use_value_fn, (bool, np.bool_)):

@@ -251,7 +251,7 @@ def accepted_parameters(teacher_cls: type) -> set[str] | None:
         params = None
     if params is not None and not any(p.kind == p.VAR_KEYWORD for p in params.values()):
         return set(params)
-    names = getattr(teacher_cls, "_param_names", None)
+    names = getattr(teacher_cls, "param_names", None)
     if callable(names):
         return set(names())
     return None

@@ -76,6 +76,9 @@ class Teacher:
     #: defaults hold for one testbed only (the Oracle's 230 is a walker return).
     #: :func:`~teacher_student_env.knowledge.teacher_params_for` refuses the run otherwise.
     required_knowledge: ClassVar[tuple[str, ...]] = ()
+    #: Other class names whose states :meth:`load_state_dict` accepts (a class that replaced a
+    #: deprecated subclass: ``RobustPLR`` loads ``ACCEL``'s).
+    state_aliases: ClassVar[tuple[str, ...]] = ()
 
     def __init__(
         self,
@@ -86,7 +89,7 @@ class Teacher:
         **hyperparameters: Any,
     ) -> None:
         if hyperparameters:
-            allowed = sorted(type(self)._param_names())
+            allowed = sorted(type(self).param_names())
             unknown = sorted(hyperparameters)
             raise ValueError(
                 f"unknown hyperparameter(s) {unknown} for {type(self).__name__}; "
@@ -104,7 +107,10 @@ class Teacher:
 
     # ------------------------------------------------------------------ parameters
     @classmethod
-    def _param_names(cls) -> list[str]:
+    def param_names(cls) -> list[str]:
+        """The hyperparameters' names: every keyword-only parameter declared along the MRO
+        (a subclass declares only what it adds and passes ``**hyperparameters`` on), without
+        ``seed``. They are what :meth:`get_params` returns and the run builder accepts."""
         names: list[str] = []
         for klass in cls.__mro__:
             init = klass.__dict__.get("__init__")
@@ -115,9 +121,11 @@ class Teacher:
                     names.append(p.name)
         return [n for n in names if n != "seed"]
 
+    _param_names = param_names  # the private name before issue 31
+
     def get_params(self) -> dict[str, Any]:
         """The constructor's hyperparameters (without ``task_space`` and ``seed``)."""
-        return {n: copy.deepcopy(getattr(self, n)) for n in self._param_names()}
+        return {n: copy.deepcopy(getattr(self, n)) for n in self.param_names()}
 
     @staticmethod
     def _check_reward_bounds(bounds: Any) -> tuple[float, float] | None:
@@ -334,6 +342,7 @@ class Teacher:
             raise ValueError(f"inconsistent state dict: missing keys {sorted(missing)}")
         if state["format"] != STATE_FORMAT:
             raise ValueError(f"state dict format {state['format']!r} is not supported ({STATE_FORMAT})")
+        state = self._upgrade_state(state)
         if state["teacher"] != type(self).__name__:
             raise ValueError(
                 f"state dict is for teacher {state['teacher']!r}, not {type(self).__name__!r}"
@@ -379,6 +388,14 @@ class Teacher:
         self.rng = rng
         self.n_updates = int(n_updates)
         self.seed = None if seed is None else int(seed)
+
+    @classmethod
+    def _upgrade_state(cls, state: dict[str, Any]) -> dict[str, Any]:
+        """A state written under one of :attr:`state_aliases`, renamed to this class (a copy;
+        other states unchanged). Subclasses may map the old state's params too."""
+        if state["teacher"] in cls.state_aliases:
+            return {**state, "teacher": cls.__name__}
+        return state
 
     def _plain_params(self) -> dict[str, Any]:
         from .serialization import to_plain

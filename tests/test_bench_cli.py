@@ -56,10 +56,10 @@ def test_bench_list_builds_no_teacher_and_imports_no_torch():
                          check=True).stdout
     assert out.strip().endswith("NO-TORCH")
     line = next(x for x in out.splitlines() if x.startswith("skill_profiles"))
-    from baselines.registry import BUILTIN, BUILTIN_SPECS, TeacherRegistry
+    from baselines.registry import BUILTIN_TEACHERS, TeacherRegistry
     from teacher_student_env.experiments import load_experiment
 
     exp = load_experiment("skill_profiles")
     # the subprocess registers only the built-in teachers (other tests here may add theirs)
-    expected = len(TeacherRegistry(BUILTIN, BUILTIN_SPECS).names()) * len(exp.configs) * exp.seeds
+    expected = len(TeacherRegistry(BUILTIN_TEACHERS).names()) * len(exp.configs) * exp.seeds
     assert f" {expected} runs" in line

@@ -34,13 +34,13 @@ def test_records_ship():
 @pytest.mark.parametrize("name", ["skill_profiles", "toy_teachers"])
 def test_record_holds_the_whole_study(name):
     """Every teacher the experiment file lists, on every config and seed, at full budget."""
-    from baselines.registry import BUILTIN, BUILTIN_SPECS, TeacherRegistry
+    from baselines.registry import BUILTIN_TEACHERS, TeacherRegistry
 
     record = load_record(name)
     assert record["provenance"]["scale"] == 1.0
     exp = load_experiment(name)
     # "registry" means the built-in teachers here (other tests register teachers of their own)
-    builtin = TeacherRegistry(BUILTIN, BUILTIN_SPECS).names()
+    builtin = TeacherRegistry(BUILTIN_TEACHERS).names()
     teachers = [t for n in exp.teachers for t in (builtin if n == "registry" else [n])]
     want = {(s.config_id, s.teacher, s.seed) for s in exp.expand(teachers=teachers)}
     have = {(r["spec"]["config_id"], r["spec"]["teacher"], r["spec"]["seed"]) for r in record["runs"]}
@@ -48,10 +48,10 @@ def test_record_holds_the_whole_study(name):
 
 
 def test_skill_profiles_record_holds_every_registered_teacher():
-    from baselines.registry import BUILTIN, BUILTIN_SPECS, TeacherRegistry
+    from baselines.registry import BUILTIN_TEACHERS, TeacherRegistry
 
     teachers = {r["spec"]["teacher"] for r in load_record("skill_profiles")["runs"]}
-    assert set(TeacherRegistry(BUILTIN, BUILTIN_SPECS).names()) <= teachers
+    assert set(TeacherRegistry(BUILTIN_TEACHERS).names()) <= teachers
 
 
 @pytest.mark.parametrize("name", shipped_records())

@@ -92,7 +92,8 @@ def test_user_subclass_works_like_a_baseline():
             baselines.register("corner", CornerTeacher)
         baselines.register("corner", CornerTeacher, overwrite=True)
     finally:
-        reg._entries.pop("corner", None)
+        if "corner" in reg:
+            reg.unregister("corner")
     assert "corner" not in baselines.names()
 
 
@@ -128,12 +129,15 @@ def test_import_baselines_is_light():
 
 
 def test_a_variant_is_a_spec_with_keyword_defaults():
-    """A spec (issue 26's ``"plr"``): an entry point and keyword defaults, not a subclass; the
-    caller's hyperparameters win, and the instance carries the spec's name."""
-    reg = TeacherRegistry({"corner": CornerTeacher},
-                          {"far": (CornerTeacher, {"offset": 1.0}),
-                           "plr": ("baselines.plr:RobustPLR", "baselines.plr:PLR_DEFAULTS")})
-    assert reg.names() == ["corner", "far", "plr"]
+    """A spec (issue 26's ``"plr"``, issue 31's registry): an entry point and keyword
+    defaults, not a subclass; the caller's hyperparameters win, and the instance carries the
+    spec's name."""
+    reg = TeacherRegistry()
+    reg.register("corner", CornerTeacher)
+    far_spec = reg.register("far", CornerTeacher, kwargs={"offset": 1.0}, paper="p", knowledge=("threshold",))
+    reg.add(baselines.TeacherSpec("plr", "baselines.plr:RobustPLR", kwargs="baselines.plr:PLR_DEFAULTS"))
+    assert reg.names() == ["corner", "far", "plr"] and reg.spec("FAR") is far_spec
+    assert far_spec.is_variant and far_spec.knowledge == ("threshold",) and far_spec.class_name == "CornerTeacher"
     far = reg.make("far", SPACE)
     assert type(far) is CornerTeacher and far.name == "far" and far.offset == 1.0
     assert reg.make("far", SPACE, offset=0.5).offset == 0.5
@@ -142,7 +146,82 @@ def test_a_variant_is_a_spec_with_keyword_defaults():
     d["offset"] = 9.0
     assert reg.defaults("far") == {"offset": 1.0} and reg.defaults("corner") == {}
     assert reg.defaults("plr")["replay_prob"] == 0.85
-    with pytest.raises(TypeError, match="defaults"):
-        reg.register("bad", CornerTeacher, defaults=[1])
+    with pytest.raises(TypeError, match="kwargs"):
+        reg.register("bad", CornerTeacher, kwargs=[1])
+    with pytest.raises(TypeError, match="knowledge"):
+        reg.register("bad", CornerTeacher, knowledge="threshold")
+    assert "bad" not in reg
     reg.register("far", CornerTeacher, overwrite=True)  # re-registered without defaults
     assert reg.defaults("far") == {} and reg.make("far", SPACE).name == CornerTeacher.name
+    assert reg.unregister("far").name == "far" and "far" not in reg
+    with pytest.raises(ValueError, match="unknown teacher"):
+        reg.unregister("far")
+
+
+def test_the_old_register_keywords_warn_and_still_work():
+    """``register(..., cls=, defaults=)`` were the names before the specs: they keep working
+    for one release, with a DeprecationWarning that points at the caller."""
+    reg = TeacherRegistry()
+    with pytest.warns(DeprecationWarning, match="defaults") as caught:
+        reg.register("far", CornerTeacher, defaults={"offset": 1.0})
+    assert caught[0].filename == __file__
+    with pytest.warns(DeprecationWarning, match="cls"):
+        reg.register("near", cls=CornerTeacher)
+    assert reg.make("far", SPACE).offset == 1.0 and reg.make("near", SPACE).offset == 0.0
+    with pytest.raises(TypeError, match="not both"), pytest.warns(DeprecationWarning):
+        reg.register("x", CornerTeacher, kwargs={}, defaults={})
+    try:
+        with pytest.warns(DeprecationWarning, match="defaults") as caught:
+            baselines.register("far-test", CornerTeacher, defaults={"offset": 1.0})
+        assert caught[0].filename == __file__
+        assert baselines.make("far-test", SPACE).offset == 1.0
+    finally:
+        baselines.default_registry.unregister("far-test")
+
+
+def test_every_teacher_class_is_importable_from_baselines():
+    """Issue 31: ``baselines.<Class>`` works for every built-in spec's entry point (it was
+    a second hand-kept table; ``baselines.RLTeacher`` raised AttributeError)."""
+    for s in baselines.BUILTIN_TEACHERS:
+        if s.extra == "torch":
+            pytest.importorskip("torch")
+        assert getattr(baselines, s.class_name) is baselines.teacher_class(s.name)
+    light = {s.class_name for s in baselines.BUILTIN_TEACHERS if not s.extra} | {"ACCEL"}
+    heavy = {s.class_name for s in baselines.BUILTIN_TEACHERS if s.extra}
+    assert light <= set(baselines.__all__) and not heavy & set(baselines.__all__)
+    with pytest.raises(AttributeError, match="Nope"):
+        baselines.Nope  # noqa: B018
+
+
+def test_specs_declare_exactly_the_knowledge_their_constructors_take():
+    """The teacher tables print each spec's ``knowledge``: it must be what the constructor
+    takes among the knowledge parameters, so the tables cannot drift from the code."""
+    from baselines.registry import BUILTIN_TEACHERS, KNOWLEDGE_PARAMETERS
+
+    for s in BUILTIN_TEACHERS:
+        if s.extra == "torch":
+            pytest.importorskip("torch")
+        params = set(baselines.teacher_class(s.name).param_names())
+        assert set(s.knowledge) <= params, s.name
+        assert set(s.knowledge) == params & set(KNOWLEDGE_PARAMETERS), s.name
+        assert set(baselines.default_registry.defaults(s.name)) <= params, s.name
+
+
+def test_the_teacher_tables_of_the_docs_are_generated_from_the_specs():
+    """Issue 31: the README's and docs/teachers.md's teacher tables are
+    ``baselines.teacher_table()`` (the hand-kept ones went stale: "Random, Oracle, RIAC,
+    Covar-GMM, ALP-GMM" for 22 teachers). To refresh them after adding a teacher:
+    ``python -c "from baselines.registry import *; import pathlib; [p.write_text(replace_table(p.read_text(), teacher_table())) for p in map(pathlib.Path, ['README.md', 'docs/teachers.md'])]"``."""
+    from pathlib import Path
+
+    from baselines.registry import BUILTIN_TEACHERS, TABLE_BEGIN, TABLE_END, replace_table, teacher_table
+
+    root = Path(__file__).resolve().parents[1]
+    table = teacher_table()
+    assert all(f"| `{s.name}` |" in table for s in BUILTIN_TEACHERS)
+    for rel in ("README.md", "docs/teachers.md"):
+        text = (root / rel).read_text()
+        assert TABLE_BEGIN in text and TABLE_END in text, rel
+        assert replace_table(text, table) == text, f"{rel}: the teacher table is stale (see this test's docstring)"
+    with pytest.raises(ValueError, match="markers"):
+        replace_table("no table here", table)

@@ -13,8 +13,8 @@ pytest.importorskip("torchrl")
 import baselines
 from baselines.rl_teacher import (
     DEFAULT_CHECKPOINT,
+    SHIPPED_CHECKPOINTS,
     RLTeacher,
-    RLTeacherV1,
     WindowPolicy,
     load_checkpoint,
     save_checkpoint,
@@ -239,11 +239,11 @@ def test_earlier_checkpoints_are_kept_and_propose_the_tasks_they_always_did(
     results stay reproducible): the same weights file, no uniform tasks, and the same tasks."""
     import hashlib
 
-    teacher_class = baselines.teacher_class(name)
-    assert hashlib.sha256(teacher_class.default_checkpoint.read_bytes()).hexdigest() == sha256
+    shipped = baselines.spec(name).kwargs["checkpoint"]
+    assert hashlib.sha256(SHIPPED_CHECKPOINTS[shipped].read_bytes()).hexdigest() == sha256
     student = ToyStudent(**student_kw)
     teacher = baselines.make(name, student.task_space, seed=3, budget=1000)
-    assert type(teacher) is teacher_class and teacher.name == name
+    assert type(teacher) is RLTeacher and teacher.name == name
     assert teacher.random_task_ratio == 0.0
     seen = []
     for i in range(40):
@@ -330,7 +330,7 @@ def test_random_task_ratio_comes_from_the_checkpoint_and_plays_uniform_tasks(tmp
     assert teacher.random_task_ratio == 0.5
     assert RLTeacher(space, checkpoint=str(tmp_path / "r.pt"), random_task_ratio=0.0
                      ).random_task_ratio == 0.0
-    assert RLTeacherV1(space).random_task_ratio == 0.0  # trained without it
+    assert baselines.make("rl-teacher-v1", space).random_task_ratio == 0.0  # trained without it
     with pytest.raises(ValueError, match="random_task_ratio"):
         RLTeacher(space, checkpoint=str(tmp_path / "r.pt"), random_task_ratio=1.5)
     # a deterministic policy proposes one point; with the ratio, half the tasks are elsewhere
@@ -484,3 +484,24 @@ def test_stop_after_follows_the_longer_schedule():
         train_rl_teacher(total_steps=2048, stop_after=0, **kw)
     assert not all(torch.equal(a, b) for a, b in zip(stopped.state_dict().values(),
                                                     short.state_dict().values()))
+
+
+def test_the_versions_are_specs_and_the_old_classes_are_deprecated():
+    """Issue 31: ``rl-teacher-v1`` / ``-v2`` are specs over RLTeacher (``checkpoint="v1"``,
+    ``"v2"``); the old subclasses build the same teacher with a warning, and a state they wrote
+    (``checkpoint=None`` then meant theirs) loads into the spec's teacher."""
+    from baselines.rl_teacher import RLTeacherV1, RLTeacherV2
+
+    space = make_task_space([0, 0], [1, 1])
+    for name, old_cls in (("rl-teacher-v1", RLTeacherV1), ("rl-teacher-v2", RLTeacherV2)):
+        new = baselines.make(name, space, seed=5, budget=100)
+        with pytest.warns(DeprecationWarning, match=name):
+            old = old_cls(space, seed=5, budget=100)
+        state = old.state_dict()
+        state["teacher"], state["params"]["checkpoint"] = old_cls.__name__, None  # as written before
+        first = new.sample_task()
+        np.testing.assert_array_equal(old.sample_task(), first)
+        fresh = baselines.make(name, space, seed=0, budget=100)
+        fresh.load_state_dict(state)
+        np.testing.assert_array_equal(fresh.sample_task(), first)
+    assert RLTeacher(space, checkpoint="v1").config == RLTeacher(space, checkpoint=str(SHIPPED_CHECKPOINTS["v1"])).config

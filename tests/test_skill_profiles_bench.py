@@ -42,7 +42,8 @@ def test_a_teacher_needing_knowledge_the_toy_cannot_give_is_skipped_with_a_note(
         assert "needs-target-test" not in {r.teacher for r in runs}
         assert "expert_map" in exp.extra["skipped_teachers"]["needs-target-test"]
     finally:
-        reg._entries.pop("needs-target-test", None)
+        if "needs-target-test" in reg:
+            reg.unregister("needs-target-test")
 
 
 def test_bench_and_plot_write_the_profile_table_and_radar(tmp_path):

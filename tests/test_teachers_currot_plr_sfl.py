@@ -17,7 +17,7 @@ from _teacher_contract import (
 )
 
 import baselines
-from baselines import ACCEL, CURROT, SFL, RandomTeacher, RobustPLR
+from baselines import CURROT, SFL, RandomTeacher, RobustPLR
 from teacher_student_env import make_task_space
 from teacher_student_env.distributions import GaussianMixture
 from teacher_student_env.serialization import from_json, to_json
@@ -40,10 +40,14 @@ def plr(space, seed=None, **kw):
     return RobustPLR(space, seed=seed, **kw)
 
 
+def make_accel(space, seed=None, **kw):
+    return baselines.make("accel", space, seed=seed, **kw)
+
+
 def accel(space, seed=None, **kw):
     kw.setdefault("buffer_size", 40)
     kw.setdefault("score", "learning_progress")
-    return ACCEL(space, seed=seed, **kw)
+    return make_accel(space, seed=seed, **kw)
 
 
 def vanilla_plr(space, seed=None, **kw):
@@ -83,7 +87,8 @@ def test_contract(name):
 def test_registered_and_knowledge_is_required():
     space = space2d()
     assert {"currot", "robust-plr", "accel", "sfl"} <= set(baselines.names())
-    assert isinstance(baselines.make("accel", space), ACCEL) and ACCEL(space).mutation
+    accel_t = baselines.make("accel", space)
+    assert type(accel_t) is RobustPLR and accel_t.name == "accel" and accel_t.mutation
     assert not baselines.make("robust-plr", space).mutation
     g = GaussianMixture.gaussian(space, [0.5, 1.0], std=[0.1, 0.1])
     for kw, word in [({}, "initial_distribution"),
@@ -303,8 +308,8 @@ def test_accel_new_tasks_come_from_stump_tracks_easy_levels():
 
     space = make_task_space([0.0, 0.0], [3.0, 6.0])
     declared = StumpTracksEnv.teacher_defaults(space)
-    params = teacher_params_for("accel", ACCEL, declared, {"score": "learning_progress"})
-    t = ACCEL(space, seed=0, **params)
+    params = teacher_params_for("accel", RobustPLR, declared, {"score": "learning_progress"})
+    t = make_accel(space, seed=0, **params)
     new = np.array([t.sample_task() for _ in range(1)] + [t._new_task() for _ in range(500)])
     assert new[:, 0].max() <= 0.4 and new[:, 1].max() > 5.0 and new[:, 1].min() < 1.0
     plr_params = teacher_params_for("robust-plr", RobustPLR, declared, {})
@@ -317,7 +322,7 @@ def test_accel_dcd_edits_are_signed_fixed_steps():
     """Defect 6 of issue 26: dcd edits by a direction in {-1, 0, +1} times a fixed step per
     dimension (4% of its range), not by Gaussian steps."""
     space = make_task_space([0.0, 0.0], [1.0, 10.0])
-    t = ACCEL(space, seed=0, buffer_size=30, score="learning_progress", edit_batch_size=1,
+    t = make_accel(space, seed=0, buffer_size=30, score="learning_progress", edit_batch_size=1,
               n_edit_levels=1, num_edits=3)
     last_replay, steps = None, []
     for _ in range(2000):
@@ -334,7 +339,7 @@ def test_accel_dcd_edits_are_signed_fixed_steps():
     assert np.mean(ok) > 0.9  # the rest were clipped at a bound
     assert set(np.round(k[ok]).astype(int).tolist()) <= {-3, -2, -1, 0, 1, 2, 3}
     assert inside.all()
-    g = ACCEL(space, seed=0, buffer_size=30, score="learning_progress", edit_mode="gaussian",
+    g = make_accel(space, seed=0, buffer_size=30, score="learning_progress", edit_mode="gaussian",
               edit_batch_size=1, n_edit_levels=1)
     for _ in range(300):
         task = g.sample_task()
@@ -346,7 +351,7 @@ def test_accel_mutates_the_top_scoring_quarter_of_each_replay_batch():
     """Defect 6: dcd mutates only part of each replayed batch (``base_levels="easy"``: the 4
     of 16 replayed levels of highest score); the old code mutated every replayed task."""
     space = make_task_space([0.0, 0.0], [1.0, 1.0])
-    t = ACCEL(space, seed=0, buffer_size=30, score="learning_progress")
+    t = make_accel(space, seed=0, buffer_size=30, score="learning_progress")
     assert (t.edit_batch_size, t.n_edit_levels, t.edit_mode) == (16, 4, "dcd")
     parents: list[np.ndarray] = []
     batches: list[np.ndarray] = []
@@ -448,3 +453,27 @@ def test_plr_matches_a_replayed_task_given_back_rounded():
         t.update(task * (1 + 1e-15) + 1e-16, 0.9)
     _, scores = t.buffer()
     assert t._n_inserted == inserted and scores.max() == pytest.approx(0.9)
+
+
+def test_accel_is_a_spec_and_the_old_class_is_deprecated():
+    """Issue 31: ``accel`` is Robust PLR with ACCEL's two defaults (a spec, not a subclass);
+    ``baselines.ACCEL`` still builds the same teacher for one release, with a warning, and a
+    state it wrote loads into the spec's teacher."""
+    from baselines.plr import ACCEL_DEFAULTS
+
+    space = space2d()
+    spec = baselines.spec("accel")
+    assert spec.entry_point == "baselines.plr:RobustPLR" and spec.is_variant
+    assert baselines.default_registry.defaults("accel") == ACCEL_DEFAULTS
+    new = baselines.make("accel", space, seed=3, buffer_size=30, score="learning_progress")
+    with pytest.warns(DeprecationWarning, match="make\\('accel'"):
+        old = baselines.ACCEL(space, seed=3, buffer_size=30, score="learning_progress")
+    assert old.get_params() == new.get_params()
+    for _ in range(120):
+        a, b = old.sample_task(), new.sample_task()
+        np.testing.assert_array_equal(a, b)
+        old.update(a, _scores_by_x(a))
+        new.update(b, _scores_by_x(b))
+    fresh = baselines.make("accel", space, seed=3, buffer_size=30, score="learning_progress")
+    fresh.load_state_dict(old.state_dict())
+    np.testing.assert_array_equal(fresh.sample_task(), new.sample_task())

@@ -516,10 +516,10 @@ def _absent_builtins(rec: dict[str, Any]) -> list[str]:
     """The built-in teachers (``baselines.registry``'s own table, not what a process has
     registered since) with no run in ``rec`` (a knowledge-level condition ``name+level``
     counts for ``name``)."""
-    from baselines.registry import BUILTIN, BUILTIN_SPECS
+    from baselines.registry import BUILTIN_TEACHERS
 
     present = {r["spec"]["teacher"].split("+", 1)[0] for r in rec["runs"]}
-    return sorted((set(BUILTIN) | set(BUILTIN_SPECS)) - present)
+    return sorted({s.name for s in BUILTIN_TEACHERS} - present)
 
 
 # ----------------------------------------------------------------------------- regenerate
