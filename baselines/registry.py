@@ -8,7 +8,7 @@
 >>> names = baselines.names()  # the built-in teachers, sorted (yours join them when registered)
 >>> names == sorted(names) and {"alp-gmm", "covar-gmm", "oracle", "random", "riac"} <= set(names)
 True
->>> baselines.spec("accel").entry_point, baselines.spec("accel").kwargs["mutation"]
+>>> baselines.spec("accel").entry_point, baselines.default_registry.defaults("accel")["mutation"]
 ('baselines.plr:RobustPLR', True)
 
 Every name is a :class:`TeacherSpec`: an entry point (a :class:`teacher_student_env.Teacher`

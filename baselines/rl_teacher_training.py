@@ -1,7 +1,7 @@
 """Training the RL teacher with torchrl: PPO (``ClipPPOLoss`` + ``GAE``) on the vectorised toy
 teacher env.
 
-One training "group" is a :class:`~teacher_student_env.envs.vector_toy.VectorToyTeacherEnv`
+One training "group" is a :class:`~teacher_student_env.toy.teacher_env.VectorToyTeacherEnv`
 of ``num_students`` sub-envs of one task dimension (``n_dims`` relevant plus
 ``irrelevant_dims``); every sub-env draws a fresh toy space (cubes per dimension, from the
 group's list) and a budget (log-uniform in ``budget_range``) at each of its resets. Groups of
@@ -61,7 +61,7 @@ from baselines.rl_teacher_students import policy_actions
 from teacher_student_env.checks import check_float
 from teacher_student_env.serialization import load_state, rng_from_state, rng_state, save_state
 from teacher_student_env.toy import MASTERED_COUNT, MAX_COUNT
-from teacher_student_env.toy_profiles import ProfileDistribution, SkillProfile
+from teacher_student_env.toy.profiles import ProfileDistribution, SkillProfile
 
 __all__ = [
     "DEFAULT_GROUPS",
@@ -149,7 +149,7 @@ def _has(profile: SkillProfile, challenge: str) -> bool:
 def profile_mixture(n: int = 512, seed: int = TRAIN_PROFILE_SEED,
                     prefix: str = "mix",
                     upweight: dict[str, float] | None = None) -> ProfileDistribution:
-    """A :class:`~teacher_student_env.toy_profiles.ProfileDistribution` over ``n``
+    """A :class:`~teacher_student_env.toy.profiles.ProfileDistribution` over ``n``
     profiles of :func:`random_profile` (named ``f"{prefix}-{i}"``, unique), drawn from
     ``np.random.default_rng(seed)``: the training mixture (``seed=TRAIN_PROFILE_SEED``) or a
     held-out one (``seed=HELD_OUT_PROFILE_SEED``). Uniform, unless ``upweight`` maps
@@ -171,7 +171,7 @@ def profile_mixture(n: int = 512, seed: int = TRAIN_PROFILE_SEED,
 class ToyTrainingGroup:
     """``num_students`` toy teacher envs of one task dimension, each on its own random toy space.
 
-    A thin adapter over :class:`~teacher_student_env.envs.vector_toy.VectorToyTeacherEnv`
+    A thin adapter over :class:`~teacher_student_env.toy.teacher_env.VectorToyTeacherEnv`
     (``teacher_reward="return"``: the env's observation and bookkeeping; the teacher reward
     is computed here from the students' returns). Every sub-env draws its cubes per dimension
     from ``cubes_choices`` and its budget log-uniformly from ``budget_range`` at each of its
@@ -180,7 +180,7 @@ class ToyTrainingGroup:
     takes actions (clipped to [-1, 1]^d by the env), returns ``(reward, done)`` and restarts
     finished sub-envs on new spaces.
 
-    ``profiles`` (a :class:`~teacher_student_env.toy_profiles.ProfileDistribution`, or None
+    ``profiles`` (a :class:`~teacher_student_env.toy.profiles.ProfileDistribution`, or None
     for the paper's toy): every sub-env also draws its student's skill profile at each reset
     (the env's ``profiles=``). The policy then sees each sub-env's returns mapped from its
     profile's ``return_range`` onto [0, 1] (what :class:`~baselines.rl_teacher.RLTeacher` gets
@@ -205,7 +205,7 @@ class ToyTrainingGroup:
         profiles: ProfileDistribution | None = None,
         random_task_ratio: float = 0.0,
     ) -> None:
-        from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
+        from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 
         self.B = int(num_students)
         self.n, self.irr = int(n_dims), int(irrelevant_dims)

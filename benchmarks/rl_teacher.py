@@ -186,7 +186,7 @@ def held_out_configs(n: int) -> list[tuple[str, ToyConfig]]:
 
 def describe_profile(profile: Any) -> str:
     """Short text of a profile's challenges (what differs from the reference)."""
-    from teacher_student_env.toy_profiles import SkillProfile
+    from teacher_student_env.toy.profiles import SkillProfile
 
     p = SkillProfile.coerce(profile)
     parts = []

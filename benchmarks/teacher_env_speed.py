@@ -12,7 +12,7 @@ method of the first vectorised loop (``alp_method="brute"``, the reference) agai
 grid (``"grid"``, the default without numba) and the compiled grid (``"numba"``, the default
 with the ``fast`` extra), with fresh uniform actions at every step (``fresh``) and with the
 first table's 64 actions repeated (``cyclic``: every task repeats, many exact ties), and a
-skill-profile mixture (every profile of ``toy_profiles.PROFILES`` but ``permuted``, which
+skill-profile mixture (every profile of ``toy.profiles.PROFILES`` but ``permuted``, which
 needs irrelevant dimensions) against the reference student, both with the compiled search
 (target: at most 20% slower).
 
@@ -31,10 +31,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from teacher_student_env.envs.teacher_env import TeacherEnv
-from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
+from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 from teacher_student_env.loop import VectorCTSLoop
 from teacher_student_env.toy import ToyStudent
-from teacher_student_env.toy_profiles import PROFILES, ProfileDistribution
+from teacher_student_env.toy.profiles import PROFILES, ProfileDistribution
 
 TARGET = 1_000_000
 

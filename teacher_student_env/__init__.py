@@ -19,8 +19,8 @@ __version__ = "0.1.0"
 _LAZY = {
     "TeacherStudentEnv": "teacher_student_env.envs.teacher_student",
     "TeacherEnv": "teacher_student_env.envs.teacher_env",
-    "VectorToyTeacherEnv": "teacher_student_env.envs.vector_toy",
-    "ToyTeacherEnv": "teacher_student_env.envs.vector_toy",
+    "VectorToyTeacherEnv": "teacher_student_env.toy.teacher_env",
+    "ToyTeacherEnv": "teacher_student_env.toy.teacher_env",
     "CurriculumWrapper": "teacher_student_env.envs.curriculum",
     "CurriculumVectorEnv": "teacher_student_env.envs.curriculum",
     "TeacherPolicy": "teacher_student_env.envs.teacher_agent",

@@ -57,7 +57,7 @@ from gymnasium import spaces
 from .alp import NearestNeighbourALP
 from .checks import check_real, check_reals
 from .spaces import as_task_space, check_return, check_task, check_tasks, normalise_task
-from .vector_alp import VectorNearestALP
+from .alp import VectorNearestALP
 
 __all__ = [
     "BUILTIN_TEACHER_REWARDS",
@@ -350,7 +350,7 @@ class VectorCTSLoop:
 
     Each loop ``i`` has its own episode budget ``max_episodes[i]`` (settable at each of its
     resets) and its own history; ALP's nearest neighbour is
-    :class:`~teacher_student_env.vector_alp.VectorNearestALP` (per-loop uniform grids for
+    :class:`~teacher_student_env.alp.VectorNearestALP` (per-loop uniform grids for
     ``d <= 3``, exhaustive otherwise), with the distance formula and tie rule of
     :class:`~teacher_student_env.alp.NearestNeighbourALP`, so that loop ``i`` gives the same
     observations and rewards as a :class:`CTSLoop` fed the same pairs. The observation is

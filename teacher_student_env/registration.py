@@ -22,8 +22,8 @@ ENV_IDS: dict[str, tuple[str, dict]] = {
         {"vector_entry_point": "teacher_student_env.envs.point_mass_gate_vector:PointMassGateVectorEnv"},
     ),
     "teacher_student_env/ToyTeacher-v0": (
-        "teacher_student_env.envs.vector_toy:ToyTeacherEnv",
-        {"vector_entry_point": "teacher_student_env.envs.vector_toy:VectorToyTeacherEnv"},
+        "teacher_student_env.toy.teacher_env:ToyTeacherEnv",
+        {"vector_entry_point": "teacher_student_env.toy.teacher_env:VectorToyTeacherEnv"},
     ),
     "teacher_student_env/StumpTracks-v0": (
         "teacher_student_env.envs.walkers.stump_tracks:StumpTracksEnv",

@@ -610,7 +610,7 @@ def test_views_bad_teacher_actions():
 
 
 def test_vector_toy_teacher_env_bad_actions():
-    from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
+    from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 
     env = VectorToyTeacherEnv(4, budget=10, seed=0)
     env.reset(seed=0)

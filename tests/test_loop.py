@@ -183,7 +183,7 @@ def test_grid_alp_rewards_equal_nearest_neighbour_alp(kind, d, method):
     # exactly the rewards of CTSLoop (NearestNeighbourALP), ties included, and resets rows
     # cleanly.
     from teacher_student_env.spaces import make_task_space as mts
-    from teacher_student_env.vector_alp import VectorNearestALP
+    from teacher_student_env.alp.vector import VectorNearestALP
 
     if method == "numba":
         pytest.importorskip("numba")
@@ -207,7 +207,7 @@ def test_grid_alp_rewards_equal_nearest_neighbour_alp(kind, d, method):
 
 @pytest.mark.parametrize("method", ["grid", "numba"])
 def test_grid_and_brute_nearest_indices_agree_on_a_full_budget(method):
-    from teacher_student_env.vector_alp import VectorNearestALP
+    from teacher_student_env.alp.vector import VectorNearestALP
 
     if method == "numba":
         pytest.importorskip("numba")
@@ -228,8 +228,8 @@ def test_grid_and_brute_nearest_indices_agree_on_a_full_budget(method):
 def test_auto_alp_method_is_compiled_when_numba_imports_and_numpy_otherwise(monkeypatch):
     # "auto" takes the compiled search when numba is installed (the `fast` extra, in `all`);
     # without it the numpy methods, which give the same indices, are used and nothing fails.
-    from teacher_student_env import vector_alp
-    from teacher_student_env.vector_alp import VectorNearestALP
+    from teacher_student_env.alp import vector as vector_alp
+    from teacher_student_env.alp.vector import VectorNearestALP
 
     pytest.importorskip("numba")
     assert VectorNearestALP(4, 2, 1000).method == "numba"
@@ -243,7 +243,7 @@ def test_auto_alp_method_is_compiled_when_numba_imports_and_numpy_otherwise(monk
 
 
 def test_compiled_nearest_without_insertion_leaves_the_histories_unchanged():
-    from teacher_student_env.vector_alp import VectorNearestALP
+    from teacher_student_env.alp.vector import VectorNearestALP
 
     pytest.importorskip("numba")
     rng = np.random.default_rng(5)
@@ -271,7 +271,7 @@ def test_vector_alp_env_runs_without_numba_and_gives_the_same_rewards():
         "        if name.split('.')[0] in ('numba', 'torch'):\n"
         "            raise ImportError('blocked: ' + name)\n"
         "sys.meta_path.insert(0, Block())\n"
-        "from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv\n"
+        "from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv\n"
         "env = VectorToyTeacherEnv(16, budget=600, teacher_reward='alp', seed=0)\n"
         "env.reset(seed=0)\n"
         "rng = np.random.default_rng(0)\n"
@@ -287,7 +287,7 @@ def test_vector_alp_env_runs_without_numba_and_gives_the_same_rewards():
         assert out.stdout.split() == ["grid", "False"]
         without = np.load(f"{tmp}/r.npy")
     pytest.importorskip("numba")
-    from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
+    from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 
     env = VectorToyTeacherEnv(16, budget=600, teacher_reward="alp", seed=0)
     assert env.loop._nn.method == "numba"

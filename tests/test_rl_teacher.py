@@ -258,7 +258,7 @@ def test_profile_training_group_normalises_returns_and_reads_zpd_from_the_studen
     """Under a profile mixture the policy sees [0, 1] returns whatever the return range,
     and the zpd reward follows the student's counts (noise and raw scale do not matter)."""
     from baselines.rl_teacher_training import ToyTrainingGroup
-    from teacher_student_env.toy_profiles import ProfileDistribution, SkillProfile
+    from teacher_student_env.toy.profiles import ProfileDistribution, SkillProfile
 
     prof = SkillProfile(name="w", return_range=(-150.0, 350.0), noise=0.1, unlock_count=5)
     g = ToyTrainingGroup(4, 2, 0, (3,), window=8, budget_range=(40, 40), reward="zpd",

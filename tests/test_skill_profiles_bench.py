@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from teacher_student_env.experiments import load_experiment, run_experiment
-from teacher_student_env.toy_profiles import PROFILES
+from teacher_student_env.toy.profiles import PROFILES
 
 
 def test_skill_profiles_covers_every_profile_and_every_registered_teacher():

@@ -183,7 +183,7 @@ def test_vector_toy_random_configs_per_reset_and_options():
 
 
 def test_toy_teacher_id_scalar_and_vector_entry_points():
-    from teacher_student_env.envs.vector_toy import ToyTeacherEnv
+    from teacher_student_env.toy.teacher_env import ToyTeacherEnv
 
     env = gym.make("teacher_student_env/ToyTeacher-v0", cubes_per_dim=(2, 8), budget=(3, 9))
     with warnings.catch_warnings():

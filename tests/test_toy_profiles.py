@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from teacher_student_env.toy import ToyStudent, VectorToyStudent
-from teacher_student_env.toy_profiles import (
+from teacher_student_env.toy.profiles import (
     PROFILES,
     ProfileDistribution,
     SkillProfile,
@@ -269,7 +269,7 @@ def test_profile_and_distribution_are_plain_data():
 
 
 def test_vector_teacher_env_draws_profiles_per_sub_env_and_episode():
-    from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
+    from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 
     dist = ProfileDistribution(("reference", "mirrored", "rugged", "walker-scale"))
     B, budget = 8, 40
@@ -329,7 +329,7 @@ def grid_curriculum(student, rng, n_tasks, per_cube=120, uniform=0.25):
     """Tasks that walk the student's latent cubes in index-sum order (``per_cube`` tasks
     uniform inside each, mapped back through the layout: uneven boundaries, mirror, rotation,
     permuted columns), mixed with uniform tasks, so that cubes unlock on any grid."""
-    from teacher_student_env.toy_profiles import bfs_order, unrotate_pairs
+    from teacher_student_env.toy.profiles import bfs_order, unrotate_pairs
 
     st, k, n = student._structure, student.cubes_per_dim, student.n_dims
     d = student.task_space.shape[0]

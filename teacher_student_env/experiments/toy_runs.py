@@ -31,7 +31,7 @@ Loops (``loop=``):
   distribution, capped at the next record point (:func:`auto_chunk`). An explicit ``chunk=K``
   forces chunks of ``K`` starting at multiples of ``K`` for every teacher.
 
-The student may carry a skill profile (``config.profile``, :mod:`teacher_student_env.toy_profiles`).
+The student may carry a skill profile (``config.profile``, :mod:`teacher_student_env.toy.profiles`).
 A teacher whose constructor takes ``budget`` (the RL teacher) is given ``config.episodes``. Under
 a profile whose returns are not on the toy's [0, 1] scale (``walker-scale``), teachers get what
 the student declares (``student.teacher_defaults``, as the walkers' ``WalkerEnv.teacher_defaults``):
@@ -74,7 +74,7 @@ class ToyConfig:
     cubes_per_dim: int = 10
     irrelevant_dims: int = 0
     episodes: int = 20000
-    #: the student's skill profile: a name of :data:`teacher_student_env.toy_profiles.PROFILES`
+    #: the student's skill profile: a name of :data:`teacher_student_env.toy.profiles.PROFILES`
     #: or a profile dict (``SkillProfile.to_dict()`` keys, any subset)
     profile: Any = "reference"
 

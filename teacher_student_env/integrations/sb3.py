@@ -169,7 +169,7 @@ class SB3VecEnv(VecEnv):
 
         from stable_baselines3 import PPO
         from stable_baselines3.common.vec_env import VecMonitor
-        from teacher_student_env.envs.vector_toy import VectorToyTeacherEnv
+        from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
         from teacher_student_env.integrations.sb3 import SB3VecEnv
 
         venv = VecMonitor(SB3VecEnv(VectorToyTeacherEnv(64, budget=100, seed=0)))

@@ -1,7 +1,7 @@
-"""Compiled nearest-neighbour search for :class:`~teacher_student_env.vector_alp.VectorNearestALP`.
+"""Compiled nearest-neighbour search for :class:`~teacher_student_env.alp.vector.VectorNearestALP`.
 
 Imported only for ``method="numba"`` (the optional ``fast`` extra: ``pip install
-'teacher-student-env[fast]'``); without numba the numpy methods of ``vector_alp`` give the
+'teacher-student-env[fast]'``); without numba the numpy methods of ``alp.vector`` give the
 same indices.
 
 Each history ``b`` keeps its tasks row-contiguously (``hist[b, i]``, ``(B, capacity, d)``) and,
