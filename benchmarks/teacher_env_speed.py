@@ -31,10 +31,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from teacher_student_env.envs.teacher_env import TeacherEnv
-from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 from teacher_student_env.loop import VectorCTSLoop
 from teacher_student_env.toy import ToyStudent
 from teacher_student_env.toy.profiles import PROFILES, ProfileDistribution
+from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 
 TARGET = 1_000_000
 

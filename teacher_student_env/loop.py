@@ -54,10 +54,9 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .alp import NearestNeighbourALP
+from .alp import NearestNeighbourALP, VectorNearestALP
 from .checks import check_real, check_reals
 from .spaces import as_task_space, check_return, check_task, check_tasks, normalise_task
-from .alp import VectorNearestALP
 
 __all__ = [
     "BUILTIN_TEACHER_REWARDS",

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import warnings
 
-from .alp.vector import *  # noqa: F403
+from .alp.vector import *
 from .alp.vector import __all__  # noqa: F401
 
 warnings.warn("teacher_student_env.vector_alp is deprecated: import teacher_student_env.alp "

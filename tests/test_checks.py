@@ -15,10 +15,10 @@ from teacher_student_env import checks
 from teacher_student_env.envs.policy_student import PolicyStudent
 from teacher_student_env.envs.teacher_env import TeacherEnv
 from teacher_student_env.envs.teacher_student import TeacherStudentEnv
-from teacher_student_env.toy.teacher_env import ToyTeacherEnv, VectorToyTeacherEnv
 from teacher_student_env.evaluation import TestSet
 from teacher_student_env.spaces import make_task_space
 from teacher_student_env.toy import ToyStudent, VectorToyStudent
+from teacher_student_env.toy.teacher_env import ToyTeacherEnv, VectorToyTeacherEnv
 
 ROOT = Path(__file__).resolve().parents[1]
 SPACE = make_task_space([0.0, 0.0], [1.0, 1.0])

@@ -26,8 +26,7 @@ def test_an_old_module_warns_and_re_exports_the_new_objects(old, new, names):
 
 
 def test_the_toy_and_alp_packages_export_what_the_old_modules_did():
-    import teacher_student_env.alp as alp
-    import teacher_student_env.toy as toy
+    from teacher_student_env import alp, toy
 
     assert toy.ToyStudent.__module__ == "teacher_student_env.toy.student"
     assert toy.VectorToyStudent.__module__ == "teacher_student_env.toy.vector"

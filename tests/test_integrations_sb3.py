@@ -191,8 +191,8 @@ def test_vec_normalize_on_top_and_batched_observations():
 
 def test_sb3_vec_env_over_the_vector_toy_teacher_env():
     # SB3 refused VectorToyTeacherEnv ("not a Gymnasium environment"); SB3VecEnv adapts it
-    from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
     from teacher_student_env.integrations.sb3 import SB3VecEnv
+    from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 
     raw = SB3VecEnv(VectorToyTeacherEnv(4, budget=3, seed=0))
     raw.seed(5)

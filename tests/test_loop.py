@@ -182,8 +182,8 @@ def test_grid_alp_rewards_equal_nearest_neighbour_alp(kind, d, method):
     # compiled: cell lists, exhaustive fallbacks, and for d > 3 exhaustive search) gives
     # exactly the rewards of CTSLoop (NearestNeighbourALP), ties included, and resets rows
     # cleanly.
-    from teacher_student_env.spaces import make_task_space as mts
     from teacher_student_env.alp.vector import VectorNearestALP
+    from teacher_student_env.spaces import make_task_space as mts
 
     if method == "numba":
         pytest.importorskip("numba")

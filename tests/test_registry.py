@@ -214,7 +214,13 @@ def test_the_teacher_tables_of_the_docs_are_generated_from_the_specs():
     ``python -c "from baselines.registry import *; import pathlib; [p.write_text(replace_table(p.read_text(), teacher_table())) for p in map(pathlib.Path, ['README.md', 'docs/teachers.md'])]"``."""
     from pathlib import Path
 
-    from baselines.registry import BUILTIN_TEACHERS, TABLE_BEGIN, TABLE_END, replace_table, teacher_table
+    from baselines.registry import (
+        BUILTIN_TEACHERS,
+        TABLE_BEGIN,
+        TABLE_END,
+        replace_table,
+        teacher_table,
+    )
 
     root = Path(__file__).resolve().parents[1]
     table = teacher_table()

@@ -22,8 +22,8 @@ from baselines.rl_teacher_students import (
 from baselines.rl_teacher_training import RLTeacherTrainer, train_rl_teacher
 from teacher_student_env.calibrated import POINT_MASS_GATE_FIT
 from teacher_student_env.cli import main
-from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 from teacher_student_env.loop import VectorCTSLoop
+from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 
 SMALL = {"num_students": 8, "budget_range": (20, 60), "rollout_len": 16, "minibatch_size": 64,
          "profile_pool": 8}
