@@ -231,3 +231,17 @@ def test_the_teacher_tables_of_the_docs_are_generated_from_the_specs():
         assert replace_table(text, table) == text, f"{rel}: the teacher table is stale (see this test's docstring)"
     with pytest.raises(ValueError, match="markers"):
         replace_table("no table here", table)
+
+
+def test_the_names_shown_in_the_docs_are_current():
+    """The README's and teachers.md's ``baselines.names()`` comment: its first five names and
+    its count are what the built-in registry gives."""
+    from pathlib import Path
+
+    from baselines.registry import BUILTIN_TEACHERS
+
+    names = TeacherRegistry(BUILTIN_TEACHERS).names()
+    shown = f"# {names[:5]!r}"[:-1] + f", ...] ({len(names)}, sorted)"
+    root = Path(__file__).resolve().parents[1]
+    for rel in ("README.md", "docs/teachers.md"):
+        assert shown in (root / rel).read_text(), rel

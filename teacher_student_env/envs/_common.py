@@ -1,4 +1,4 @@
-"""Helpers shared by the three views: building parametric envs, checking teacher actions."""
+"""Helpers shared by the three views of the loop: building parametric envs, checking teacher actions."""
 
 from __future__ import annotations
 
