@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from teacher_student_env.checks import check_choice, check_float, check_int, check_int_range
 from teacher_student_env.teacher import Teacher
 
-from ._checks import check_choice, check_float, check_int, check_int_range
 from .gmm import MixtureFit, fit_best_mixture
 
 __all__ = ["GMMTeacher"]

@@ -28,9 +28,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from teacher_student_env.checks import check_float, check_int, check_vector
 from teacher_student_env.teacher import Teacher
-
-from ._checks import check_float, check_int, check_vector
 
 __all__ = ["OracleTeacher"]
 

@@ -37,6 +37,7 @@ __all__ = [
     "check_reals",
     "check_seed",
     "check_vector",
+    "numeric_array",
 ]
 
 
@@ -220,3 +221,28 @@ def check_reals(name: str, values: Any, n: int | None = None, *, finite: bool = 
         i = int(np.argmax(~np.isfinite(arr)))
         raise ValueError(f"{name} must be finite numbers (no NaN or inf); got {arr[i]} at index {i}")
     return arr
+
+
+def numeric_array(value: Any, name: str) -> np.ndarray:
+    """``value`` as a float64 array if it holds numbers (ints or floats), else TypeError.
+
+    Strings (``"1.5"``), bools, ``None`` and other objects are refused rather than coerced:
+    ``np.asarray(["0.5"], dtype=float)`` would silently parse text and ``True`` would become 1.
+    """
+    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
+        return value.astype(np.float64, copy=False)
+    if isinstance(value, (str, bytes)):
+        raise TypeError(f"{name} must be an array of numbers; got the string {value!r}")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be an array of numbers; got {value!r}") from None
+    if raw.dtype.kind not in "iuf":
+        what = {"b": "bools", "U": "strings", "S": "bytes", "O": "objects"}.get(
+            raw.dtype.kind, f"dtype {raw.dtype}")
+        raise TypeError(f"{name} must be an array of numbers (ints or floats); got {what}: "
+                        f"{value!r}")
+    if _holds_bool(value):  # [True, 0.5] makes a float array: the bool would become 1.0
+        raise TypeError(f"{name} must be an array of numbers (ints or floats); got a bool among "
+                        f"them: {value!r}")
+    return raw.astype(np.float64, copy=False)

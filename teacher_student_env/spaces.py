@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .checks import _holds_bool, check_real_array
+from .checks import check_real_array, numeric_array
 
 __all__ = [
     "check_return",
@@ -146,7 +146,7 @@ def check_task(task: Any, space: spaces.Box, name: str = "task") -> np.ndarray:
         and (task <= space.high).all()
     ):
         return task.copy()
-    arr = _numeric_array(task, name)
+    arr = numeric_array(task, name)
     if arr.shape != space.shape:
         raise ValueError(f"{name} must have shape {space.shape}; got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -173,7 +173,7 @@ def check_tasks(tasks: Any, space: spaces.Box, name: str = "tasks") -> np.ndarra
         and (tasks <= space.high).all()
     ):
         return tasks.copy()
-    arr = _numeric_array(tasks, name)
+    arr = numeric_array(tasks, name)
     if arr.ndim != 2 or arr.shape[1] != d:
         raise ValueError(f"{name} must have shape (n, {d}); got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -187,31 +187,6 @@ def check_tasks(tasks: Any, space: spaces.Box, name: str = "tasks") -> np.ndarra
             f"dimension: {_bounds_message(space)}"
         )
     return np.clip(arr, space.low, space.high)
-
-
-def _numeric_array(value: Any, name: str) -> np.ndarray:
-    """``value`` as a float64 array if it holds numbers (ints or floats), else TypeError.
-
-    Strings (``"1.5"``), bools, ``None`` and other objects are refused rather than coerced:
-    ``np.asarray(["0.5"], dtype=float)`` would silently parse text and ``True`` would become 1.
-    """
-    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
-        return value.astype(np.float64, copy=False)
-    if isinstance(value, (str, bytes)):
-        raise TypeError(f"{name} must be an array of numbers; got the string {value!r}")
-    try:
-        raw = np.asarray(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be an array of numbers; got {value!r}") from None
-    if raw.dtype.kind not in "iuf":
-        what = {"b": "bools", "U": "strings", "S": "bytes", "O": "objects"}.get(
-            raw.dtype.kind, f"dtype {raw.dtype}")
-        raise TypeError(f"{name} must be an array of numbers (ints or floats); got {what}: "
-                        f"{value!r}")
-    if _holds_bool(value):  # [True, 0.5] makes a float array: the bool would become 1.0
-        raise TypeError(f"{name} must be an array of numbers (ints or floats); got a bool among "
-                        f"them: {value!r}")
-    return raw.astype(np.float64, copy=False)
 
 
 def _number(value: Any, name: str) -> float:
@@ -248,7 +223,7 @@ def check_returns(values: Any, n: int, name: str = "returns") -> np.ndarray:
     TypeError when they are not numbers (strings, bools), ValueError for a wrong shape or a
     non-finite value.
     """
-    arr = _numeric_array(values, name)
+    arr = numeric_array(values, name)
     if arr.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), one per task; got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):

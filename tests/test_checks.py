@@ -73,11 +73,14 @@ def test_seed_check_is_written_once():
     assert offenders == []
 
 
-def test_baselines_checks_are_the_core_ones():
-    from baselines import _checks
-
-    for name in _checks.__all__:
-        assert getattr(_checks, name) is getattr(checks, name)
+def test_numeric_array_refuses_what_would_be_coerced():
+    """``checks.numeric_array`` (issue 31: it was ``spaces._numeric_array``, imported across
+    packages): numbers pass as float64; strings, bools and objects are a TypeError."""
+    np.testing.assert_array_equal(checks.numeric_array([1, 2.5], "x"), [1.0, 2.5])
+    assert checks.numeric_array(np.arange(3), "x").dtype == np.float64
+    for bad in ("1.5", ["0.5"], [True, 0.5], [None], {"a": 1}):
+        with pytest.raises(TypeError, match="x must be an array of numbers"):
+            checks.numeric_array(bad, "x")
 
 
 @pytest.mark.parametrize(

@@ -10,8 +10,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..checks import check_real
-from ..spaces import _numeric_array, denormalise_task
+from ..checks import check_real, numeric_array
+from ..spaces import denormalise_task
 
 __all__ = ["check_no_reset_options", "check_reward", "check_teacher_action", "env_factory",
            "run_policy_episode"]
@@ -90,7 +90,7 @@ def check_teacher_action(
     Returns the raw task (float64, shape ``(d,)``).
     """
     d = task_space.shape[0]
-    a = _numeric_array(action, name)  # TypeError for strings, bools, objects
+    a = numeric_array(action, name)  # TypeError for strings, bools, objects
     if a.shape != (d,):
         raise ValueError(f"{name} must have shape ({d},); got shape {a.shape}")
     if not np.all(np.isfinite(a)):

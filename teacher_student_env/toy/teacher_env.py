@@ -42,11 +42,11 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..checks import check_seed
+from ..checks import check_seed, numeric_array
 from ..envs.teacher_env import TeacherEnv
 from ..loop import VectorCTSLoop, make_teacher_observation_space
 from ..serialization import rng_from_state, rng_state
-from ..spaces import _numeric_array, denormalise_task
+from ..spaces import denormalise_task
 from .profiles import ProfileDistribution
 from .student import ToyStudent
 from .vector import VectorToyStudent
@@ -334,7 +334,7 @@ class VectorToyTeacherEnv(VectorEnv):
         return self.loop.observation(), self._infos(None, None)
 
     def _tasks_from(self, actions: Any) -> np.ndarray:
-        a = _numeric_array(actions, "actions")  # TypeError for strings, bools, objects
+        a = numeric_array(actions, "actions")  # TypeError for strings, bools, objects
         if a.shape != (self.num_envs, self.d):
             raise ValueError(
                 f"actions must have shape ({self.num_envs}, {self.d}); got shape {a.shape}"
