@@ -51,7 +51,7 @@ class GMMTeacher(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         fit_rate: int = 250,
         window: int = 250,
         n_components: tuple[int, int] = (2, 10),
@@ -59,7 +59,7 @@ class GMMTeacher(Teacher):
         gmm_backend: str = "numpy",
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         self.fit_rate = check_int("fit_rate", fit_rate, 1)
         self.n_components = check_int_range("n_components", n_components, 1)
         self.window = check_int("window", window, max(2, self.n_components[1]))

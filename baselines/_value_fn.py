@@ -86,7 +86,7 @@ class ValueFnMixin(UnitsMixin):
         return self.value_unit
 
     def _scaled_values(self, tasks: np.ndarray) -> np.ndarray:
-        """``value_fn(tasks)`` as ``(n,)`` float64 after ``reward_bounds`` scaling; ValueError
+        """``value_fn(tasks)`` as ``(n,)`` float64 after ``return_bounds`` scaling; ValueError
         unless it gives one finite value per task."""
         assert self.value_fn is not None
         raw = np.asarray(self.value_fn(tasks.copy()), dtype=np.float64).reshape(-1)

@@ -77,7 +77,7 @@ class ACL(Teacher):
     ----------
     task_space: bounded 1-D Box, shape ``(d,)``.
     seed: seed of the teacher's generator.
-    reward_bounds: optional ``(lo, hi)`` return scaling (the progress uses scaled returns).
+    return_bounds: optional ``(lo, hi)`` return scaling (the progress uses scaled returns).
     n_bins: bins per dimension, an int >= 1 with ``n_bins ** d`` at most :data:`MAX_ARMS`, or
         ``"auto"`` (the default): currot's 50 while ``50 ** d`` fits (d <= 3), else the most
         bins per dimension with at most :data:`AUTO_MAX_ARMS` arms (17 in 4-D, 6 in 6-D, 2 in
@@ -94,13 +94,13 @@ class ACL(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         n_bins: int | str = "auto",
         eta: float = 0.025,
         eps: float = 0.2,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         d = self.task_space.shape[0]
         self.n_bins = auto_bins(d) if isinstance(n_bins, str) and n_bins == "auto" else check_int("n_bins", n_bins, 1)
         self.eta = check_float("eta", eta, 0.0, lo_open=True)

@@ -47,7 +47,7 @@ class ADR(Teacher):
     ----------
     task_space: bounded 1-D Box, shape ``(d,)``.
     seed: seed of the teacher's generator (also draws ``start="random"``).
-    reward_bounds: optional ``(lo, hi)`` return scaling; the thresholds are raw returns and
+    return_bounds: optional ``(lo, hi)`` return scaling; the thresholds are raw returns and
         are scaled the same way before they are compared.
     success_threshold: raw return; a bound widens when the mean of its queue is ``>=`` it
         (TeachMyAgent's ``max_reward_thr``, 180 on the walkers). Required.
@@ -72,7 +72,7 @@ class ADR(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         success_threshold: float | None = None,
         failure_threshold: float | None = None,
         initial_distribution: Any = None,
@@ -82,7 +82,7 @@ class ADR(Teacher):
         queue_len: int = 10,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         d = self.task_space.shape[0]
         missing = [n for n, v in (("success_threshold", success_threshold),
                                   ("failure_threshold", failure_threshold)) if v is None]

@@ -11,7 +11,7 @@ choice if all are 0), its task coordinates clipped to the bounds.
 
 Decisions: tasks are normalised to [0, 1] per dimension both for the mixture and for the
 nearest-neighbour search (so that ranges of different sizes weigh the same; on a unit box this
-changes nothing); ALP is in the units of the scaled returns (``reward_bounds``).
+changes nothing); ALP is in the units of the scaled returns (``return_bounds``).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ class ALPGMM(GMMTeacher):
     ----------
     task_space: bounded 1-D Box of ``d`` task parameters.
     seed: seed of the teacher's generator.
-    reward_bounds: optional ``(lo, hi)``: returns mapped linearly to [0, 1] before ALP
+    return_bounds: optional ``(lo, hi)``: returns mapped linearly to [0, 1] before ALP
         (the original used ``(-150, 350)`` for the walkers).
     fit_rate: updates between refits, and length of the uniform bootstrap (paper: 250), >= 1.
     window: number of most recent (task, ALP) pairs fitted (paper: 250), >= max components.
@@ -110,7 +110,7 @@ class ALPGMM(GMMTeacher):
     # ------------------------------------------------------------------ introspection
     def history(self) -> dict[str, np.ndarray]:
         """Every update so far, oldest first: ``tasks`` ``(n, d)`` (task units, recovered from
-        the normalised store to rounding), ``returns`` ``(n,)`` (after ``reward_bounds``) and
+        the normalised store to rounding), ``returns`` ``(n,)`` (after ``return_bounds``) and
         ``alp`` ``(n,)``."""
         self._flush()
         return {

@@ -41,7 +41,7 @@ class CellLP(Teacher):
     ----------
     task_space: bounded 1-D Box of ``d`` dimensions.
     seed: seed of the teacher's generator.
-    reward_bounds: optional ``(lo, hi)``, returns mapped onto [0, 1] before the LP.
+    return_bounds: optional ``(lo, hi)``, returns mapped onto [0, 1] before the LP.
     n_cells: bins per dimension, int in [1, 1000] (default 5).
     window: recent returns kept per cell, int in [2, 100000] (default 20).
     random_task_ratio: probability of a uniform task, float in [0, 1] (default 0.2).
@@ -54,7 +54,7 @@ class CellLP(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         n_cells: int = 5,
         window: int = 20,
         random_task_ratio: float = 0.2,
@@ -63,7 +63,7 @@ class CellLP(Teacher):
         self.n_cells = check_int("n_cells", n_cells, 1, 1000)
         self.window = check_int("window", window, 2, 100_000)
         self.random_task_ratio = check_float("random_task_ratio", random_task_ratio, 0.0, 1.0)
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         self._low = self.task_space.low.astype(np.float64)
         self._span = (self.task_space.high - self.task_space.low).astype(np.float64)
         self._reset_cells()

@@ -12,7 +12,7 @@ otherwise from a Gaussian chosen proportionally to its progress (uniform choice 
 its task coordinates clipped to the bounds.
 
 Decisions: tasks are normalised to [0, 1] per dimension for the mixture; returns enter as given
-(after ``reward_bounds``), so the covariance is in (time x return-unit) units.
+(after ``return_bounds``), so the covariance is in (time x return-unit) units.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ class CovarGMM(GMMTeacher):
     ----------
     task_space: bounded 1-D Box of ``d`` task parameters.
     seed: seed of the teacher's generator.
-    reward_bounds: optional ``(lo, hi)``: returns mapped linearly to [0, 1] before fitting.
+    return_bounds: optional ``(lo, hi)``: returns mapped linearly to [0, 1] before fitting.
     fit_rate: updates between refits, and length of the uniform bootstrap (paper: 250), >= 1.
     window: number of most recent (task, time, return) triplets fitted (paper: 250).
     n_components: ``(min, max)`` Gaussians tried at each refit (paper: 2..10).

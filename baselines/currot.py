@@ -116,7 +116,7 @@ class CURROT(CurriculumKnowledgeMixin, UnitsMixin, Teacher):
     ----------
     task_space: bounded 1-D Box, shape ``(d,)``.
     seed: seed of the teacher's generator.
-    reward_bounds: optional ``(lo, hi)`` return scaling (``success_threshold`` is raw and is
+    return_bounds: optional ``(lo, hi)`` return scaling (``success_threshold`` is raw and is
         scaled alike).
     initial_distribution: distribution (or its dict) of the initial particles. Required.
     target_distribution: distribution (or its dict) to move to; sampled at every update.
@@ -148,7 +148,7 @@ class CURROT(CurriculumKnowledgeMixin, UnitsMixin, Teacher):
         wait_until_threshold: bool = True,
         **hyperparameters: Any,
     ) -> None:
-        # seed, reward_bounds and the knowledge (success_threshold, initial_distribution,
+        # seed, return_bounds and the knowledge (success_threshold, initial_distribution,
         # target_distribution, success_threshold_unit) are declared by the bases
         super().__init__(task_space, **hyperparameters)
         self._units_checked = False

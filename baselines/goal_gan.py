@@ -83,7 +83,7 @@ class GoalGAN(Teacher):
         Seed of the teacher's generator; it draws the initial weights, the GAN's noise, the
         task noise and the replay choices (no other random source is used).
     success_threshold:
-        Required. An episode is a success when its raw return (before ``reward_bounds``
+        Required. An episode is a success when its raw return (before ``return_bounds``
         scaling) is strictly above this (as ``percent_mastered`` counts mastery).
     noise_level:
         Std of the Gaussian noise added to generated and to replayed tasks, as a fraction of
@@ -120,7 +120,7 @@ class GoalGAN(Teacher):
         draws of it, all labelled GOIDs, for ``pretrain_iterations`` (500) steps, as the
         original does with TeachMyAgent's "original"/"high" expert knowledge. ``None``: an
         untrained generator (its "low" level).
-    reward_bounds:
+    return_bounds:
         As for every teacher (only the success test uses the returns).
 
     Returns for tasks the GAN did not generate (replayed ones, or tasks from elsewhere) are
@@ -134,7 +134,9 @@ class GoalGAN(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
+        return_bounds: tuple[float, float] | None = None,
         success_threshold: float | None = None,
+        initial_distribution: Any = None,
         noise_level: float = 0.01,
         success_distance_threshold: float = 0.01,
         update_size: int = 100,
@@ -148,13 +150,11 @@ class GoalGAN(Teacher):
         learning_rate: float = 1e-3,
         gan_iterations: int = 250,
         max_pending: int = 10000,
-        initial_distribution: Any = None,
         pretrain_size: int = 1000,
         pretrain_iterations: int = 500,
-        reward_bounds: tuple[float, float] | None = None,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         if success_threshold is None:
             raise ValueError(
                 "GoalGAN needs success_threshold (the raw return above which an episode is a "

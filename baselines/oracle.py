@@ -16,14 +16,16 @@ Decisions where the paper is silent (following the original implementation):
   by default ``low`` on ``+1``/``0`` dimensions and ``high - W_size`` on ``-1`` dimensions.
   For Stump Tracks (height, spacing) the paper's expert curriculum, from low stumps far
   apart towards high stumps close together, is ``direction=(+1, -1)``;
-* ``threshold`` is compared with returns after ``reward_bounds`` scaling (none by default,
-  so 230 applies to raw walker returns).
+* ``success_threshold`` is a raw return, as every teacher's (issue 31: it was ``threshold``,
+  compared after ``return_bounds`` scaling); the mean of a block's raw returns is compared
+  with it (the same as comparing the scaled mean with the scaled threshold).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+import warnings
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
@@ -41,9 +43,9 @@ class OracleTeacher(Teacher):
     ----------
     task_space: bounded 1-D Box.
     seed: seed of the teacher's generator.
-    reward_bounds: optional ``(lo, hi)`` return scaling (the threshold applies after it).
-    threshold: mean return over a block of ``memory`` episodes above which the window moves
-        (paper: 230).
+    return_bounds: optional ``(lo, hi)`` return scaling (the threshold stays a raw return).
+    success_threshold: mean raw return over a block of ``memory`` episodes above which the
+        window moves (paper: 230, a walker return). ``threshold``: its deprecated name.
     memory: block length (paper: 50 episodes), >= 1.
     window_fraction: window width as a fraction of each dimension's range, in (0, 1]
         (paper: 1/6).
@@ -55,25 +57,34 @@ class OracleTeacher(Teacher):
 
     name = "oracle"
     #: an expert curriculum is testbed knowledge: 230 is a walker return (Stump Tracks)
-    required_knowledge = ("threshold",)
+    required_knowledge = ("success_threshold",)
+    deprecated_params: ClassVar[dict[str, str]] = {"threshold": "success_threshold"}
 
     def __init__(
         self,
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
-        threshold: float = 230.0,
+        return_bounds: tuple[float, float] | None = None,
+        success_threshold: float = 230.0,
         memory: int = 50,
         window_fraction: float = 1.0 / 6.0,
         step_fraction: float = 1.0 / 30.0,
         direction: Any = None,
         start: Any = None,
+        threshold: float | None = None,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         d = self.task_space.shape[0]
-        self.threshold = check_float("threshold", threshold)
+        if threshold is not None:
+            warnings.warn("OracleTeacher(threshold=...) is deprecated; pass success_threshold (a raw "
+                          "return)", DeprecationWarning, stacklevel=2)
+            success_threshold = threshold
+        self.success_threshold = check_float("success_threshold", success_threshold)
+        # the block's mean is of scaled returns: compared with the scaled threshold (identity
+        # without return_bounds), which is the raw comparison
+        self._scaled_threshold = float(self.scale_return(self.success_threshold))
         self.memory = check_int("memory", memory, 1)
         self.window_fraction = check_float("window_fraction", window_fraction, 0.0, 1.0, lo_open=True)
         self.step_fraction = check_float("step_fraction", step_fraction, 0.0, 1.0)
@@ -107,6 +118,13 @@ class OracleTeacher(Teacher):
         self._block_len = 0
         self._n_moves = 0
 
+    @property
+    def threshold(self) -> float:
+        """Deprecated: :attr:`success_threshold`."""
+        warnings.warn("OracleTeacher.threshold is deprecated; read success_threshold",
+                      DeprecationWarning, stacklevel=2)
+        return self.success_threshold
+
     # ------------------------------------------------------------------ sampling
     def _sample(self) -> np.ndarray:
         return self._window_low + self.rng.random(self._window_low.shape[0]) * self._size
@@ -122,7 +140,7 @@ class OracleTeacher(Teacher):
     def _end_block(self) -> None:
         mean = math.fsum(self._block[: self.memory]) / self.memory
         self._block_len = 0
-        if mean > self.threshold:
+        if mean > self._scaled_threshold:
             new = np.clip(self._window_low + self._step, self.task_space.low, self._max_low)
             if not np.array_equal(new, self._window_low):
                 self._n_moves += 1
@@ -163,7 +181,7 @@ class OracleTeacher(Teacher):
             "window_high": hi,
             "n_moves": int(self._n_moves),
             "block_returns": self.recent_returns(),
-            "threshold": self.threshold,
+            "threshold": self.success_threshold,
             "n_updates": int(self.n_updates),
         }
 

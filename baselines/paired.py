@@ -24,7 +24,7 @@ which adds them to its step counter (a run of ``total_steps`` gives the protagon
 
 **Units.** The regret subtracts two returns of the same kind of student on the same task, both
 raw episodic returns of the run (undiscounted from the driver), both scaled by the same
-``reward_bounds``: one unit.
+``return_bounds``: one unit.
 
 **State.** :meth:`state_dict` holds the adversary (plain data); the antagonist is a student and
 is saved beside the protagonist by the training driver's checkpoints (``antagonist.*`` in each
@@ -56,7 +56,7 @@ class PAIRED(Teacher):
     ----------
     task_space: bounded 1-D Box, shape ``(d,)``.
     seed: seed of the teacher's generator.
-    reward_bounds: optional ``(lo, hi)`` return scaling, applied to both students' returns.
+    return_bounds: optional ``(lo, hi)`` return scaling, applied to both students' returns.
     lr: the adversary's Adam learning rate, > 0 (0.05).
     update_interval: episodes per policy-gradient step, >= 2 (16).
     entropy_coef: weight of the policy's entropy in the adversary's objective, >= 0 (0.0).
@@ -71,14 +71,14 @@ class PAIRED(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         lr: float = 0.05,
         update_interval: int = 16,
         entropy_coef: float = 0.0,
         init_log_std: float = 0.0,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         self.lr = check_float("lr", lr, 0.0, lo_open=True)
         self.update_interval = check_int("update_interval", update_interval, 2)
         self.entropy_coef = check_float("entropy_coef", entropy_coef, 0.0)

@@ -93,7 +93,7 @@ class RobustPLR(ValueFnMixin, Teacher):
     ----------
     task_space: bounded 1-D Box, shape ``(d,)``.
     seed: seed of the teacher's generator.
-    reward_bounds: optional ``(lo, hi)`` return scaling (the initial-state and
+    return_bounds: optional ``(lo, hi)`` return scaling (the initial-state and
         ``learning_progress`` scores use the scaled returns and values; the per-step scores are
         in the student's own units, as dcd's).
     new_level_distribution: optional task distribution (or its dict) new tasks are drawn
@@ -135,7 +135,7 @@ class RobustPLR(ValueFnMixin, Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         new_level_distribution: Any = None,
         buffer_size: int = 1000,
         replay_prob: float = 0.5,
@@ -156,7 +156,7 @@ class RobustPLR(ValueFnMixin, Teacher):
         n_edit_levels: int = 4,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         d = self.task_space.shape[0]
         self.buffer_size = check_int("buffer_size", buffer_size, 1)
         self.replay_prob = check_float("replay_prob", replay_prob, 0.0, 1.0)
@@ -449,7 +449,7 @@ class RobustPLR(ValueFnMixin, Teacher):
             "counters": [int(self._n_replays), int(self._n_new), int(self._n_inserted),
                          int(self._n_mutants)],
             "score_source": self._score_source,
-            "last_eval_only": bool(getattr(self, "_last_eval_only", False)),
+            "last_eval_only": bool(self._last_eval_only),
         }
 
     def _set_state(self, state: dict[str, Any]) -> None:

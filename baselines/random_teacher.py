@@ -19,7 +19,7 @@ class RandomTeacher(Teacher):
     ----------
     task_space: bounded 1-D Box.
     seed: seed of the teacher's generator.
-    reward_bounds: accepted for a uniform interface (returns are ignored).
+    return_bounds: accepted for a uniform interface (returns are ignored).
     """
 
     name = "random"
@@ -29,10 +29,10 @@ class RandomTeacher(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         self._low = self.task_space.low.astype(np.float64)
         self._span = (self.task_space.high - self.task_space.low).astype(np.float64)
 

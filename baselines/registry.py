@@ -51,7 +51,7 @@ __all__ = [
 #: (:mod:`teacher_student_env.knowledge`); a spec's ``knowledge`` names those its teacher takes.
 KNOWLEDGE_PARAMETERS: tuple[str, ...] = (
     "success_threshold", "failure_threshold", "initial_distribution", "target_distribution",
-    "new_level_distribution", "threshold", "direction",
+    "new_level_distribution", "direction",
 )
 
 
@@ -139,7 +139,7 @@ class TeacherSpec:
 BUILTIN_TEACHERS: tuple[TeacherSpec, ...] = (
     TeacherSpec("random", "baselines.random_teacher:RandomTeacher", paper='Portelas et al. 2019, Sec. 4.2 "Random"'),
     TeacherSpec("oracle", "baselines.oracle:OracleTeacher", paper="Portelas et al. 2019, Sec. 4.2, App. B (Alg. 2)",
-                knowledge=("threshold", "direction")),
+                knowledge=("success_threshold", "direction")),
     TeacherSpec("riac", "baselines.riac:RIAC", paper="Baranes & Oudeyer 2009; Portelas et al. 2019, App. B"),
     TeacherSpec("covar-gmm", "baselines.covar_gmm:CovarGMM", paper="Moulin-Frier et al. 2014; Portelas et al. 2019, App. B"),
     TeacherSpec("alp-gmm", "baselines.alp_gmm:ALPGMM", paper="Portelas et al. 2019, Sec. 4.1 (Alg. 1)"),
@@ -313,7 +313,7 @@ class TeacherRegistry:
         ones: ValueError). ``knowledge``: an env (class or instance, wrapped or not), a student
         (the toy student, or one with an ``env``) or a ``teacher_defaults`` dict; what it
         declares for this teacher (``success_threshold``, ``initial_distribution``,
-        ``reward_bounds``, ...) fills the parameters not given, exactly as the run builder
+        ``return_bounds``, ...) fills the parameters not given, exactly as the run builder
         does. ``task_space`` may then be left out: the knowledge source's ``task_space`` is used.
         """
         s = self.spec(name)

@@ -170,7 +170,7 @@ class RIAC(Teacher):
     ----------
     task_space: bounded 1-D Box of ``d`` task parameters.
     seed: seed of the teacher's generator.
-    reward_bounds: optional ``(lo, hi)``: returns mapped linearly to [0, 1] first.
+    return_bounds: optional ``(lo, hi)``: returns mapped linearly to [0, 1] first.
     max_region_size: pairs a region keeps; a leaf with that many attempts a split (paper: 200).
     min_region_size: least pairs in each child of a valid split (paper: 20), in [1, max/2].
     n_split_attempts: candidate splits per attempt (paper: 50), >= 1.
@@ -190,7 +190,7 @@ class RIAC(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         max_region_size: int = 200,
         min_region_size: int = 20,
         n_split_attempts: int = 50,
@@ -202,7 +202,7 @@ class RIAC(Teacher):
         sample_leaves_only: bool = False,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         self.max_region_size = check_int("max_region_size", max_region_size, 2)
         self.min_region_size = check_int("min_region_size", min_region_size, 1, self.max_region_size // 2)
         self.n_split_attempts = check_int("n_split_attempts", n_split_attempts, 1)
@@ -467,7 +467,7 @@ class RIAC(Teacher):
 
     def region_points(self, index: int) -> dict[str, np.ndarray]:
         """The pairs region ``index`` holds, oldest first: ``tasks`` ``(n, d)``, ``returns``
-        ``(n,)`` (after ``reward_bounds``)."""
+        ``(n,)`` (after ``return_bounds``)."""
         if not 0 <= index < len(self._regions):
             raise ValueError(f"index must be in [0, {len(self._regions) - 1}]; got {index}")
         r = self._regions[index]

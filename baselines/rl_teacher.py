@@ -25,7 +25,7 @@ import json
 import math
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
@@ -371,11 +371,11 @@ class RLTeacher(Teacher):
         shipped in ``baselines/checkpoints``).
     deterministic:
         Propose the policy's mean (clipped to the box) instead of sampling.
-    budget:
-        Number of student episodes the curriculum will last: the policy observes the
-        fraction ``n_updates / budget`` (clipped to 1). ``None``: the checkpoint's
-        ``default_budget``.
-    reward_bounds:
+    max_episodes:
+        Number of student episodes the curriculum will last (the budget's name in every
+        view): the policy observes the fraction ``n_updates / max_episodes`` (clipped to 1).
+        ``None``: the checkpoint's ``default_budget``. ``budget``: its deprecated name.
+    return_bounds:
         As for every teacher: returns are mapped onto [0, 1] before the policy sees them
         (the toy space's returns already are).
     random_task_ratio:
@@ -388,6 +388,7 @@ class RLTeacher(Teacher):
     name = "rl-teacher"
     #: states of the deprecated RLTeacherV1 / RLTeacherV2 (checkpoint None meant theirs) load here
     state_aliases = ("RLTeacherV1", "RLTeacherV2")
+    deprecated_params: ClassVar[dict[str, str]] = {"budget": "max_episodes"}
     #: The checkpoint loaded when ``checkpoint`` is None.
     default_checkpoint: Path = DEFAULT_CHECKPOINT
 
@@ -398,23 +399,32 @@ class RLTeacher(Teacher):
         seed: int | None = None,
         checkpoint: str | None = None,
         deterministic: bool = False,
-        budget: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        max_episodes: int | None = None,
+        return_bounds: tuple[float, float] | None = None,
         random_task_ratio: float | None = None,
+        budget: int | None = None,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         if checkpoint is not None and not isinstance(checkpoint, (str, Path)):
             raise ValueError(f"checkpoint must be a path or None; got {checkpoint!r}")
         self.checkpoint = None if checkpoint is None else str(checkpoint)
         self.deterministic = bool(deterministic)
         path = self.default_checkpoint if self.checkpoint is None else self.checkpoint
         self.policy, self.config = load_checkpoint(SHIPPED_CHECKPOINTS.get(str(path), path))
-        if budget is None:
-            budget = int(self.config.get("default_budget", 20000))
-        if not isinstance(budget, (int, np.integer)) or isinstance(budget, bool) or budget < 1:
-            raise ValueError(f"budget must be an int >= 1 (number of student episodes); got {budget!r}")
-        self.budget = int(budget)
+        if budget is not None:
+            warnings.warn("RLTeacher(budget=...) is deprecated; pass max_episodes", DeprecationWarning,
+                          stacklevel=2)
+            if max_episodes is not None:
+                raise TypeError("pass max_episodes or budget (deprecated), not both")
+            max_episodes = budget
+        if max_episodes is None:
+            max_episodes = int(self.config.get("default_budget", 20000))
+        if (not isinstance(max_episodes, (int, np.integer)) or isinstance(max_episodes, bool)
+                or max_episodes < 1):
+            raise ValueError(f"max_episodes must be an int >= 1 (number of student episodes); "
+                             f"got {max_episodes!r}")
+        self.max_episodes = int(max_episodes)
         if random_task_ratio is None:
             random_task_ratio = float(self.config.get("random_task_ratio", 0.0))
         self.random_task_ratio = check_float("random_task_ratio", random_task_ratio, 0.0, 1.0)
@@ -433,7 +443,7 @@ class RLTeacher(Teacher):
         if self._hist_returns.size:
             out[:d] = self._hist_tasks[-1]
             out[d] = self._hist_returns[-1]
-        out[d + 1] = min(self.n_updates / self.budget, 1.0)
+        out[d + 1] = min(self.n_updates / self.max_episodes, 1.0)
         rows = out[d + 2 :].reshape(h, d + 2)
         rows[:, :d], rows[:, d], rows[:, d + 1] = t, r, v
         return out
@@ -494,6 +504,12 @@ class RLTeacher(Teacher):
         if shipped and isinstance(params, dict) and params.get("checkpoint") is None:
             state = {**state, "params": {**params, "checkpoint": shipped}}
         return super()._upgrade_state(state)
+
+    @property
+    def budget(self) -> int:
+        """Deprecated: :attr:`max_episodes`."""
+        warnings.warn("RLTeacher.budget is deprecated; read max_episodes", DeprecationWarning, stacklevel=2)
+        return self.max_episodes
 
     def _get_state(self) -> dict[str, Any]:
         return {"tasks": self._hist_tasks.copy(), "returns": self._hist_returns.copy()}

@@ -184,7 +184,7 @@ class ToyTrainingGroup:
     for the paper's toy): every sub-env also draws its student's skill profile at each reset
     (the env's ``profiles=``). The policy then sees each sub-env's returns mapped from its
     profile's ``return_range`` onto [0, 1] (what :class:`~baselines.rl_teacher.RLTeacher` gets
-    with ``reward_bounds``), and the ``"zpd"`` reward is read from the student's state
+    with ``return_bounds``), and the ``"zpd"`` reward is read from the student's state
     (``VectorToyStudent.evaluate`` before the step, no noise, any return range or learner
     speed): 1 when the task is in an unlocked cube that still counts towards mastery.
     """
@@ -218,7 +218,7 @@ class ToyTrainingGroup:
         self.env = VectorToyTeacherEnv(
             self.B, n_dims=self.n, irrelevant_dims=self.irr,
             cubes_per_dim=(int(self.cubes_choices.min()), int(self.cubes_choices.max())),
-            budget=self.budget_range, teacher_reward="return", history=self.window,
+            max_episodes=self.budget_range, teacher_reward="return", history=self.window,
             clip_actions=True, autoreset_mode="disabled", profiles=profiles,
         )
         self.profiles = profiles
@@ -234,7 +234,7 @@ class ToyTrainingGroup:
         if stagger:
             budgets = np.maximum(1, (budgets * self.rng.uniform(0.1, 1.0, self.B)).astype(np.int64))
         self._obs, info = self.env.reset(
-            seed=int(self.rng.integers(2**31)), options={"cubes_per_dim": cubes, "budget": budgets}
+            seed=int(self.rng.integers(2**31)), options={"cubes_per_dim": cubes, "max_episodes": budgets}
         )
         self.mastered = np.asarray(info["percent_mastered"], dtype=np.float64).copy()
         self._read_profiles(np.ones(self.B, dtype=bool))
@@ -269,7 +269,7 @@ class ToyTrainingGroup:
 
     def obs(self) -> dict[str, np.ndarray]:
         t, r, v, b = parse_observation(self._obs, self.d, self.window)
-        if self.profiles is not None:  # each student's returns onto [0, 1], as reward_bounds do
+        if self.profiles is not None:  # each student's returns onto [0, 1], as return_bounds do
             r = (v * (r - self.lo[:, None]) / self.span[:, None]).astype(np.float32)
         if self.mirror:
             t = (t * self.flip[:, None, :]).astype(np.float32)
@@ -301,13 +301,13 @@ class ToyTrainingGroup:
         self.episode_return += rew
         done = np.asarray(trunc, dtype=bool)
         if done.any():
-            budgets = info["budget"]
+            budgets = info["max_episodes"]
             for i in np.flatnonzero(done):
                 self.finished.append((float(self.episode_return[i]), float(mastered[i]),
                                       int(budgets[i])))
             cubes, new_budgets = self._draw(np.flatnonzero(done))
             obs, info = self.env.reset(options={"reset_mask": done, "cubes_per_dim": cubes,
-                                                "budget": new_budgets})
+                                                "max_episodes": new_budgets})
             self.episode_return[done] = 0.0
             self.mastered[done] = np.asarray(info["percent_mastered"], dtype=np.float64)[done]
             self._read_profiles(done)

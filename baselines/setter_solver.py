@@ -160,7 +160,7 @@ class SetterSolver(Teacher):
         Seed of the teacher's generator: initial weights, feasibilities, latents and the
         validity noise all come from it.
     success_threshold:
-        Required. An episode is a success when its raw return (before ``reward_bounds``
+        Required. An episode is a success when its raw return (before ``return_bounds``
         scaling) is strictly above this.
     update_frequency:
         Episodes between trainings (``ss_update_frequency``, 100); each training is one
@@ -182,7 +182,7 @@ class SetterSolver(Teacher):
     max_pending:
         At most this many proposed tasks remember their feasibility until their return
         comes back; the oldest are forgotten beyond it.
-    reward_bounds:
+    return_bounds:
         As for every teacher (only the success test uses the returns).
 
     A return for a task the setter did not propose (or whose record was forgotten) still
@@ -197,6 +197,7 @@ class SetterSolver(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
+        return_bounds: tuple[float, float] | None = None,
         success_threshold: float | None = None,
         update_frequency: int = 100,
         goal_noise: float = 0.05,
@@ -206,10 +207,9 @@ class SetterSolver(Teacher):
         judge_layers: tuple[int, ...] = (64, 64),
         learning_rate: float = 3e-4,
         max_pending: int = 10000,
-        reward_bounds: tuple[float, float] | None = None,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         if success_threshold is None:
             raise ValueError(
                 "SetterSolver needs success_threshold (the raw return above which an episode is "

@@ -58,7 +58,7 @@ class SFL(Teacher):
     ----------
     task_space: bounded 1-D Box, shape ``(d,)``.
     seed: seed of the teacher's generator.
-    reward_bounds: optional ``(lo, hi)`` return scaling; ``success_threshold`` is raw and is
+    return_bounds: optional ``(lo, hi)`` return scaling; ``success_threshold`` is raw and is
         scaled the same way before comparing.
     success_threshold: raw return at or above which an episode is a success. Required.
     n_candidates: candidate tasks per probing round, >= 1 (5000).
@@ -76,7 +76,7 @@ class SFL(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         success_threshold: float | None = None,
         n_candidates: int = 5000,
         n_rollouts: int = 10,
@@ -86,7 +86,7 @@ class SFL(Teacher):
         train_on_rollouts: bool = False,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         if success_threshold is None:
             raise ValueError("SFL needs success_threshold: the raw return at or above which an "
                              "episode counts as a success (its success rates define learnability)")
@@ -196,7 +196,7 @@ class SFL(Teacher):
             "train_left": int(self._train_left),
             "round": int(self._round),
             "pending": self._pending.to_plain(),
-            "last_eval_only": bool(getattr(self, "_last_eval_only", False)),
+            "last_eval_only": bool(self._last_eval_only),
         }
 
     def _set_state(self, state: dict[str, Any]) -> None:

@@ -148,7 +148,7 @@ class SPDL(CurriculumKnowledgeMixin, ValueFnMixin, Teacher):
     ----------
     task_space: bounded 1-D Box, shape ``(d,)``.
     seed: seed of the teacher's generator.
-    reward_bounds: optional ``(lo, hi)`` return scaling (values and ``success_threshold`` are
+    return_bounds: optional ``(lo, hi)`` return scaling (values and ``success_threshold`` are
         scaled alike).
     initial_distribution: the starting task distribution: a distribution (or its dict; a
         mixture or sample set is replaced by its moment-matched Gaussian), or ``"random"``.
@@ -188,7 +188,7 @@ class SPDL(CurriculumKnowledgeMixin, ValueFnMixin, Teacher):
         use_value_fn: bool = True,
         **hyperparameters: Any,
     ) -> None:
-        # seed, reward_bounds and the knowledge (success_threshold, initial_distribution,
+        # seed, return_bounds and the knowledge (success_threshold, initial_distribution,
         # target_distribution, success_threshold_unit) are declared by the bases
         super().__init__(task_space, **hyperparameters)
         d = self.task_space.shape[0]

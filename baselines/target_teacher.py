@@ -21,7 +21,7 @@ class TargetTeacher(Teacher):
     ----------
     task_space: bounded 1-D Box.
     seed: seed of the teacher's generator.
-    reward_bounds: accepted for a uniform interface (returns are ignored).
+    return_bounds: accepted for a uniform interface (returns are ignored).
     target_distribution: a task distribution (:mod:`teacher_student_env.distributions`) or
         its dict; required (envs declare theirs, e.g. PointMassGate's two narrow gates).
     """
@@ -33,11 +33,11 @@ class TargetTeacher(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         target_distribution: Any = None,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         if target_distribution is None:
             raise ValueError("TargetTeacher needs target_distribution (a task distribution or its "
                              "dict; envs declare theirs in teacher_defaults)")

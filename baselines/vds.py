@@ -33,7 +33,7 @@ The inputs are the raw tasks, as the reference's (which also appends the constan
 state of the point mass and the policy's action).
 
 Units: the ensemble's targets are the returns given to :meth:`~teacher_student_env.Teacher.update`
-(after ``reward_bounds`` scaling), the run's return unit; the sampling weights are normalised,
+(after ``return_bounds`` scaling), the run's return unit; the sampling weights are normalised,
 so only their ratios matter. The ensemble is numpy (no torch).
 """
 
@@ -60,7 +60,7 @@ class VDS(Teacher):
     ----------
     task_space: bounded 1-D Box, shape ``(d,)``.
     seed: seed of the teacher's generator (initial weights, minibatches, candidates, draws).
-    reward_bounds: optional ``(lo, hi)`` return scaling (the ensemble's targets are scaled).
+    return_bounds: optional ``(lo, hi)`` return scaling (the ensemble's targets are scaled).
     n_q: ensemble members, >= 2 (5).
     n_samples: uniform candidates drawn at each fit, >= 1 (1000).
     hidden_sizes: widths of the tanh hidden layers, each >= 1 ((128, 128, 128)).
@@ -78,7 +78,7 @@ class VDS(Teacher):
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         n_q: int = 5,
         n_samples: int = 1000,
         hidden_sizes: tuple[int, ...] = (128, 128, 128),
@@ -89,7 +89,7 @@ class VDS(Teacher):
         replay_size: int = 200,
         **hyperparameters: Any,
     ) -> None:
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **hyperparameters)
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         self.n_q = check_int("n_q", n_q, 2)
         self.n_samples = check_int("n_samples", n_samples, 1)
         if isinstance(hidden_sizes, (str, bytes)) or not hasattr(hidden_sizes, "__iter__"):

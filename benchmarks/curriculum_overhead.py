@@ -11,7 +11,7 @@ same seeds, rounds alternating:
   * 2), RandomTeacher)``: the same task distribution, drawn by a teacher in the parent; the
   difference is the adapter's cost (teacher calls plus one ``env_method`` round trip at
   each step where an episode ended);
-* **adapter + ALP-GMM** (``reward_bounds`` (-150, 350)): the paper's teacher, adding its own
+* **adapter + ALP-GMM** (``return_bounds`` (-150, 350)): the paper's teacher, adding its own
   sampling/fitting cost (with few episodes, mostly its random bootstrap phase).
 
 Times: wall seconds of ``model.learn`` and CPU seconds of the parent process (where SAC's
@@ -67,7 +67,7 @@ def run(config: str, args: argparse.Namespace, seed: int) -> dict[str, float]:
         if config == "adapter + Random":
             teacher = baselines.make("random", space, seed=seed)
         else:
-            teacher = baselines.make("alp-gmm", space, seed=seed, reward_bounds=(-150.0, 350.0))
+            teacher = baselines.make("alp-gmm", space, seed=seed, return_bounds=(-150.0, 350.0))
         venv = CurriculumVecEnv(inner, teacher)
         inner_wait, outer_wait = inner.step_wait, venv.step_wait
 

@@ -1,7 +1,7 @@
 """Learning check: SACStudent with ALP-GMM on Stump Tracks; the learning curve must rise.
 
 The paper's setting (default walker, Box2D, Stump Tracks bounds, ALP-GMM with
-``reward_bounds=(-150, 350)``, SAC with the paper's hyperparameters by default, the 50-task
+``return_bounds=(-150, 350)``, SAC with the paper's hyperparameters by default, the 50-task
 uniform test set, mastery = return > 230), through :func:`teacher_student_env.run.train`.
 The reference is the same student before training, on the same test set, in the same run
 (the step-0 evaluation); the check passes when the mean test return of the last evaluation

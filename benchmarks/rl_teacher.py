@@ -69,7 +69,7 @@ def rl_factory(name: str, task_space: Any, seed: int, *, checkpoint: str | None,
     if name == "rl-teacher":
         from baselines.rl_teacher import RLTeacher
 
-        return RLTeacher(task_space, seed=seed, checkpoint=checkpoint, budget=budget, **kwargs)
+        return RLTeacher(task_space, seed=seed, checkpoint=checkpoint, max_episodes=budget, **kwargs)
     return make_baseline(name, task_space, seed, **kwargs)
 
 

@@ -41,7 +41,7 @@ def make_env(walker: str, backend: str) -> gym.Env:
 def make_teacher(task_space, seed: int):
     import baselines
 
-    return baselines.make("alp-gmm", task_space, seed=seed, reward_bounds=(-150.0, 350.0))
+    return baselines.make("alp-gmm", task_space, seed=seed, return_bounds=(-150.0, 350.0))
 
 
 def time_sac_student(args, seed: int, precision: str = "float32") -> tuple[float, float, int]:

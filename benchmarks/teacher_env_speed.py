@@ -44,7 +44,7 @@ def vector_rate(num_envs: int, steps: int, reward: str, budget: int, repeats: in
                 profiles: object = None) -> float:
     """Median teacher steps per second of the vector env (``num_envs * steps`` per round);
     ``actions`` ``(m, B, 2)`` are cycled (default: 64 seeded uniform ones)."""
-    env = VectorToyTeacherEnv(num_envs, budget=budget, teacher_reward=reward,
+    env = VectorToyTeacherEnv(num_envs, max_episodes=budget, teacher_reward=reward,
                               autoreset_mode="same_step", seed=0, profiles=profiles)
     if reward == "alp":
         env.loop = VectorCTSLoop(num_envs, env.task_space, capacity=budget, teacher_reward="alp",
@@ -78,7 +78,7 @@ def alternating_rates(num_envs: int, budget: int, episodes: int, actions: np.nda
     affected by a shared machine)."""
     envs = {}
     for key, (method, profiles) in configs.items():
-        env = VectorToyTeacherEnv(num_envs, budget=budget, teacher_reward="alp",
+        env = VectorToyTeacherEnv(num_envs, max_episodes=budget, teacher_reward="alp",
                                   autoreset_mode="same_step", seed=0, profiles=profiles)
         env.loop = VectorCTSLoop(num_envs, env.task_space, capacity=budget, teacher_reward="alp",
                                  history=env.history, alp_method=method)

@@ -58,7 +58,7 @@ CPU_TARGETS = ("adr", "spdl", "goal-gan", "setter-solver", "currot", "robust-plr
 LOOPS = ("sequential", "batched", "toy")
 #: the fake student succeeds (return 0.5 and more) only in part of the lower-left strip
 KWARGS: dict[str, dict[str, Any]] = {
-    "oracle": {"threshold": 0.5},
+    "oracle": {"success_threshold": 0.5},
     "goal-gan": {"success_threshold": 0.5},
     "setter-solver": {"success_threshold": 0.5},
     "sfl": {"n_candidates": 200, "n_rollouts": 5, "n_to_save": 20, "update_interval": 2000},

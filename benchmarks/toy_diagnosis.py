@@ -22,7 +22,7 @@ from teacher_student_env.toy import ToyStudent
 def diagnose(teacher_name: str, profile: str, seed: int, episodes: int, cubes: int = 10,
              irrelevant: int = 0, kwargs: dict | None = None) -> dict:
     toy = ToyStudent(2, cubes, irrelevant, seed=seed, profile=profile)
-    kw = {"threshold": 0.5} if teacher_name == "oracle" else {}
+    kw = {"success_threshold": 0.5} if teacher_name == "oracle" else {}
     kw.update(kwargs or {})
     t = baselines.make(teacher_name, toy.task_space, seed=seed, **kw)
     kinds = np.zeros(episodes, dtype=np.int8)  # 0 locked / off-grid, 1 productive, 2 surplus

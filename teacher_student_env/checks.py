@@ -35,6 +35,7 @@ __all__ = [
     "check_real",
     "check_real_array",
     "check_reals",
+    "check_return_bounds",
     "check_seed",
     "check_vector",
     "numeric_array",
@@ -246,3 +247,23 @@ def numeric_array(value: Any, name: str) -> np.ndarray:
         raise TypeError(f"{name} must be an array of numbers (ints or floats); got a bool among "
                         f"them: {value!r}")
     return raw.astype(np.float64, copy=False)
+
+
+def check_return_bounds(bounds: Any, name: str = "return_bounds") -> tuple[float, float] | None:
+    """``None``, or a pair ``(lo, hi)`` of finite numbers with ``lo < hi`` (and ``hi - lo``
+    finite) as Python floats: the linear map ``(r - lo) / (hi - lo)`` of raw returns onto
+    [0, 1] that teachers and the loop apply. TypeError for strings or non-numbers (``"1.5"``,
+    bools), ValueError for anything else that is not such a pair."""
+    if bounds is None:
+        return None
+    if isinstance(bounds, (str, bytes)):
+        raise TypeError(f"{name} must be a pair (lo, hi) of numbers or None; got {bounds!r}")
+    try:
+        lo_raw, hi_raw = bounds
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair (lo, hi) or None; got {bounds!r}") from None
+    lo = check_real(f"{name}[0]", lo_raw, finite=False)
+    hi = check_real(f"{name}[1]", hi_raw, finite=False)
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and math.isfinite(hi - lo)):
+        raise ValueError(f"{name} must be finite with lo < hi (and hi - lo finite); got ({lo}, {hi})")
+    return (float(lo), float(hi))

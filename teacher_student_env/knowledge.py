@@ -3,7 +3,7 @@
 Teachers differ in what they must be told (TeachMyAgent, Romac et al. 2021, levels *no*,
 *low*, *high*). The same three names are used by every teacher that takes them:
 
-* ``success_threshold``: raw episodic return (before any ``reward_bounds`` scaling) above
+* ``success_threshold``: raw episodic return (before any ``return_bounds`` scaling) above
   which an episode counts as a success (ADR's widening threshold, SPDL's performance bound,
   GoalGAN's and Setter-Solver's definition of success);
 * ``initial_distribution``: a task distribution of easy tasks to start from (ADR starts at its
@@ -28,6 +28,7 @@ from __future__ import annotations
 import copy
 import inspect
 import math
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -243,7 +244,7 @@ def accepted_parameters(teacher_cls: type) -> set[str] | None:
 
     A constructor without ``**kwargs`` accepts exactly its own parameters, even when a base class
     declares more (a user's ``__init__(self, task_space, *, seed=None)`` does not take
-    ``reward_bounds``). One with ``**kwargs`` forwards them to its bases, so a ``Teacher``
+    ``return_bounds``). One with ``**kwargs`` forwards them to its bases, so a ``Teacher``
     subclass accepts every keyword-only parameter declared along its MRO."""
     try:
         params = inspect.signature(teacher_cls).parameters
@@ -262,9 +263,12 @@ def teacher_params_for(teacher: str, teacher_cls: type, declared: dict[str, dict
     """A teacher's keyword arguments: ``declared["*"]`` (only the names ``teacher_cls`` accepts) <
     ``declared[teacher]`` < ``user`` (later ones win). Returns a deep copy."""
     accepted = accepted_parameters(teacher_cls)
-    star = {k: v for k, v in declared.get("*", {}).items() if accepted is None or k in accepted}
     key = teacher.strip().lower().replace("_", "-")
-    own = declared.get(key, {})
+    renamed = getattr(teacher_cls, "renamed_params", lambda: {"reward_bounds": "return_bounds"})()
+    star = _renew(declared.get("*", {}), renamed, "the env's teacher_defaults['*']")
+    star = {k: v for k, v in star.items() if accepted is None or k in accepted}
+    own = _renew(declared.get(key, {}), renamed, f"the env's teacher_defaults[{key!r}]")
+    user = _renew(user, renamed, "the teacher params")
     missing = [n for n in getattr(teacher_cls, "required_knowledge", ()) if n not in own and n not in user]
     if missing:
         raise ValueError(
@@ -272,6 +276,22 @@ def teacher_params_for(teacher: str, teacher_cls: type, declared: dict[str, dict
             f"{key!r}) or from you (teacher params): its defaults hold for one testbed only, and "
             f"this env declares no {key!r} entry (declared: {sorted(declared)})")
     merged = {**star, **own, **user}
-    if isinstance(merged.get("reward_bounds"), list):
-        merged["reward_bounds"] = tuple(merged["reward_bounds"])
+    if isinstance(merged.get("return_bounds"), list):
+        merged["return_bounds"] = tuple(merged["return_bounds"])
     return copy.deepcopy(merged)
+
+
+def _renew(params: dict[str, Any], renamed: dict[str, str], where: str) -> dict[str, Any]:
+    """``params`` with deprecated names (``renamed``: old -> new) under their new names, a
+    DeprecationWarning naming ``where`` for each (ValueError when both names are given)."""
+    old = [k for k in params if k in renamed]
+    if not old:
+        return params
+    out = dict(params)
+    for k in old:
+        new = renamed[k]
+        if new in out:
+            raise ValueError(f"{where} give both {k!r} and {new!r}; {k!r} is the deprecated name of {new!r}")
+        warnings.warn(f"{where}: {k!r} is deprecated; use {new!r}", DeprecationWarning, stacklevel=4)
+        out[new] = out.pop(k)
+    return out

@@ -55,7 +55,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .alp import NearestNeighbourALP, VectorNearestALP
-from .checks import check_real, check_reals
+from .checks import check_real, check_reals, check_return_bounds
 from .spaces import as_task_space, check_return, check_task, check_tasks, normalise_task
 
 __all__ = [
@@ -92,22 +92,6 @@ def _check_history(history: Any) -> int:
     if not isinstance(history, (int, np.integer)) or isinstance(history, bool) or history < 0:
         raise ValueError(f"history must be an int >= 0 (window of past pairs); got {history!r}")
     return int(history)
-
-
-def _check_return_bounds(bounds: Any) -> tuple[float, float] | None:
-    if bounds is None:
-        return None
-    if isinstance(bounds, (str, bytes)):
-        raise TypeError(f"return_bounds must be a pair (lo, hi) of numbers or None; got {bounds!r}")
-    try:
-        lo_raw, hi_raw = bounds
-    except (TypeError, ValueError):
-        raise ValueError(f"return_bounds must be a pair (lo, hi) or None; got {bounds!r}") from None
-    lo = check_real("return_bounds[0]", lo_raw, finite=False)  # no "1.5", no True
-    hi = check_real("return_bounds[1]", hi_raw, finite=False)
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-        raise ValueError(f"return_bounds must be finite with lo < hi; got ({lo}, {hi})")
-    return (lo, hi)
 
 
 class CTSLoop:
@@ -174,7 +158,7 @@ class CTSLoop:
         self.history = _check_history(history)
         self.max_episodes = _check_budget(max_episodes, "max_episodes")
         self.max_steps = _check_budget(max_steps, "max_steps")
-        self.return_bounds = _check_return_bounds(return_bounds)
+        self.return_bounds = check_return_bounds(return_bounds)
         if competence_metric not in COMPETENCE_METRICS:
             raise ValueError(
                 f"competence_metric must be one of {list(COMPETENCE_METRICS)}; "
@@ -397,7 +381,7 @@ class VectorCTSLoop:
         self.capacity = cap
         self.teacher_reward = teacher_reward
         self.history = _check_history(history)
-        self.return_bounds = _check_return_bounds(return_bounds)
+        self.return_bounds = check_return_bounds(return_bounds)
         self._rows = np.arange(self.B)
         self.alp_method = alp_method
         if teacher_reward == "alp":

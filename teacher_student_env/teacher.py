@@ -24,12 +24,13 @@ from __future__ import annotations
 import copy
 import inspect
 import os
+import warnings
 from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
 
-from .checks import check_int, check_seed
+from .checks import check_int, check_return_bounds, check_seed
 from .serialization import rng_from_state, rng_state
 from .spaces import (
     as_task_space,
@@ -45,7 +46,7 @@ __all__ = ["Teacher"]
 
 STATE_FORMAT = 1
 
-#: The largest magnitude of a return (after ``reward_bounds`` scaling) that a teacher accepts.
+#: The largest magnitude of a return (after ``return_bounds`` scaling) that a teacher accepts.
 #: Beyond it :meth:`Teacher.update` raises ValueError: the GMM fits lose precision past about
 #: 1e6 (a feature of 1e9 makes Covar-GMM's fits fail) and an overflowing scaling gives inf.
 MAX_ABS_RETURN = 1e6
@@ -61,7 +62,7 @@ class Teacher:
     seed:
         Seed of the teacher's own ``np.random.Generator`` (``None``: fresh entropy; ``0`` is
         a seed like any other).
-    reward_bounds:
+    return_bounds:
         Optional ``(lo, hi)``: returns are mapped linearly onto [0, 1] by
         ``(r - lo) / (hi - lo)`` before the algorithm sees them (not clipped). The original
         implementation used ``(-150, 350)`` for the walkers. ``None``: identity.
@@ -79,15 +80,25 @@ class Teacher:
     #: Other class names whose states :meth:`load_state_dict` accepts (a class that replaced a
     #: deprecated subclass: ``RobustPLR`` loads ``ACCEL``'s).
     state_aliases: ClassVar[tuple[str, ...]] = ()
+    #: Deprecated parameter names -> their names now (kept out of :meth:`param_names`; the
+    #: constructor that takes one warns). ``reward_bounds`` is the base class's.
+    deprecated_params: ClassVar[dict[str, str]] = {"reward_bounds": "return_bounds"}
 
     def __init__(
         self,
         task_space: spaces.Box,
         *,
         seed: int | None = None,
-        reward_bounds: tuple[float, float] | None = None,
+        return_bounds: tuple[float, float] | None = None,
         **hyperparameters: Any,
     ) -> None:
+        if "reward_bounds" in hyperparameters:  # the name before issue 31
+            old = hyperparameters.pop("reward_bounds")
+            warnings.warn(f"{type(self).__name__}(reward_bounds=...) is deprecated; pass return_bounds",
+                          DeprecationWarning, stacklevel=3)
+            if return_bounds is not None and old is not None:
+                raise TypeError("pass return_bounds or reward_bounds (deprecated), not both")
+            return_bounds = return_bounds if old is None else old
         if hyperparameters:
             allowed = sorted(type(self).param_names())
             unknown = sorted(hyperparameters)
@@ -99,9 +110,14 @@ class Teacher:
         # the bounds as Python floats: the fast path of sample_task's check (small d)
         self._bounds_lists = (self.task_space.low.tolist(), self.task_space.high.tolist())
         self.seed = seed = check_seed(seed)
-        self.reward_bounds = self._check_reward_bounds(reward_bounds)
+        self.return_bounds = check_return_bounds(return_bounds)
         self.rng = np.random.default_rng(seed)
         self.n_updates = 0
+        #: whether the last sampled task is for evaluation only (a teacher such as Robust PLR
+        #: sets it in ``_sample``; see :attr:`last_task_eval_only`), and the flags of the last
+        #: ``sample_tasks`` batch (None: none was)
+        self._last_eval_only = False
+        self._last_eval_only_many: list[bool] | None = None
         #: id of the process that owns this teacher (see :meth:`claim_process`)
         self._owner_pid = os.getpid()
 
@@ -119,7 +135,18 @@ class Teacher:
             for p in inspect.signature(init).parameters.values():
                 if p.kind == p.KEYWORD_ONLY and p.name not in names:
                     names.append(p.name)
-        return [n for n in names if n != "seed"]
+        old: set[str] = set()
+        for klass in cls.__mro__:
+            old |= set(getattr(klass, "deprecated_params", {}))
+        return [n for n in names if n != "seed" and n not in old]
+
+    @classmethod
+    def renamed_params(cls) -> dict[str, str]:
+        """Every deprecated parameter name along the MRO -> its name now."""
+        out: dict[str, str] = {}
+        for klass in reversed(cls.__mro__):
+            out.update(getattr(klass, "deprecated_params", {}) or {})
+        return out
 
     _param_names = param_names  # the private name before issue 31
 
@@ -127,24 +154,18 @@ class Teacher:
         """The constructor's hyperparameters (without ``task_space`` and ``seed``)."""
         return {n: copy.deepcopy(getattr(self, n)) for n in self.param_names()}
 
-    @staticmethod
-    def _check_reward_bounds(bounds: Any) -> tuple[float, float] | None:
-        if bounds is None:
-            return None
-        try:
-            lo, hi = (float(b) for b in bounds)
-        except (TypeError, ValueError):
-            raise ValueError(f"reward_bounds must be a pair (lo, hi) or None; got {bounds!r}") from None
-        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi and np.isfinite(hi - lo)):
-            raise ValueError(
-                f"reward_bounds must be finite with lo < hi (and hi - lo finite); got ({lo}, {hi})")
-        return (lo, hi)
+    @property
+    def reward_bounds(self) -> tuple[float, float] | None:
+        """Deprecated: :attr:`return_bounds` (the name before issue 31)."""
+        warnings.warn("Teacher.reward_bounds is deprecated; read return_bounds", DeprecationWarning,
+                      stacklevel=2)
+        return self.return_bounds
 
     def scale_return(self, episodic_return: float | np.ndarray) -> float | np.ndarray:
-        """Map raw returns through ``reward_bounds`` onto [0, 1] (identity when unset)."""
-        if self.reward_bounds is None:
+        """Map raw returns through ``return_bounds`` onto [0, 1] (identity when unset)."""
+        if self.return_bounds is None:
             return episodic_return
-        lo, hi = self.reward_bounds
+        lo, hi = self.return_bounds
         return (np.asarray(episodic_return, dtype=np.float64) - lo) / (hi - lo) if isinstance(
             episodic_return, np.ndarray
         ) else (float(episodic_return) - lo) / (hi - lo)
@@ -233,12 +254,12 @@ class Teacher:
         with ``student.evaluate`` instead of ``student.run_episode``. False for every teacher
         that never sets it (the default).
         """
-        return bool(getattr(self, "_last_eval_only", False))
+        return bool(self._last_eval_only)
 
     @property
     def last_tasks_eval_only(self) -> np.ndarray:
         """The flags of the tasks of the last :meth:`sample_tasks` call, bool ``(n,)``."""
-        flags = getattr(self, "_last_eval_only_many", None)
+        flags = self._last_eval_only_many
         n = int(getattr(self, "_last_n_sampled", 0))
         return np.zeros(n, dtype=bool) if flags is None else np.asarray(flags, dtype=bool).copy()
 
@@ -262,16 +283,13 @@ class Teacher:
 
         TypeError when ``task`` or ``episodic_return`` is not numbers (strings such as
         ``"1.5"``, bools); ValueError for a task outside the space, a non-finite return, or a
-        return whose magnitude after ``reward_bounds`` scaling exceeds :data:`MAX_ABS_RETURN`.
+        return whose magnitude after ``return_bounds`` scaling exceeds :data:`MAX_ABS_RETURN`.
         RuntimeError in a process the teacher was copied into (:meth:`claim_process`).
         A rejected call changes nothing.
         """
         self._check_process()
         task_a = check_task(task, self.task_space, "task")
-        r = check_return(episodic_return, "episodic_return")
-        if self.reward_bounds is not None:
-            lo, hi = self.reward_bounds
-            r = (r - lo) / (hi - lo)
+        r = self.scale_return(check_return(episodic_return, "episodic_return"))
         if not -MAX_ABS_RETURN <= r <= MAX_ABS_RETURN:  # NaN fails too
             self._scaled_returns(np.array([float(episodic_return)]), "episodic_return")
         self._update(task_a, r)
@@ -289,28 +307,24 @@ class Teacher:
         self.n_updates += tasks_a.shape[0]
 
     def _scaled_returns(self, raw: np.ndarray, name: str) -> np.ndarray:
-        """Raw finite returns ``(n,)`` through ``reward_bounds``; ValueError (naming ``name``)
+        """Raw finite returns ``(n,)`` through ``return_bounds``; ValueError (naming ``name``)
         unless every scaled value lies in ``[-MAX_ABS_RETURN, MAX_ABS_RETURN]``.
 
         The bound is a rejection, not a clip: a return the algorithms cannot digest (the GMM
         fits lose precision beyond about 1e6, an overflowing scaling gives inf) is a loud
         error, never silently altered data.
         """
-        if self.reward_bounds is None:
-            scaled = raw
-        else:
-            lo, hi = self.reward_bounds
-            with np.errstate(over="ignore", invalid="ignore"):
-                scaled = (raw - lo) / (hi - lo)
+        with np.errstate(over="ignore", invalid="ignore"):
+            scaled = self.scale_return(raw)
         bad = ~(np.abs(scaled) <= MAX_ABS_RETURN)  # NaN and inf are bad too
         if bad.any():
             i = int(np.argmax(bad))
             where = "" if raw.shape[0] == 1 else f"[{i}]"
-            how = ("" if self.reward_bounds is None else
-                   f", after reward_bounds={self.reward_bounds} scaling: {scaled[i]}")
+            how = ("" if self.return_bounds is None else
+                   f", after return_bounds={self.return_bounds} scaling: {scaled[i]}")
             raise ValueError(
                 f"{name}{where} = {raw[i]}{how} is outside the range a teacher accepts, "
-                f"[-{MAX_ABS_RETURN:g}, {MAX_ABS_RETURN:g}]; pass reward_bounds=(lo, hi) to map "
+                f"[-{MAX_ABS_RETURN:g}, {MAX_ABS_RETURN:g}]; pass return_bounds=(lo, hi) to map "
                 f"returns onto [0, 1]")
         return np.asarray(scaled, dtype=np.float64)
 
@@ -392,9 +406,16 @@ class Teacher:
     @classmethod
     def _upgrade_state(cls, state: dict[str, Any]) -> dict[str, Any]:
         """A state written under one of :attr:`state_aliases`, renamed to this class (a copy;
-        other states unchanged). Subclasses may map the old state's params too."""
+        other states unchanged), with deprecated param names (:attr:`deprecated_params`) renamed.
+        Subclasses may map the old state's params too."""
         if state["teacher"] in cls.state_aliases:
-            return {**state, "teacher": cls.__name__}
+            state = {**state, "teacher": cls.__name__}
+        params = state.get("params")
+        renamed = cls.renamed_params()
+        if isinstance(params, dict) and any(k in renamed and renamed[k] not in params for k in params):
+            params = {(renamed[k] if k in renamed and renamed[k] not in params else k): v
+                      for k, v in params.items()}
+            state = {**state, "params": params}
         return state
 
     def _plain_params(self) -> dict[str, Any]:
@@ -412,7 +433,7 @@ class Teacher:
         tasks, flags = [], []
         for _ in range(n):
             tasks.append(self._sample())
-            flags.append(bool(getattr(self, "_last_eval_only", False)))
+            flags.append(bool(self._last_eval_only))
         self._last_eval_only_many = flags if any(flags) else None
         return np.stack(tasks)
 

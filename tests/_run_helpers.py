@@ -62,8 +62,8 @@ class MeanTeacher(Teacher):
 
     name = "mean-teacher"
 
-    def __init__(self, task_space, *, seed=None, reward_bounds=None):
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds)
+    def __init__(self, task_space, *, seed=None, return_bounds=None):
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds)
         self.total = 0.0
 
     def _sample(self) -> np.ndarray:

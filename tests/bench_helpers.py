@@ -47,7 +47,7 @@ def toy_student_experiment(total_steps: int = 20000, checkpoint_every: int = 100
                            "checkpoint_every": checkpoint_every},
                 "snapshot_episodes": list(snapshots),
             },
-            "teacher_kwargs": {"oracle": {"threshold": 0.5}},
+            "teacher_kwargs": {"oracle": {"success_threshold": 0.5}},
             "configs": [{"id": "toy2d"}],
         }
     )

@@ -161,11 +161,11 @@ def _():
 
 @probe("P9c")
 def _():
-    """reward_bounds scaling that overflows is refused"""
-    err = _raises(lambda: baselines.make("alp-gmm", SPACE, reward_bounds=(0.0, 1e-310)))
+    """return_bounds scaling that overflows is refused"""
+    err = _raises(lambda: baselines.make("alp-gmm", SPACE, return_bounds=(0.0, 1e-310)))
     if err:
         return True, f"constructor refused: {err}"
-    t = baselines.make("alp-gmm", SPACE, reward_bounds=(0.0, 1e-310))
+    t = baselines.make("alp-gmm", SPACE, return_bounds=(0.0, 1e-310))
     err = _raises(lambda: t.update([0.5, 0.5], 1e10))
     return err is not None, f"update error={err!r}"
 
@@ -280,7 +280,7 @@ def _():
     from teacher_student_env.envs.teacher_student import TeacherStudentEnv
     from teacher_student_env.envs.walkers.stump_tracks import StumpTracksEnv
 
-    env = TeacherStudentEnv(StumpTracksEnv, render_mode="rgb_array", max_student_episodes=2)
+    env = TeacherStudentEnv(StumpTracksEnv, render_mode="rgb_array", max_episodes=2)
     env.reset(seed=0)
     try:
         frame = env.render()

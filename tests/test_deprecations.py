@@ -38,3 +38,19 @@ def test_the_toy_and_alp_packages_export_what_the_old_modules_did():
     assert VectorToyTeacherEnv is toy.VectorToyTeacherEnv and ToyTeacherEnv is toy.ToyTeacherEnv
     assert alp.NearestNeighbourALP.__module__ == "teacher_student_env.alp.nearest"
     assert alp.VectorNearestALP.__module__ == "teacher_student_env.alp.vector"
+
+
+def test_the_aec_env_budget_has_the_loops_names():
+    """Issue 31: the budget is ``max_episodes`` / ``max_steps`` in every view (the AEC env
+    said ``max_student_episodes`` / ``max_student_steps``: deprecated for one release)."""
+    from teacher_student_env import TeacherStudentEnv
+
+    env = TeacherStudentEnv("teacher_student_env/PointMassReach-v0", max_episodes=3, max_steps=50)
+    assert (env.max_episodes, env.max_steps) == (3, 50) == (env.loop.max_episodes, env.loop.max_steps)
+    with pytest.warns(DeprecationWarning, match="max_episodes") as caught:
+        old = TeacherStudentEnv("teacher_student_env/PointMassReach-v0", max_student_episodes=3)
+    assert caught[0].filename == __file__ and old.max_episodes == 3
+    with pytest.warns(DeprecationWarning, match="max_steps"):
+        assert old.max_student_steps is None
+    with pytest.raises(TypeError, match="not both"), pytest.warns(DeprecationWarning):
+        TeacherStudentEnv("teacher_student_env/PointMassReach-v0", max_episodes=2, max_student_episodes=3)

@@ -105,7 +105,7 @@ def test_teacher_env_and_aec_env_play_eval_only_tasks_without_learning():
             break
     assert 0 < n_eval < 200
 
-    aec = TeacherStudentEnv(lambda: PointMassReachEnv(max_episode_steps=3), max_student_episodes=20)
+    aec = TeacherStudentEnv(lambda: PointMassReachEnv(max_episode_steps=3), max_episodes=20)
     teacher = plr(aec.task_space)
     policy = TeacherPolicy(teacher, env=aec)
     aec.reset(seed=0)

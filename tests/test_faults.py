@@ -129,7 +129,7 @@ TEACHER_CALLS = [
     ("return-list", lambda t: t.update(GOOD, [1.0]), TypeError, ["episodic_return"]),
     ("return-nan", lambda t: t.update(GOOD, float("nan")), ValueError, ["episodic_return", "finite"]),
     ("return-inf", lambda t: t.update(GOOD, -np.inf), ValueError, ["episodic_return", "finite"]),
-    ("return-1e308", lambda t: t.update(GOOD, 1e308), ValueError, ["episodic_return", "reward_bounds"]),
+    ("return-1e308", lambda t: t.update(GOOD, 1e308), ValueError, ["episodic_return", "return_bounds"]),
     ("return-too-big", lambda t: t.update(GOOD, 2 * MAX_ABS_RETURN), ValueError, ["episodic_return"]),
     ("task-bool", lambda t: t.update([True, False], 0.5), TypeError, ["task", "bools"]),
     ("task-str", lambda t: t.update(["0.5", "0.5"], 0.5), TypeError, ["task", "strings"]),
@@ -341,9 +341,9 @@ def test_teacher_constructor_table(name):
         (lambda: baselines.make(name, SPACE, seed="evil"), TypeError, ["seed"]),
         (lambda: baselines.make(name, SPACE, seed=-1), ValueError, ["seed"]),
         (lambda: baselines.make(name, SPACE, seed=True), TypeError, ["seed"]),
-        (lambda: baselines.make(name, SPACE, reward_bounds=(1.0, 0.0)), ValueError, ["reward_bounds"]),
-        (lambda: baselines.make(name, SPACE, reward_bounds=(-1e308, 1e308)), ValueError,
-         ["reward_bounds", "hi - lo"]),
+        (lambda: baselines.make(name, SPACE, return_bounds=(1.0, 0.0)), ValueError, ["return_bounds"]),
+        (lambda: baselines.make(name, SPACE, return_bounds=(-1e308, 1e308)), ValueError,
+         ["return_bounds", "hi - lo"]),
         (lambda: baselines.make(name, SPACE, not_a_param=1), ValueError, ["not_a_param", "allowed"]),
         (lambda: baselines.make(name, spaces.Discrete(3)), TypeError, ["task_space", "Box"]),
     ]
@@ -368,8 +368,8 @@ def test_extreme_but_allowed_returns_keep_every_teacher_working(name):
 
 
 def test_reward_bounds_scaling_that_overflows_is_refused_at_update():
-    t = baselines.make("alp-gmm", SPACE, seed=0, reward_bounds=(0.0, 1e-310))
-    expect(lambda: t.update(GOOD, 1e10), ValueError, ["reward_bounds", "inf"], obj=t)
+    t = baselines.make("alp-gmm", SPACE, seed=0, return_bounds=(0.0, 1e-310))
+    expect(lambda: t.update(GOOD, 1e10), ValueError, ["return_bounds", "inf"], obj=t)
     assert t.n_updates == 0
 
 
@@ -579,7 +579,7 @@ def test_teacher_student_env_renders_right_after_reset():
     from teacher_student_env.envs.teacher_student import TeacherStudentEnv
     from teacher_student_env.envs.walkers.stump_tracks import StumpTracksEnv
 
-    env = TeacherStudentEnv(StumpTracksEnv, render_mode="rgb_array", max_student_episodes=2)
+    env = TeacherStudentEnv(StumpTracksEnv, render_mode="rgb_array", max_episodes=2)
     env.reset(seed=0)
     frame = env.render()
     assert isinstance(frame, np.ndarray) and frame.shape == (400, 600, 3) and frame.dtype == np.uint8
@@ -595,7 +595,7 @@ def test_views_bad_teacher_actions():
 
     tenv = TeacherEnv(ToyStudent(seed=0), max_episodes=10, seed=0)
     tenv.reset(seed=0)
-    aec = TeacherStudentEnv("teacher_student_env/PointMassReach-v0", max_student_episodes=3, seed=0)
+    aec = TeacherStudentEnv("teacher_student_env/PointMassReach-v0", max_episodes=3, seed=0)
     aec.reset(seed=0)
     for action, exc, words in ((["0.1", "0.1"], TypeError, ["teacher action"]),
                                ([True, False], TypeError, ["teacher action"]),
@@ -612,7 +612,7 @@ def test_views_bad_teacher_actions():
 def test_vector_toy_teacher_env_bad_actions():
     from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 
-    env = VectorToyTeacherEnv(4, budget=10, seed=0)
+    env = VectorToyTeacherEnv(4, max_episodes=10, seed=0)
     env.reset(seed=0)
     before = to_json(env.students.state_dict())
     for actions, exc, words in (([["0.1", "0.1"]] * 4, TypeError, ["actions"]),

@@ -150,7 +150,7 @@ def test_curriculum_wrapper_refuses_an_env_reward_that_is_not_a_number(bad, err)
 
 @pytest.mark.parametrize("bad,err", BAD_NUMBERS)
 def test_aec_env_refuses_an_env_reward_that_is_not_a_number(bad, err):
-    env = TeacherStudentEnv(lambda: BadReward(short_point_mass(), bad), max_student_episodes=3)
+    env = TeacherStudentEnv(lambda: BadReward(short_point_mass(), bad), max_episodes=3)
     env.reset(seed=0)
     env.step(np.zeros(2))  # the teacher's turn
     with pytest.raises(err, match=r"reward of BadReward\(PointMassReachEnv\)\.step"):
@@ -237,7 +237,7 @@ def test_good_tasks_pass_unchanged():
 
 # ---------------------------------------------------------------------- item 8: reset options
 def test_aec_reset_refuses_options_it_would_ignore():
-    env = TeacherStudentEnv(short_point_mass, max_student_episodes=2, seed=0)
+    env = TeacherStudentEnv(short_point_mass, max_episodes=2, seed=0)
     env.reset(seed=0)
     env.step(normalise_task(np.array([0.5, 0.5]), env.task_space))  # into the student's turn
     before = (env.agent_selection, env.task.copy(), env.num_student_episodes)

@@ -194,7 +194,7 @@ def test_sb3_vec_env_over_the_vector_toy_teacher_env():
     from teacher_student_env.integrations.sb3 import SB3VecEnv
     from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 
-    raw = SB3VecEnv(VectorToyTeacherEnv(4, budget=3, seed=0))
+    raw = SB3VecEnv(VectorToyTeacherEnv(4, max_episodes=3, seed=0))
     raw.seed(5)
     obs = raw.reset()
     assert obs.shape == (4, raw.observation_space.shape[0])
@@ -214,10 +214,10 @@ def test_sb3_vec_env_over_the_vector_toy_teacher_env():
     with pytest.raises(NotImplementedError, match="venv"):
         raw.env_method("reset")
     with pytest.raises(ValueError, match="same_step"):
-        SB3VecEnv(VectorToyTeacherEnv(2, budget=3, autoreset_mode="disabled"))
+        SB3VecEnv(VectorToyTeacherEnv(2, max_episodes=3, autoreset_mode="disabled"))
     with pytest.raises(TypeError, match="VectorEnv"):
         SB3VecEnv(object())
-    venv = VecMonitor(SB3VecEnv(VectorToyTeacherEnv(8, budget=16, seed=0)))
+    venv = VecMonitor(SB3VecEnv(VectorToyTeacherEnv(8, max_episodes=16, seed=0)))
     model = PPO("MlpPolicy", venv, n_steps=16, batch_size=64, n_epochs=1, seed=0, device="cpu")
     model.learn(256)
     assert model.num_timesteps == 256 and len(model.ep_info_buffer) == 16

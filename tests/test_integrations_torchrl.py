@@ -43,7 +43,7 @@ class _NearGoalsTerminate(PointMassReachEnv):
 
 
 def _env(seed=0):
-    return PettingZooWrapper(TeacherStudentEnv(_NearGoalsTerminate, max_student_episodes=10_000,
+    return PettingZooWrapper(TeacherStudentEnv(_NearGoalsTerminate, max_episodes=10_000,
                                                seed=seed),
                              use_mask=True, categorical_actions=False)
 

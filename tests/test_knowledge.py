@@ -110,7 +110,7 @@ def test_envs_declare_the_knowledge_through_teacher_defaults():
     np.testing.assert_allclose(init.mean(), [0.0, 6.0])  # no stumps, widest spacing
     np.testing.assert_allclose(np.sqrt(np.diag(init.covariance())), [0.3, 0.6])
     assert declared["*"]["success_threshold"] == 230.0
-    assert declared["*"]["reward_bounds"] == (-150.0, 350.0)  # the run builder's entry stays
+    assert declared["*"]["return_bounds"] == (-150.0, 350.0)  # the run builder's entry stays
     assert declared["adr"] == {"failure_threshold": 0.0, "success_threshold": 180.0}
     assert declared["oracle"]["direction"] == [1.0, -1.0]
     hexa = make_task_space([0.0] * 12, [4.0] * 12)
@@ -169,13 +169,13 @@ def test_oracle_needs_an_expert_curriculum_from_the_env_or_the_user():
     from teacher_student_env.run.builder import build_run
 
     gate = gym.make("teacher_student_env/PointMassGate-v0").unwrapped
-    with pytest.raises(ValueError, match=r"'oracle' needs \['threshold'\] from the env"):
+    with pytest.raises(ValueError, match=r"'oracle' needs \['success_threshold'\] from the env"):
         baselines.make("oracle", knowledge=gate)
     with pytest.raises(ValueError, match="declares no 'oracle' entry"):
         build_run(RunSpec(env="point-mass-gate", teacher="oracle", student="ppo", total_steps=100))
-    assert baselines.make("oracle", knowledge=gate, threshold=4.0).threshold == 4.0
+    assert baselines.make("oracle", knowledge=gate, success_threshold=4.0).success_threshold == 4.0
     # the envs that declare one keep building it
     from teacher_student_env.envs.point_mass import PointMassReachEnv
 
     reach = baselines.make("oracle", knowledge=PointMassReachEnv())
-    assert reach.threshold == PointMassReachEnv.mastered_threshold
+    assert reach.success_threshold == PointMassReachEnv.mastered_threshold

@@ -272,7 +272,7 @@ def test_vector_alp_env_runs_without_numba_and_gives_the_same_rewards():
         "            raise ImportError('blocked: ' + name)\n"
         "sys.meta_path.insert(0, Block())\n"
         "from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv\n"
-        "env = VectorToyTeacherEnv(16, budget=600, teacher_reward='alp', seed=0)\n"
+        "env = VectorToyTeacherEnv(16, max_episodes=600, teacher_reward='alp', seed=0)\n"
         "env.reset(seed=0)\n"
         "rng = np.random.default_rng(0)\n"
         "rs = [env.step(rng.uniform(-1, 1, (16, 2)).astype(np.float32))[1] for _ in range(600)]\n"
@@ -289,7 +289,7 @@ def test_vector_alp_env_runs_without_numba_and_gives_the_same_rewards():
     pytest.importorskip("numba")
     from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
 
-    env = VectorToyTeacherEnv(16, budget=600, teacher_reward="alp", seed=0)
+    env = VectorToyTeacherEnv(16, max_episodes=600, teacher_reward="alp", seed=0)
     assert env.loop._nn.method == "numba"
     env.reset(seed=0)
     rng = np.random.default_rng(0)

@@ -56,5 +56,5 @@ def test_make_without_knowledge_is_unchanged_and_errors_say_what_is_missing():
 
 def test_a_dict_of_declared_knowledge_is_accepted():
     space = make_task_space([0.0, 0.0], [1.0, 1.0])
-    t = baselines.make("oracle", space, knowledge={"oracle": {"threshold": 0.25}, "*": {"reward_bounds": [0, 2]}})
-    assert t.threshold == 0.25 and t.reward_bounds == (0.0, 2.0)
+    t = baselines.make("oracle", space, knowledge={"oracle": {"success_threshold": 0.25}, "*": {"return_bounds": [0, 2]}})
+    assert t.success_threshold == 0.25 and t.return_bounds == (0.0, 2.0)

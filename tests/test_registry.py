@@ -19,8 +19,8 @@ class CornerTeacher(Teacher):
 
     name = "corner"
 
-    def __init__(self, task_space, *, seed=None, reward_bounds=None, offset: float = 0.0, **kw):
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **kw)
+    def __init__(self, task_space, *, seed=None, return_bounds=None, offset: float = 0.0, **kw):
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **kw)
         if not 0.0 <= offset <= 1.0:
             raise ValueError(f"offset must be in [0, 1]; got {offset}")
         self.offset = offset
@@ -245,3 +245,17 @@ def test_the_names_shown_in_the_docs_are_current():
     root = Path(__file__).resolve().parents[1]
     for rel in ("README.md", "docs/teachers.md"):
         assert shown in (root / rel).read_text(), rel
+
+
+def test_the_knowledge_arguments_come_in_one_order():
+    """Issue 31: every teacher takes its knowledge arguments in the order of
+    ``KNOWLEDGE_PARAMETERS`` (success threshold, failure threshold, initial, target, new-level
+    distribution); CURROT and SPDL had the distributions before the threshold."""
+    from baselines.registry import BUILTIN_TEACHERS, KNOWLEDGE_PARAMETERS
+
+    for s in BUILTIN_TEACHERS:
+        if s.extra == "torch":
+            pytest.importorskip("torch")
+        names = baselines.teacher_class(s.name).param_names()
+        knowledge = [n for n in names if n in KNOWLEDGE_PARAMETERS and n != "direction"]
+        assert knowledge == [k for k in KNOWLEDGE_PARAMETERS if k in knowledge], s.name

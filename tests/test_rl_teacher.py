@@ -83,13 +83,13 @@ def test_saved_and_loaded_teacher_proposes_the_same_tasks(trained, tmp_path):
         assert np.array_equal(a.numpy(), b.numpy())
     # two teachers from the checkpoint with one seed propose the same tasks
     space = ToyStudent(1, 5).task_space
-    t1 = RLTeacher(space, seed=3, checkpoint=str(path), budget=300)
-    t2 = RLTeacher(space, seed=3, checkpoint=str(path), budget=300)
+    t1 = RLTeacher(space, seed=3, checkpoint=str(path), max_episodes=300)
+    t2 = RLTeacher(space, seed=3, checkpoint=str(path), max_episodes=300)
     s1, s2 = ToyStudent(1, 5), ToyStudent(1, 5)
     assert np.array_equal(_play(t1, s1, 40), _play(t2, s2, 40))
     # a restored teacher (plain-data state through JSON) continues identically
     state = from_json(to_json(t1.state_dict()))
-    t3 = RLTeacher(space, seed=99, checkpoint=str(path), budget=300)
+    t3 = RLTeacher(space, seed=99, checkpoint=str(path), max_episodes=300)
     t3.load_state_dict(state)
     s3 = ToyStudent(1, 5)
     s3.load_state_dict(s1.state_dict())
@@ -107,7 +107,7 @@ def test_trained_teacher_respects_bounds_in_any_dimension(trained, d):
     low = rng.uniform(-10, 0, d)
     high = low + rng.uniform(0.1, 5, d)
     space = make_task_space(low, high)
-    teacher = RLTeacher(space, seed=0, checkpoint=str(path), budget=100)
+    teacher = RLTeacher(space, seed=0, checkpoint=str(path), max_episodes=100)
     for i in range(60):
         task = teacher.sample_task()
         assert task.shape == (d,) and np.all(task >= low) and np.all(task <= high)
@@ -121,7 +121,7 @@ def test_observation_matches_the_loops_observation(trained):
     """The teacher's own window gives the policy what CTSLoop's observation holds."""
     _, _, path = trained
     space = make_task_space([0, -1], [2, 1])
-    teacher = RLTeacher(space, seed=0, checkpoint=str(path), budget=50, reward_bounds=(-1, 3))
+    teacher = RLTeacher(space, seed=0, checkpoint=str(path), max_episodes=50, return_bounds=(-1, 3))
     loop = CTSLoop(space, teacher_reward="return", history=teacher.window, max_episodes=50,
                    return_bounds=(-1, 3))
     loop.reset()
@@ -138,8 +138,8 @@ def test_observation_matches_the_loops_observation(trained):
 def test_bad_arguments_are_rejected(trained, tmp_path):
     _, _, path = trained
     space = make_task_space([0], [1])
-    with pytest.raises(ValueError, match="budget"):
-        RLTeacher(space, checkpoint=str(path), budget=0)
+    with pytest.raises(ValueError, match="max_episodes"):
+        RLTeacher(space, checkpoint=str(path), max_episodes=0)
     with pytest.raises(ValueError, match="does not exist"):
         RLTeacher(space, checkpoint=str(tmp_path / "missing.pt"))
     with pytest.raises(ValueError, match="reward"):
@@ -157,7 +157,7 @@ def test_bad_arguments_are_rejected(trained, tmp_path):
 @pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="no shipped checkpoint yet")
 def test_default_checkpoint_through_the_registry():
     student = ToyStudent(2, 5)
-    teacher = baselines.make("rl-teacher", student.task_space, seed=0, budget=5000)
+    teacher = baselines.make("rl-teacher", student.task_space, seed=0, max_episodes=5000)
     assert isinstance(teacher, RLTeacher)
     _play(teacher, student, 5000)
     # the shipped teacher masters most of the 5 x 5 reference space within 5,000 episodes
@@ -182,7 +182,7 @@ def test_teacher_contract_with_the_default_checkpoint():
     )
 
     def make(space, seed=None, **kw):
-        kw.setdefault("budget", 500)
+        kw.setdefault("max_episodes", 500)
         return RLTeacher(space, seed=seed, **kw)
 
     check_bounds(make, 100)
@@ -242,7 +242,7 @@ def test_earlier_checkpoints_are_kept_and_propose_the_tasks_they_always_did(
     shipped = baselines.spec(name).kwargs["checkpoint"]
     assert hashlib.sha256(SHIPPED_CHECKPOINTS[shipped].read_bytes()).hexdigest() == sha256
     student = ToyStudent(**student_kw)
-    teacher = baselines.make(name, student.task_space, seed=3, budget=1000)
+    teacher = baselines.make(name, student.task_space, seed=3, max_episodes=1000)
     assert type(teacher) is RLTeacher and teacher.name == name
     assert teacher.random_task_ratio == 0.0
     seen = []
@@ -288,7 +288,7 @@ def test_default_checkpoint_saved_and_loaded_proposes_the_same_tasks(tmp_path):
     rng = np.random.default_rng(0)
     runs = []
     for ck in (None, str(path)):
-        teacher = RLTeacher(space, seed=11, checkpoint=ck, budget=500)
+        teacher = RLTeacher(space, seed=11, checkpoint=ck, max_episodes=500)
         tasks = []
         for _ in range(30):
             tasks.append(teacher.sample_task())
@@ -306,7 +306,7 @@ def test_default_teacher_leaves_the_low_corner_on_a_mirrored_space():
     no task counted)."""
     for seed in range(4):
         student = ToyStudent(2, 5, profile="mirrored", seed=seed)
-        teacher = baselines.make("rl-teacher", student.task_space, seed=seed, budget=5000)
+        teacher = baselines.make("rl-teacher", student.task_space, seed=seed, max_episodes=5000)
         tasks, returns = [], []
         for _ in range(400):
             task = teacher.sample_task()
@@ -326,7 +326,7 @@ def test_random_task_ratio_comes_from_the_checkpoint_and_plays_uniform_tasks(tmp
                                   **{**SMALL, "num_students": 32})
     assert summary["config"]["random_task_ratio"] == 0.5
     space = make_task_space([0, 0], [1, 1])
-    teacher = RLTeacher(space, seed=0, checkpoint=str(tmp_path / "r.pt"), budget=100)
+    teacher = RLTeacher(space, seed=0, checkpoint=str(tmp_path / "r.pt"), max_episodes=100)
     assert teacher.random_task_ratio == 0.5
     assert RLTeacher(space, checkpoint=str(tmp_path / "r.pt"), random_task_ratio=0.0
                      ).random_task_ratio == 0.0
@@ -494,14 +494,32 @@ def test_the_versions_are_specs_and_the_old_classes_are_deprecated():
 
     space = make_task_space([0, 0], [1, 1])
     for name, old_cls in (("rl-teacher-v1", RLTeacherV1), ("rl-teacher-v2", RLTeacherV2)):
-        new = baselines.make(name, space, seed=5, budget=100)
+        new = baselines.make(name, space, seed=5, max_episodes=100)
         with pytest.warns(DeprecationWarning, match=name):
-            old = old_cls(space, seed=5, budget=100)
+            old = old_cls(space, seed=5, max_episodes=100)
         state = old.state_dict()
         state["teacher"], state["params"]["checkpoint"] = old_cls.__name__, None  # as written before
         first = new.sample_task()
         np.testing.assert_array_equal(old.sample_task(), first)
-        fresh = baselines.make(name, space, seed=0, budget=100)
+        fresh = baselines.make(name, space, seed=0, max_episodes=100)
         fresh.load_state_dict(state)
         np.testing.assert_array_equal(fresh.sample_task(), first)
     assert RLTeacher(space, checkpoint="v1").config == RLTeacher(space, checkpoint=str(SHIPPED_CHECKPOINTS["v1"])).config
+
+
+
+def test_budget_is_max_episodes_and_the_old_name_warns():
+    """Issue 31: the RL teacher's budget has the views' name, ``max_episodes``; ``budget`` works
+    for one release with a DeprecationWarning, and a state written with it loads."""
+    space = make_task_space([0, 0], [1, 1])
+    new = RLTeacher(space, seed=2, max_episodes=300)
+    with pytest.warns(DeprecationWarning, match="max_episodes"):
+        old = RLTeacher(space, seed=2, budget=300)
+    assert old.get_params() == new.get_params() and "budget" not in new.get_params()
+    with pytest.warns(DeprecationWarning):
+        assert old.budget == 300
+    state = new.state_dict()
+    state["params"]["budget"] = state["params"].pop("max_episodes")
+    fresh = RLTeacher(space, seed=0, max_episodes=300)
+    fresh.load_state_dict(state)
+    np.testing.assert_array_equal(fresh.sample_task(), new.sample_task())

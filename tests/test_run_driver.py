@@ -154,7 +154,7 @@ def test_resume_refuses_any_field_that_defines_the_run(tmp_path, capsys):
         (["--seed", "1"], "seed"),
         (["--teacher", "riac"], "teacher"),
         (["--student-param", "cubes_per_dim=5"], "student_params"),
-        (["--teacher-param", "reward_bounds=[0, 2]"], "teacher_params"),
+        (["--teacher-param", "return_bounds=[0, 2]"], "teacher_params"),
         (["--eval-every", "40"], "eval_every"),
         (["--test-set", "grid:3"], "test_set"),
         (["--threshold", "0.5"], "threshold"),
@@ -269,7 +269,7 @@ def test_bench_student_runs_use_the_builder_and_report_progress(tmp_path):
     cfg = load_run(rd.train_dir).config
     # the same seeding rule and env presets as tse train; the experiment's kwargs on top
     assert cfg["seeds"] == component_seeds(spec.seed)
-    assert cfg["teacher_params"] == {"reward_bounds": [0.0, 1.0], "threshold": 0.5}
+    assert cfg["teacher_params"] == {"return_bounds": [0.0, 1.0], "success_threshold": 0.5}
     progress = json.loads((rd.train_dir / "progress.json").read_text())
     assert progress["phase"] == "done" and progress["steps"] == 4000
     # a run in flight, as its progress file says: one line with steps, rate and time left

@@ -12,13 +12,13 @@ from teacher_student_env.run import RunSpec, build_run, component_seeds, teacher
 
 def test_spec_round_trips_through_json_and_fills_defaults():
     spec = RunSpec(env="teacher_student_env/StumpTracks-v0", total_steps=1000, teacher="ALP_GMM",
-                   teacher_params={"fit_rate": 100, "reward_bounds": (-150, 350)},
+                   teacher_params={"fit_rate": 100, "return_bounds": (-150, 350)},
                    task_bounds=[[0, 4], [0, 6]], test_set="grid:3")
     assert spec.env == "stump-tracks" and spec.walker == "default" and spec.backend == "box2d"
     assert spec.teacher == "alp-gmm" and spec.student == "sac"
     assert spec.test_set == {"kind": "grid", "per_dim": 3}
     back = RunSpec.from_dict(json.loads(json.dumps(spec.to_dict())))
-    assert back == spec and back.teacher_params["reward_bounds"] == [-150, 350]
+    assert back == spec and back.teacher_params["return_bounds"] == [-150, 350]
     toy = RunSpec(env="toy", total_steps=10)
     assert toy.student == "toy" and toy.test_set == {"kind": "cubes"}
     assert toy.resolved_checkpoint_every == 1 and toy.replace(eval_every=4).resolved_checkpoint_every == 4
@@ -61,18 +61,25 @@ def test_preset_merge_order():
     from baselines.oracle import OracleTeacher
     from baselines.random_teacher import RandomTeacher
 
-    declared = {"*": {"reward_bounds": [0, 1], "success_threshold": 5.0},
-                "oracle": {"threshold": 2.0, "reward_bounds": None}}
-    # "*" filtered by the signature: the random teacher takes reward_bounds, not success_threshold
-    assert teacher_params_for("random", RandomTeacher, declared, {}) == {"reward_bounds": (0, 1)}
+    declared = {"*": {"return_bounds": [0, 1], "success_threshold": 5.0},
+                "oracle": {"success_threshold": 2.0, "return_bounds": None}}
+    # "*" filtered by the signature: the random teacher takes return_bounds, not success_threshold
+    assert teacher_params_for("random", RandomTeacher, declared, {}) == {"return_bounds": (0, 1)}
     # the teacher's own entry beats "*"; the user's params beat both
-    assert teacher_params_for("oracle", OracleTeacher, declared, {"threshold": 3.0}) == {
-        "reward_bounds": None, "threshold": 3.0}
+    assert teacher_params_for("oracle", OracleTeacher, declared, {"success_threshold": 3.0}) == {
+        "return_bounds": None, "success_threshold": 3.0}
+    # the names before issue 31 (an env's reward_bounds, the Oracle's threshold) still work
+    old = {"*": {"reward_bounds": [0, 1]}, "oracle": {"threshold": 2.0, "reward_bounds": None}}
+    with pytest.warns(DeprecationWarning, match="'threshold' is deprecated; use 'success_threshold'"):
+        assert teacher_params_for("oracle", OracleTeacher, old, {"threshold": 3.0}) == {
+            "return_bounds": None, "success_threshold": 3.0}
+    with pytest.raises(ValueError, match="both 'threshold' and 'success_threshold'"):
+        teacher_params_for("oracle", OracleTeacher, declared, {"threshold": 3.0, "success_threshold": 1.0})
 
 
 def test_toy_presets_reach_the_teacher():
     run = build_run(RunSpec(env="toy", teacher="oracle", total_steps=10))
-    assert run.teacher.threshold == 0.5 and run.teacher.reward_bounds == (0.0, 1.0)
+    assert run.teacher.success_threshold == 0.5 and run.teacher.return_bounds == (0.0, 1.0)
     assert run.threshold == 0.765 and len(run.test_set) == 100
 
 
@@ -85,15 +92,15 @@ def test_walker_scale_toy_declares_walker_bounds_and_threshold():
     spec = RunSpec(env="toy", teacher="alp-gmm", total_steps=10,
                    student_params={"profile": "walker-scale"})
     run = build_run(spec)
-    assert run.teacher_params["reward_bounds"] == (-150.0, 350.0)
+    assert run.teacher_params["return_bounds"] == (-150.0, 350.0)
     assert run.student.teacher_defaults(run.student.task_space)["*"]["success_threshold"] == 232.5
     assert run.threshold == pytest.approx(232.5) == run.student.mastered_threshold
     oracle = build_run(spec.replace(teacher="oracle"))
-    assert oracle.teacher.reward_bounds is None and oracle.teacher.threshold == pytest.approx(230.0)
+    assert oracle.teacher.return_bounds is None and oracle.teacher.success_threshold == pytest.approx(230.0)
     # the class form (no profile) is the paper's toy; so is an instance without rescaling
     space = run.student.task_space
-    assert ToyStudent.teacher_defaults(space)["*"]["reward_bounds"] == (0.0, 1.0)
-    assert ToyStudent(profile="mirrored", seed=1).teacher_defaults(space)["oracle"] == {"threshold": 0.5}
+    assert ToyStudent.teacher_defaults(space)["*"]["return_bounds"] == (0.0, 1.0)
+    assert ToyStudent(profile="mirrored", seed=1).teacher_defaults(space)["oracle"] == {"success_threshold": 0.5}
     # the experiment path (tse bench toy runs) reads the same declaration
     declared = run.student.teacher_defaults(space)
     adr = toy_knowledge("adr", run.student)
@@ -122,7 +129,7 @@ def test_walker_oracle_built_by_the_cli_moves_in_the_paper_direction(tmp_path):
     oracle = run.teacher
     assert run.threshold == 230.0
     # raw returns against the paper's threshold, the paper's expert direction
-    assert oracle.reward_bounds is None and oracle.threshold == 230.0
+    assert oracle.return_bounds is None and oracle.success_threshold == 230.0
     assert oracle.direction == (1.0, -1.0)
     low0, _ = oracle.window()
     np.testing.assert_allclose(low0, [0.0, 5.0])  # low stumps, far apart: [0, 0.5] x [5, 6]
@@ -130,16 +137,16 @@ def test_walker_oracle_built_by_the_cli_moves_in_the_paper_direction(tmp_path):
         oracle.update(oracle.sample_task(), 240.0)
     low1, _ = oracle.window()
     np.testing.assert_allclose(low1 - low0, [3.0 / 30, -6.0 / 30])  # higher stumps, closer
-    assert run.teacher_params["reward_bounds"] is None
+    assert run.teacher_params["return_bounds"] is None
     # every other teacher gets the walkers' return scaling from the env; yours beat the presets
     import baselines
     from teacher_student_env.envs.walkers.stump_tracks import StumpTracksEnv
 
     declared = StumpTracksEnv.teacher_defaults(run.student.task_space)
     alp = teacher_params_for("alp-gmm", baselines.teacher_class("alp-gmm"), declared, {})
-    assert alp == {"reward_bounds": (-150.0, 350.0)}
+    assert alp == {"return_bounds": (-150.0, 350.0)}
     mine = teacher_params_for("oracle", type(oracle), declared, {"direction": [1, 1]})
-    assert mine["direction"] == [1, 1] and mine["threshold"] == 230.0
+    assert mine["direction"] == [1, 1] and mine["success_threshold"] == 230.0
 
 
 def test_bench_walker_runs_get_the_env_presets_not_hard_coded_ones():
@@ -156,12 +163,12 @@ def test_bench_walker_runs_get_the_env_presets_not_hard_coded_ones():
     space = StumpTracksEnv(walker="short").task_space
     params = teacher_params_for("oracle", baselines.teacher_class("oracle"),
                                 StumpTracksEnv.teacher_defaults(space), oracle.teacher_params)
-    assert params == {"reward_bounds": None, "threshold": 230.0, "direction": [1.0, -1.0]}
+    assert params == {"return_bounds": None, "success_threshold": 230.0, "direction": [1.0, -1.0]}
 
 
 def test_star_presets_skip_what_a_users_constructor_does_not_take():
-    # a user's teacher whose __init__ takes no reward_bounds (nor **kwargs): the env's "*"
-    # reward_bounds must not be passed to it (it was: TypeError from tse train --teacher mine)
+    # a user's teacher whose __init__ takes no return_bounds (nor **kwargs): the env's "*"
+    # return_bounds must not be passed to it (it was: TypeError from tse train --teacher mine)
     from teacher_student_env import Teacher
 
     class Plain(Teacher):
@@ -174,9 +181,9 @@ def test_star_presets_skip_what_a_users_constructor_does_not_take():
             super().__init__(task_space, seed=seed, **kw)
             self.step = step
 
-    declared = {"*": {"reward_bounds": [0, 1], "success_threshold": 5.0}}
+    declared = {"*": {"return_bounds": [0, 1], "success_threshold": 5.0}}
     assert teacher_params_for("plain", Plain, declared, {}) == {}
-    assert teacher_params_for("fwd", Forwarding, declared, {}) == {"reward_bounds": (0, 1)}
+    assert teacher_params_for("fwd", Forwarding, declared, {}) == {"return_bounds": (0, 1)}
 
 
 def test_from_objects_takes_the_students_threshold_not_the_walkers():

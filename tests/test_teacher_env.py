@@ -89,7 +89,7 @@ def test_competence_reward_uses_student_evaluate():
 @pytest.mark.parametrize("reward", ["alp", "return"])
 def test_vector_toy_env_agrees_with_teacher_env(reward):
     B = 3
-    vec = VectorToyTeacherEnv(B, cubes_per_dim=(2, 6), budget=(5, 12), teacher_reward=reward,
+    vec = VectorToyTeacherEnv(B, cubes_per_dim=(2, 6), max_episodes=(5, 12), teacher_reward=reward,
                               history=4, autoreset_mode="same_step", seed=0)
     obs, info = vec.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -102,7 +102,7 @@ def test_vector_toy_env_agrees_with_teacher_env(reward):
         return env
 
     envs = [scalar(b) for b in range(B)]
-    assert len({int(k) for k in info["cubes_per_dim"]}) > 1 or len(set(info["budget"])) > 1
+    assert len({int(k) for k in info["cubes_per_dim"]}) > 1 or len(set(info["max_episodes"])) > 1
     restarts = 0
     for _ in range(40):
         actions = rng.uniform(-1, 1, (B, 2)).astype(np.float32)
@@ -127,7 +127,7 @@ def test_vector_toy_env_agrees_with_teacher_env(reward):
 
 
 def test_vector_toy_autoreset_modes_and_bad_actions():
-    vec = VectorToyTeacherEnv(4, budget=(2, 3), seed=0, autoreset_mode="disabled")
+    vec = VectorToyTeacherEnv(4, max_episodes=(2, 3), seed=0, autoreset_mode="disabled")
     vec.reset(seed=1)
     a = np.zeros((4, 2))
     trunc = np.zeros(4, dtype=bool)
@@ -143,7 +143,7 @@ def test_vector_toy_autoreset_modes_and_bad_actions():
         with pytest.raises(ValueError, match="actions"):
             vec.step(bad)
 
-    nxt = VectorToyTeacherEnv(2, budget=2, autoreset_mode="next_step", teacher_reward="return")
+    nxt = VectorToyTeacherEnv(2, max_episodes=2, autoreset_mode="next_step", teacher_reward="return")
     nxt.reset(seed=0)
     nxt.step(np.full((2, 2), -1.0))
     _, r, _, trunc, _ = nxt.step(np.full((2, 2), -1.0))
@@ -157,7 +157,7 @@ def test_vector_toy_autoreset_modes_and_bad_actions():
 def test_vector_toy_steps_by_hand_past_the_budget_by_default():
     # the default used to be "disabled": a plain loop of step() raised ResetNeeded after one
     # budget unless autoreset_mode="same_step" was given
-    vec = VectorToyTeacherEnv(3, budget=4, seed=0)
+    vec = VectorToyTeacherEnv(3, max_episodes=4, seed=0)
     vec.reset()
     ends = 0
     for _ in range(10):
@@ -169,15 +169,20 @@ def test_vector_toy_steps_by_hand_past_the_budget_by_default():
 
 
 def test_vector_toy_random_configs_per_reset_and_options():
-    vec = VectorToyTeacherEnv(64, cubes_per_dim=(2, 10), budget=(10, 100), seed=0)
+    vec = VectorToyTeacherEnv(64, cubes_per_dim=(2, 10), max_episodes=(10, 100), seed=0)
     _, info = vec.reset(seed=0)
-    assert len(set(info["cubes_per_dim"].tolist())) > 3 and len(set(info["budget"].tolist())) > 3
+    assert len(set(info["cubes_per_dim"].tolist())) > 3 and len(set(info["max_episodes"].tolist())) > 3
     _, info2 = vec.reset(seed=0)
     np.testing.assert_array_equal(info["cubes_per_dim"], info2["cubes_per_dim"])
-    _, info3 = vec.reset(options={"cubes_per_dim": 3, "budget": 7})
-    assert (info3["cubes_per_dim"] == 3).all() and (info3["budget"] == 7).all()
-    with pytest.raises(ValueError, match="budget"):
-        vec.reset(options={"budget": 101})
+    _, info3 = vec.reset(options={"cubes_per_dim": 3, "max_episodes": 7})
+    assert (info3["cubes_per_dim"] == 3).all() and (info3["max_episodes"] == 7).all()
+    with pytest.raises(ValueError, match="max_episodes"):
+        vec.reset(options={"max_episodes": 101})
+    with pytest.warns(DeprecationWarning, match="max_episodes"):  # the name before issue 31
+        _, info4 = vec.reset(options={"budget": 5})
+    assert (info4["max_episodes"] == 5).all() and (info4["budget"] == 5).all()
+    with pytest.warns(DeprecationWarning, match="max_episodes"):
+        assert VectorToyTeacherEnv(2, budget=(3, 4)).budget_range == (3, 4)
     with pytest.raises(ValueError, match="autoreset_mode"):
         VectorToyTeacherEnv(2, autoreset_mode="sometimes")
 
@@ -185,14 +190,14 @@ def test_vector_toy_random_configs_per_reset_and_options():
 def test_toy_teacher_id_scalar_and_vector_entry_points():
     from teacher_student_env.toy.teacher_env import ToyTeacherEnv
 
-    env = gym.make("teacher_student_env/ToyTeacher-v0", cubes_per_dim=(2, 8), budget=(3, 9))
+    env = gym.make("teacher_student_env/ToyTeacher-v0", cubes_per_dim=(2, 8), max_episodes=(3, 9))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         check_env(env.unwrapped)
     _, info = env.reset(seed=0)
-    configs = {(env.reset()[1]["cubes_per_dim"], env.reset()[1]["budget"]) for _ in range(10)}
+    configs = {(env.reset()[1]["cubes_per_dim"], env.reset()[1]["max_episodes"]) for _ in range(10)}
     assert len(configs) > 1 and all(2 <= k <= 8 and 3 <= b <= 9 for k, b in configs)
-    _, info = env.reset(options={"cubes_per_dim": 4, "budget": 3})
+    _, info = env.reset(options={"cubes_per_dim": 4, "max_episodes": 3})
     steps = 0
     trunc = False
     while not trunc:

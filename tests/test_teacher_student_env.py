@@ -21,21 +21,21 @@ warnings.filterwarnings("ignore", message=".*Box observation space.*")
 
 
 def _env(**kw):
-    kw.setdefault("max_student_episodes", 4)
+    kw.setdefault("max_episodes", 4)
     return TeacherStudentEnv(short_point_mass, **kw)
 
 
 def test_pettingzoo_api_test():
     api_test(_env(seed=0), num_cycles=300, verbose_progress=False)
-    api_test(TeacherStudentEnv(PM_ID, max_student_steps=150), num_cycles=200)
+    api_test(TeacherStudentEnv(PM_ID, max_steps=150), num_cycles=200)
 
 
 def test_pettingzoo_seed_test():
-    seed_test(lambda: _env(max_student_episodes=6), num_cycles=200)
+    seed_test(lambda: _env(max_episodes=6), num_cycles=200)
 
 
 def test_turns_tasks_and_budget():
-    env = _env(max_student_episodes=3, teacher_reward="return")
+    env = _env(max_episodes=3, teacher_reward="return")
     trace = play_aec(env, lambda o, i: np.array([1.0, -1.0]), controller, seed=0)
     agents = [t[0] for t in trace]
     # teacher, 8 student steps, teacher, ..., then both truncated and stepped with None
@@ -49,7 +49,7 @@ def test_turns_tasks_and_budget():
 
 
 def test_teacher_reward_and_observation_follow_the_loop():
-    env = _env(max_student_episodes=5)  # alp
+    env = _env(max_episodes=5)  # alp
     tasks = iter(np.random.default_rng(1).uniform(-1, 1, (5, 2)))
     trace = play_aec(env, lambda o, i: next(tasks), controller, seed=3)
     teacher_turns = [t for t in trace if t[0] == "teacher"][1:]
@@ -68,7 +68,7 @@ def test_teacher_reward_and_observation_follow_the_loop():
 
 
 def test_student_infos_mark_episode_boundaries():
-    env = _env(max_student_episodes=2, teacher_reward="return")
+    env = _env(max_episodes=2, teacher_reward="return")
     trace = play_aec(env, lambda o, i: np.zeros(2), controller, seed=0)
     student = [t for t in trace if t[0] == "student"]
     first_of_second = student[8]
@@ -83,7 +83,7 @@ def test_student_infos_mark_episode_boundaries():
 
 
 def test_step_budget_truncates_mid_episode_without_recording_it():
-    env = _env(max_student_episodes=None, max_student_steps=12, teacher_reward="return")
+    env = _env(max_episodes=None, max_steps=12, teacher_reward="return")
     trace = play_aec(env, lambda o, i: np.zeros(2), controller, seed=0)
     assert sum(t[0] == "student" for t in trace) == 12 + 1  # 12 steps + the dead step
     assert env.loop.n_episodes == 1 and env.loop.n_steps == 12
@@ -111,7 +111,7 @@ def test_clip_actions_option():
 
 
 def test_render_shows_the_student_env():
-    env = TeacherStudentEnv(short_point_mass, render_mode="rgb_array", max_student_episodes=1)
+    env = TeacherStudentEnv(short_point_mass, render_mode="rgb_array", max_episodes=1)
     env.reset(seed=0)
     env.step(np.zeros(2))
     img = env.render()
@@ -119,7 +119,7 @@ def test_render_shows_the_student_env():
 
 
 def test_registered_id_with_render_mode_and_bad_env():
-    env = TeacherStudentEnv(PM_ID, render_mode="rgb_array", max_student_episodes=1)
+    env = TeacherStudentEnv(PM_ID, render_mode="rgb_array", max_episodes=1)
     env.reset(seed=0)
     assert env.render().shape[2] == 3
     with pytest.raises(TypeError, match="env must be"):
@@ -135,7 +135,7 @@ def test_competence_reward_with_a_probe_policy():
         calls.append(1)
         return controller(obs)
 
-    env = _env(max_student_episodes=4, teacher_reward="competence", probe_policy=probe,
+    env = _env(max_episodes=4, teacher_reward="competence", probe_policy=probe,
                probe_tasks=np.array([[0.5, 1.0], [1.0, 2.0]]), probe_every=2)
     trace = play_aec(env, lambda o, i: np.zeros(2), controller, seed=0)
     # 3 measurements (reset, after 2 and 4 episodes) x 2 probe tasks x 8 steps
@@ -147,7 +147,7 @@ def test_competence_reward_with_a_probe_policy():
 
 
 def test_teacher_policy_adapter_feeds_a_baseline_teacher():
-    env = _env(max_student_episodes=5)
+    env = _env(max_episodes=5)
     teacher = UniformTeacher(env.task_space, seed=0)
     policy = TeacherPolicy(teacher)
     trace = play_aec(env, policy, controller, seed=0)
@@ -162,7 +162,7 @@ def test_teacher_policy_adapter_feeds_a_baseline_teacher():
 
 def test_same_seed_same_episodes():
     def run():
-        env = _env(max_student_episodes=3)
+        env = _env(max_episodes=3)
         policy = TeacherPolicy(UniformTeacher(env.task_space, seed=5))
         rng = np.random.default_rng(0)
         trace = play_aec(env, policy, lambda o: rng.uniform(-1, 1, 2), seed=11)

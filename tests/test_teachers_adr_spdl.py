@@ -122,7 +122,7 @@ def test_adr_widens_above_and_narrows_below_the_thresholds():
 
 def test_adr_boundary_sampling_and_knowledge():
     space = make_task_space([0.0, 0.0], [2.0, 1.0])
-    t = ADR(space, seed=1, success_threshold=180.0, failure_threshold=0.0, reward_bounds=(-150, 350),
+    t = ADR(space, seed=1, success_threshold=180.0, failure_threshold=0.0, return_bounds=(-150, 350),
             initial_distribution={"kind": "gaussian_mixture", "means": [[1.0, 0.25]], "stds": 0.1},
             boundary_sampling_p=1.0)
     np.testing.assert_allclose(t.bounds()[0], [1.0, 0.25])

@@ -110,7 +110,7 @@ def test_needs_success_threshold_and_registry(name):
     cls = baselines.teacher_class(name)
     with pytest.raises(ValueError, match="success_threshold"):
         baselines.make(name, space)
-    t = baselines.make(name, space, seed=0, success_threshold=230.0, reward_bounds=(-150, 350))
+    t = baselines.make(name, space, seed=0, success_threshold=230.0, return_bounds=(-150, 350))
     assert isinstance(t, cls) and t.name == name
     assert t.success_threshold == 230.0
     with pytest.raises(TypeError, match="success_threshold"):
@@ -134,9 +134,9 @@ def test_defaults_follow_teachmyagent():
 
 
 def test_success_threshold_is_on_the_raw_return():
-    """With reward_bounds, the threshold still applies to the raw return."""
+    """With return_bounds, the threshold still applies to the raw return."""
     space = make_task_space([0, 0], [1, 1])
-    t = setter_solver(space, seed=0, success_threshold=230.0, reward_bounds=(-150, 350))
+    t = setter_solver(space, seed=0, success_threshold=230.0, return_bounds=(-150, 350))
     tasks = t.sample_tasks(4)
     t.update_many(tasks, np.array([231.0, 229.0, 230.0, 300.0]))
     np.testing.assert_array_equal(t._success, [1.0, 0.0, 0.0, 1.0])

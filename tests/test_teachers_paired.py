@@ -73,10 +73,10 @@ def test_paired_without_an_antagonist_refuses_to_learn():
 def test_the_regret_is_antagonist_minus_protagonist_in_one_unit_and_steps_are_counted():
     space = make_task_space([0.0], [10.0])
     ant = Antagonist(lambda t: 30.0, length=7)
-    t = PAIRED(space, seed=0, reward_bounds=(0.0, 100.0))
+    t = PAIRED(space, seed=0, return_bounds=(0.0, 100.0))
     t.set_antagonist(ant)
     t.update(np.array([2.0]), 10.0)
-    assert t.last_regret == pytest.approx(0.3 - 0.1)  # both scaled by reward_bounds
+    assert t.last_regret == pytest.approx(0.3 - 0.1)  # both scaled by return_bounds
     np.testing.assert_array_equal(ant.tasks[0], [2.0])  # the antagonist played the same task
     t.update(np.array([3.0]), 50.0)
     assert t.last_regret == pytest.approx(-0.2)

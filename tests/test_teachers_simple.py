@@ -19,7 +19,7 @@ from teacher_student_env import make_task_space
 
 
 def oracle(space, seed=None, **kw):
-    kw.setdefault("threshold", 0.5)
+    kw.setdefault("success_threshold", 0.5)
     kw.setdefault("memory", 10)
     return OracleTeacher(space, seed=seed, **kw)
 
@@ -49,7 +49,7 @@ def test_random_is_uniform():
 
 def test_oracle_defaults_follow_the_paper():
     t = OracleTeacher(make_task_space([0, 0], [3, 6]))
-    assert t.threshold == 230 and t.memory == 50
+    assert t.success_threshold == 230 and t.memory == 50
     lo, hi = t.window()
     np.testing.assert_allclose(lo, [0, 0])
     np.testing.assert_allclose(hi - lo, [0.5, 1.0])  # 1/6 of the ranges
@@ -92,19 +92,23 @@ def test_oracle_bad_hyperparameters():
         ({"direction": (1, 2)}, "direction"),
         ({"direction": (1, 1, 1)}, "direction"),
         ({"start": (0.95, 0.0)}, "start"),
-        ({"threshold": float("nan")}, "threshold"),
-        ({"reward_bounds": (1, 0)}, "reward_bounds"),
+        ({"success_threshold": float("nan")}, "success_threshold"),
+        ({"return_bounds": (1, 0)}, "return_bounds"),
         ({"seed": -1}, "seed"),
     ]:
         with pytest.raises(ValueError, match=word):
             OracleTeacher(space, **kw)
 
 
-def test_oracle_start_and_reward_bounds():
+def test_oracle_start_and_return_bounds():
+    """The threshold is a raw return, as every teacher's (issue 31), whatever the scaling."""
     space = space2d()
-    t = OracleTeacher(space, seed=0, start=(0.5, 0.0), memory=2, threshold=0.5, reward_bounds=(0, 100))
+    t = OracleTeacher(space, seed=0, start=(0.5, 0.0), memory=2, success_threshold=50.0,
+                      return_bounds=(0, 100))
     np.testing.assert_allclose(t.window()[0], [0.5, 0.0])
-    t.update_many(t.sample_tasks(2), [60.0, 60.0])  # scaled to 0.6 > 0.5
+    t.update_many(t.sample_tasks(2), [40.0, 40.0])  # raw 40 < 50 (scaled 0.4 > 0.5 would not move either)
+    np.testing.assert_allclose(t.window()[0], [0.5, 0.0])
+    t.update_many(t.sample_tasks(2), [60.0, 60.0])  # raw 60 > 50
     np.testing.assert_allclose(t.window()[0], [0.5 + 1 / 30, 4 / 30])
     snap = t.snapshot()
     assert snap["kind"] == "oracle" and snap["window_high"].shape == (2,)
@@ -114,3 +118,25 @@ def test_fake_student_is_deterministic():
     s1, s2 = FakeStudent(space2d()), FakeStudent(space2d())
     x = np.array([[0.1, -0.5], [0.9, 2.0]])
     np.testing.assert_array_equal(s1.many(x), s2.many(x))
+
+
+def test_oracle_threshold_and_reward_bounds_are_deprecated_names():
+    """``threshold`` (Oracle) and ``reward_bounds`` (every teacher) keep working for one
+    release, with a DeprecationWarning, as ``success_threshold`` and ``return_bounds``; a state
+    written under the old names loads."""
+    space = space2d()
+    with pytest.warns(DeprecationWarning, match="success_threshold"):
+        old = OracleTeacher(space, seed=0, threshold=50.0, memory=2)
+    with pytest.warns(DeprecationWarning, match="return_bounds"):
+        scaled = OracleTeacher(space, seed=0, success_threshold=50.0, reward_bounds=(0, 100), memory=2)
+    assert old.success_threshold == 50.0 and scaled.return_bounds == (0.0, 100.0)
+    assert "threshold" not in old.get_params() and "reward_bounds" not in scaled.get_params()
+    with pytest.warns(DeprecationWarning):
+        assert scaled.reward_bounds == (0.0, 100.0) and old.threshold == 50.0
+    with pytest.raises(TypeError, match="not both"), pytest.warns(DeprecationWarning):
+        OracleTeacher(space, return_bounds=(0, 1), reward_bounds=(0, 2))
+    state = scaled.state_dict()
+    state["params"] = {("reward_bounds" if k == "return_bounds" else k): v for k, v in state["params"].items()}
+    fresh = OracleTeacher(space, seed=1, success_threshold=50.0, return_bounds=(0, 100), memory=2)
+    fresh.load_state_dict(state)
+    np.testing.assert_array_equal(fresh.sample_task(), scaled.sample_task())

@@ -17,8 +17,8 @@ class StepTeacher(Teacher):
 
     name = "step"
 
-    def __init__(self, task_space, *, seed=None, reward_bounds=None, step: float = 0.1, **kw):
-        super().__init__(task_space, seed=seed, reward_bounds=reward_bounds, **kw)
+    def __init__(self, task_space, *, seed=None, return_bounds=None, step: float = 0.1, **kw):
+        super().__init__(task_space, seed=seed, return_bounds=return_bounds, **kw)
         if not 0 < step <= 1:
             raise ValueError(f"step must be in (0, 1]; got {step}")
         self.step = step

@@ -89,11 +89,11 @@ def test_close_is_clean_after_a_refused_report():
     from teacher_student_env.envs.point_mass import PointMassReachEnv
 
     service = CurriculumService(partial(make_teacher, "random", PointMassReachEnv().task_space,
-                                        seed=0, reward_bounds=(0.0, 1e-300)))
+                                        seed=0, return_bounds=(0.0, 1e-300)))
     env = RemoteCurriculumWrapper(PointMassReachEnv(max_episode_steps=2), service, "a")
     env.reset(seed=0)
     env.step(np.zeros(2, dtype=np.float32))
-    with pytest.raises(ValueError, match="reward_bounds"):
+    with pytest.raises(ValueError, match="return_bounds"):
         env.step(np.zeros(2, dtype=np.float32))  # the return overflows the teacher's bound
     env.close()
     assert service.outstanding() == {} and len(service.refused()) == 1
@@ -138,7 +138,7 @@ def test_remote_close_is_clean_after_a_refused_report(monkeypatch):
 
     monkeypatch.setattr(ray_service, "_import_ray", lambda: _FakeRay)
     service = CurriculumService(partial(make_teacher, "random", PointMassReachEnv().task_space,
-                                        seed=0, reward_bounds=(0.0, 1e-300)))
+                                        seed=0, return_bounds=(0.0, 1e-300)))
     inner = PointMassReachEnv(max_episode_steps=2)
     closed = []
     inner.close = lambda: closed.append(True)
@@ -147,7 +147,7 @@ def test_remote_close_is_clean_after_a_refused_report(monkeypatch):
     env.reset(seed=0)
     env.step(np.zeros(2, dtype=np.float32))
     env.step(np.zeros(2, dtype=np.float32))  # ends the episode: its report is refused remotely
-    with pytest.raises(ValueError, match="reward_bounds"):
+    with pytest.raises(ValueError, match="return_bounds"):
         env.close()
     assert closed == [True]
     assert service.outstanding() == {} and len(service.refused()) == 1

@@ -28,7 +28,7 @@ torch.set_num_threads(1)
 
 def test_pettingzoo_wrapper_over_teacher_student_env():
     env = PettingZooWrapper(
-        TeacherStudentEnv(short_point_mass, max_student_episodes=3, seed=0), use_mask=True,
+        TeacherStudentEnv(short_point_mass, max_episodes=3, seed=0), use_mask=True,
         categorical_actions=False,
     )
     assert set(env.group_map) == {"teacher", "student"}
@@ -59,7 +59,7 @@ def test_gym_wrapper_over_curriculum_wrapper():
 
 
 def test_gym_wrapper_over_vector_toy_teacher_env():
-    env = GymWrapper(VectorToyTeacherEnv(4, budget=(3, 5), seed=0))
+    env = GymWrapper(VectorToyTeacherEnv(4, max_episodes=(3, 5), seed=0))
     assert env.batch_size == torch.Size([4])
     check_env_specs(env, seed=0)
     td = env.rollout(12, break_when_any_done=False)

@@ -275,7 +275,7 @@ def test_vector_teacher_env_draws_profiles_per_sub_env_and_episode():
     B, budget = 8, 40
 
     def run(seed):
-        env = VectorToyTeacherEnv(B, cubes_per_dim=K, budget=budget, profiles=dist,
+        env = VectorToyTeacherEnv(B, cubes_per_dim=K, max_episodes=budget, profiles=dist,
                                   autoreset_mode="same_step", seed=seed)
         _, info = env.reset()
         names = [info["profile"].tolist()]

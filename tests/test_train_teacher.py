@@ -135,7 +135,7 @@ def test_a_saved_and_resumed_run_continues_exactly(tmp_path):
 
 def test_vector_toy_env_state_continues_exactly_and_alp_loops_refuse():
     def make():
-        return VectorToyTeacherEnv(6, n_dims=2, cubes_per_dim=(4, 8), budget=(5, 30),
+        return VectorToyTeacherEnv(6, n_dims=2, cubes_per_dim=(4, 8), max_episodes=(5, 30),
                                    teacher_reward="return", history=4, clip_actions=True,
                                    profiles=["reference", "mirrored", "noisy"])
 

@@ -38,7 +38,7 @@ def _teachers():
 
 
 def via_aec(make_teacher):
-    env = TeacherStudentEnv(short_point_mass, max_student_episodes=N_EPISODES, seed=SEED)
+    env = TeacherStudentEnv(short_point_mass, max_episodes=N_EPISODES, seed=SEED)
     policy = TeacherPolicy(make_teacher())
     trace = play_aec(env, policy, controller)
     infos = [t[5] for t in trace if t[0] == "teacher" and t[5]["n_episodes"]]

@@ -88,8 +88,8 @@ class PointMassReachEnv(ParametricEnv):
         from ..knowledge import merge_declared, point_mass_knowledge
 
         return merge_declared(
-            {"*": {"reward_bounds": tuple(cls.teacher_reward_bounds)},
-             "oracle": {"reward_bounds": None, "threshold": float(cls.mastered_threshold),
+            {"*": {"return_bounds": tuple(cls.teacher_reward_bounds)},
+             "oracle": {"return_bounds": None, "success_threshold": float(cls.mastered_threshold),
                         "direction": [1.0, -1.0] if d == 2 else [1.0] * d}},
             point_mass_knowledge(task_space, float(cls.mastered_threshold)))
 

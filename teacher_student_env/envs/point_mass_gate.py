@@ -197,7 +197,7 @@ class PointMassGateEnv(ParametricEnv):
         """
         entries: dict[str, dict[str, Any]] = {
             "*": {
-                "reward_bounds": tuple(cls.teacher_reward_bounds),
+                "return_bounds": tuple(cls.teacher_reward_bounds),
                 "success_threshold": float(cls.success_threshold),
                 # delta is a discounted return, as the returns teachers see (return_gamma)
                 "success_threshold_unit": discounted(cls.return_gamma),

@@ -11,11 +11,11 @@ Agents ``"teacher"`` and ``"student"`` take turns:
 3. the teacher is selected again, with the episode's outcome in its observation and infos
    and its reward (:mod:`teacher_student_env.loop`).
 
-Both agents live until the budget (``max_student_episodes`` and/or ``max_student_steps``)
+Both agents live until the budget (``max_episodes`` and/or ``max_steps``)
 ends; then both are truncated (and must be stepped with ``None``, as in any AEC env). A
 student episode is **not** an AEC termination of the student: its end is reported in the
 student's infos at its next turn, so that a learner can cut its transitions there. When
-``max_student_steps`` ends a student episode midway, that unfinished episode is not given
+``max_steps`` ends a student episode midway, that unfinished episode is not given
 to the teacher.
 
 Infos have a fixed set of keys with fixed shapes (so that torchrl's ``PettingZooWrapper``
@@ -41,6 +41,7 @@ The student's observation, action and reward are the parametric env's.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from typing import Any, ClassVar
 
@@ -79,8 +80,11 @@ class TeacherStudentEnv(AECEnv):
     env:
         A registered parametric env id (``"teacher_student_env/PointMassReach-v0"``) or a
         callable returning a parametric env (called with ``render_mode=`` when one is set).
-    max_student_episodes, max_student_steps:
-        The budget (``None``: unlimited; both may be given, the first reached ends it).
+    max_episodes, max_steps:
+        The budget in student episodes and student steps (``None``: unlimited; both may be
+        given, the first reached ends it), the names of :class:`~teacher_student_env.loop.CTSLoop`
+        and :class:`~teacher_student_env.TeacherEnv`. ``max_student_episodes`` and
+        ``max_student_steps`` are their deprecated names (before issue 31).
     teacher_reward:
         ``"alp"`` (default), ``"return"``, ``"competence"`` or a callable
         ``fn(task, episodic_return, loop) -> float`` (see :mod:`teacher_student_env.loop`).
@@ -109,12 +113,26 @@ class TeacherStudentEnv(AECEnv):
         "is_parallelizable": False,
     }
 
+    @property
+    def max_student_episodes(self) -> int | None:
+        """Deprecated: :attr:`max_episodes`."""
+        warnings.warn("TeacherStudentEnv.max_student_episodes is deprecated; read max_episodes",
+                      DeprecationWarning, stacklevel=2)
+        return self.max_episodes
+
+    @property
+    def max_student_steps(self) -> int | None:
+        """Deprecated: :attr:`max_steps`."""
+        warnings.warn("TeacherStudentEnv.max_student_steps is deprecated; read max_steps",
+                      DeprecationWarning, stacklevel=2)
+        return self.max_steps
+
     def __init__(
         self,
         env: str | Callable[..., gym.Env],
         *,
-        max_student_episodes: int | None = None,
-        max_student_steps: int | None = None,
+        max_episodes: int | None = None,
+        max_steps: int | None = None,
         teacher_reward: str | Callable[..., float] = "alp",
         history: int = 10,
         seed: int | None = None,
@@ -126,8 +144,12 @@ class TeacherStudentEnv(AECEnv):
         probe_every: int = 10,
         competence_metric: str = "mean_return",
         mastered_threshold: float | None = None,
+        max_student_episodes: int | None = None,
+        max_student_steps: int | None = None,
     ) -> None:
         super().__init__()
+        max_episodes = _renamed("max_student_episodes", max_student_episodes, "max_episodes", max_episodes)
+        max_steps = _renamed("max_student_steps", max_student_steps, "max_steps", max_steps)
         seed = check_seed(seed)
         self._make = env_factory(env)
         self.render_mode = render_mode
@@ -150,8 +172,8 @@ class TeacherStudentEnv(AECEnv):
             self.task_space,
             teacher_reward=teacher_reward,
             history=history,
-            max_episodes=max_student_episodes,
-            max_steps=max_student_steps,
+            max_episodes=max_episodes,
+            max_steps=max_steps,
             return_bounds=return_bounds,
             evaluate=self._evaluate_probe if teacher_reward == "competence" else None,
             probe_tasks=probe_tasks,
@@ -160,8 +182,8 @@ class TeacherStudentEnv(AECEnv):
             mastered_threshold=mastered_threshold,
             seed=seed,
         )
-        self.max_student_episodes = self.loop.max_episodes
-        self.max_student_steps = self.loop.max_steps
+        self.max_episodes = self.loop.max_episodes
+        self.max_steps = self.loop.max_steps
         self.teacher_reward = teacher_reward
         self.history = self.loop.history
 
@@ -370,3 +392,15 @@ class TeacherStudentEnv(AECEnv):
     def num_student_episodes(self) -> int:
         """Student episodes finished in this teacher episode."""
         return self.loop.n_episodes
+
+
+def _renamed(old: str, old_value: Any, new: str, new_value: Any) -> Any:
+    """``new_value``, or ``old_value`` given under the deprecated name ``old`` (a
+    DeprecationWarning at the caller of the constructor; TypeError when both are given)."""
+    if old_value is None:
+        return new_value
+    warnings.warn(f"TeacherStudentEnv({old}=...) is deprecated; pass {new}", DeprecationWarning,
+                  stacklevel=3)
+    if new_value is not None:
+        raise TypeError(f"pass {new} or {old} (deprecated), not both")
+    return old_value

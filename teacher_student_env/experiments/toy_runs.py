@@ -35,7 +35,7 @@ The student may carry a skill profile (``config.profile``, :mod:`teacher_student
 A teacher whose constructor takes ``budget`` (the RL teacher) is given ``config.episodes``. Under
 a profile whose returns are not on the toy's [0, 1] scale (``walker-scale``), teachers get what
 the student declares (``student.teacher_defaults``, as the walkers' ``WalkerEnv.teacher_defaults``):
-``reward_bounds`` = the profile's return range, and the Oracle raw returns with the mastery
+``return_bounds`` = the profile's return range, and the Oracle raw returns with the mastery
 threshold (230) instead of the toy's 0.5.
 
 This is the library's toy-space runner: ``tse bench toy_space`` (through
@@ -63,7 +63,7 @@ ALL_TEACHERS = ("random", "oracle", "riac", "covar-gmm", "alp-gmm")
 #: Hyperparameters the toy space needs beyond the paper's defaults. The Oracle's defaults are
 #: for the walkers (returns around 230); on the toy space returns lie in [0, 1], so its window
 #: moves when the mean return of the last 50 tasks exceeds 0.5 (half of the cube's saturation).
-TOY_TEACHER_KWARGS: dict[str, dict[str, Any]] = {"oracle": {"threshold": 0.5}}
+TOY_TEACHER_KWARGS: dict[str, dict[str, Any]] = {"oracle": {"success_threshold": 0.5}}
 
 
 @dataclass(frozen=True)
@@ -148,8 +148,10 @@ def toy_knowledge(name: str, student: ToyStudent) -> dict[str, Any]:
     # itself: the reward bounds and the Oracle's entry
     declared = student.teacher_defaults(student.task_space)
     key = name.strip().lower().replace("_", "-")
-    own = {} if key == "oracle" else declared.get(key, {})
-    star = {k: v for k, v in declared["*"].items() if k != "reward_bounds"}
+    if key == "oracle":  # its success_threshold is its own (run_one's), not the toy's mastery
+        return {}
+    own = declared.get(key, {})
+    star = {k: v for k, v in declared["*"].items() if k != "return_bounds"}
     return {k: v for k, v in {**star, **own}.items() if _takes(name, k)}
 
 
@@ -202,14 +204,14 @@ def run_one(
     if factory is None:
         toy_scale = student.profile.return_range == (0.0, 1.0)
         kwargs = {**toy_knowledge(teacher_name, student), **(teacher_kwargs or {})}
-        if "budget" not in kwargs and _takes(teacher_name, "budget"):
-            kwargs["budget"] = config.episodes  # e.g. the RL teacher observes the budget used
+        if "max_episodes" not in kwargs and _takes(teacher_name, "max_episodes"):
+            kwargs["max_episodes"] = config.episodes  # e.g. the RL teacher observes the budget used
         if not toy_scale:  # the student's declaration: what the walkers tell teachers
             declared = student.teacher_defaults(student.task_space)
             if teacher_name == "oracle":
                 kwargs = {**declared["oracle"], **kwargs}
-            elif _takes(teacher_name, "reward_bounds"):
-                kwargs = {"reward_bounds": declared["*"]["reward_bounds"], **kwargs}
+            elif _takes(teacher_name, "return_bounds"):
+                kwargs = {"return_bounds": declared["*"]["return_bounds"], **kwargs}
         teacher = make_baseline(teacher_name, student.task_space, seed, toy_scale=toy_scale,
                                 **kwargs)
     else:

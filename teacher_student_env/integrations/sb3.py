@@ -172,7 +172,7 @@ class SB3VecEnv(VecEnv):
         from teacher_student_env.toy.teacher_env import VectorToyTeacherEnv
         from teacher_student_env.integrations.sb3 import SB3VecEnv
 
-        venv = VecMonitor(SB3VecEnv(VectorToyTeacherEnv(64, budget=100, seed=0)))
+        venv = VecMonitor(SB3VecEnv(VectorToyTeacherEnv(64, max_episodes=100, seed=0)))
         PPO("MlpPolicy", venv, n_steps=100).learn(12_800)
 
     SB3 refuses a gymnasium vector env ("not a Gymnasium environment": it is no

@@ -8,15 +8,15 @@ seed runs the same way.
 Teacher presets come from the environment. A parametric env class (and the toy student
 class) may declare ``teacher_defaults(cls, task_space) -> {key: {param: value}}`` where a key
 is a teacher's registry name (e.g. ``"oracle"``) or ``"*"`` (knowledge for every teacher:
-``reward_bounds``, ``success_threshold``, ``initial_distribution``, ``target_distribution``).
+``return_bounds``, ``success_threshold``, ``initial_distribution``, ``target_distribution``).
 The teacher's parameters are, from lowest to highest precedence:
 
 1. the ``"*"`` entry, keeping only the names the teacher's constructor accepts;
 2. the entry of the teacher's name;
 3. the spec's ``teacher_params`` (yours).
 
-The walkers declare the original implementation's return scaling ``reward_bounds=(-150,
-350)`` for every teacher and, for the Oracle, raw returns (``reward_bounds=None``), the
+The walkers declare the original implementation's return scaling ``return_bounds=(-150,
+350)`` for every teacher and, for the Oracle, raw returns (``return_bounds=None``), the
 paper's threshold 230 and its expert direction (Stump Tracks: ``(+1, -1)``, from low stumps
 far apart towards high stumps close together).
 

@@ -64,9 +64,8 @@ from .files import (
     clean_leftovers,
     latest_checkpoint,
     leftovers,
-    load_objects,
     prune_checkpoints,
-    read_checkpoint,
+    restore_checkpoint,
 )
 from .lock import LOCK_NAME, hold_lock
 from .spec import RESUMABLE_FIELDS, RunSpec
@@ -278,9 +277,8 @@ def _open_run_dir(out: Path, run: Run, resume: bool, cbs: list[Callback],
         if spec.total_steps < done:
             raise ValueError(f"cannot resume {out}: total_steps={spec.total_steps} is smaller "
                              f"than the {done} steps of its last checkpoint")
-        state, tstate, sstate, spath = read_checkpoint(ckpt, run_id)
-        _check_callbacks(ctx, ckpt / "loop.json", state)
-        load_objects(ckpt, run.teacher, run.student, tstate, sstate, spath)
+        restore_checkpoint(ckpt, run_id, run.teacher, run.student,
+                           check=lambda s: _check_callbacks(ctx, ckpt / "loop.json", s))
     else:
         root = out / "checkpoints"
         ours = [p for p in root.iterdir() if checkpoint_step(p) is not None

@@ -36,7 +36,7 @@ import math
 import os
 import shutil
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -492,9 +492,15 @@ def _state_error(path: Path, exc: BaseException) -> ValueError:
     return ValueError(f"{path}: {exc}")
 
 
-def restore_checkpoint(ckpt: Path, run_id: str, teacher: Any, student: Any) -> dict[str, Any]:
-    """Load a checkpoint into ``teacher`` and ``student``; returns the loop state."""
+def restore_checkpoint(ckpt: Path, run_id: str, teacher: Any, student: Any, *,
+                       check: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """Load a checkpoint into ``teacher`` and ``student`` (and PAIRED's antagonist); returns
+    the loop state. Everything is read and checked first (``check(state)``, the caller's own
+    test of the loop state, included), so a refused checkpoint changes nothing. The one place
+    that restores a run: the driver's resume and :func:`~teacher_student_env.run.load_run`."""
     state, tstate, sstate, spath = read_checkpoint(ckpt, run_id)
+    if check is not None:
+        check(state)
     load_objects(ckpt, teacher, student, tstate, sstate, spath)
     return state
 

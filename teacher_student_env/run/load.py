@@ -21,7 +21,7 @@ from typing import Any
 from ..evaluation import TestSet
 from .builder import build_run
 from .driver import read_config
-from .files import latest_checkpoint, load_objects, read_checkpoint, read_jsonl
+from .files import latest_checkpoint, read_jsonl, restore_checkpoint
 from .spec import RunSpec
 
 __all__ = ["LoadedRun", "load_run"]
@@ -70,7 +70,7 @@ class LoadedRun:
             student = student if student is not None else built.student
         while self.checkpoint is not None:
             try:
-                _, tstate, sstate, spath = read_checkpoint(self.checkpoint, self.config["run_id"])
+                restore_checkpoint(self.checkpoint, self.config["run_id"], teacher, student)
             except ValueError:
                 # a training process pruned it since load_run: take the newer one
                 if self.checkpoint.is_dir():
@@ -80,7 +80,6 @@ class LoadedRun:
                     raise
                 self.checkpoint = newer
                 continue
-            load_objects(self.checkpoint, teacher, student, tstate, sstate, spath)
             break
         self._objects.update(teacher=teacher, student=student, loaded=True)
 

@@ -50,7 +50,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ..checks import check_float, check_int, check_seed
+from ..checks import check_float, check_int
 from ..envs.parametric import get_task_space, is_parametric
 from ..serialization import rng_from_state, rng_state
 from ..spaces import check_tasks
@@ -58,11 +58,12 @@ from ._ppo_fused import FusedPPOStep
 from ._ppo_stream import EpisodeStream, RunningNorm
 from .torchrl_student import (
     _cpu_state,
-    _resolve_device,
     check_student_task,
     derive_seeds,
     episode_seed,
+    flat_box_spaces,
     make_env,
+    torch_runtime,
 )
 
 try:
@@ -260,13 +261,7 @@ class PPOStudent:
                              "(the student makes num_envs envs from it)")
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % (2**63))
-        self.seed = check_seed(seed)
-        if num_threads is not None:
-            num_threads = check_int("num_threads", num_threads, 1)
-            if torch.get_num_threads() != num_threads:
-                torch.set_num_threads(num_threads)
-        self.num_threads = num_threads
-        self.device = _resolve_device(device)
+        self.seed, self.num_threads, self.device = torch_runtime(seed, num_threads, device)
 
         self.env = make_env(env)
         self._eval_env_spec = eval_env if eval_env is not None or isinstance(env, gym.Env) else env
@@ -276,16 +271,8 @@ class PPOStudent:
             if not isinstance(vector_env, gym.vector.VectorEnv):
                 raise TypeError("vector_env must be a gymnasium VectorEnv or a callable returning one")
         self.vector_env = vector_env
-        obs_space, act_space = self.env.observation_space, self.env.action_space
-        if not isinstance(obs_space, gym.spaces.Box) or len(obs_space.shape) != 1:
-            raise ValueError(f"the env's observation_space must be a flat Box; got {obs_space!r}")
-        if not isinstance(act_space, gym.spaces.Box) or len(act_space.shape) != 1 \
-                or not act_space.is_bounded("both"):
-            raise ValueError(f"the env's action_space must be a bounded flat Box; got {act_space!r}")
-        self.obs_dim, self.act_dim = int(obs_space.shape[0]), int(act_space.shape[0])
-        self._act_low = act_space.low.astype(np.float64)
-        self._act_high = act_space.high.astype(np.float64)
-        self._act_dtype = act_space.dtype
+        (self.obs_dim, self.act_dim, self._act_low, self._act_high,
+         self._act_dtype) = flat_box_spaces(self.env)
         self.task_space = get_task_space(self.env) if is_parametric(self.env) else None
         if vector_env is not None and (
                 tuple(vector_env.single_observation_space.shape) != (self.obs_dim,)

@@ -111,6 +111,35 @@ def episode_seed(rng: np.random.Generator) -> int:
     return int(rng.integers(0, 2**31 - 1))
 
 
+def torch_runtime(seed: Any, num_threads: Any, device: Any) -> tuple[int | None, int | None, torch.device]:
+    """A torch student's runtime, set up once for every student (TorchRLStudent, PPOStudent):
+    the checked ``seed``; ``num_threads`` checked (an int >= 1, or None) and passed to
+    ``torch.set_num_threads`` (process-wide: default threading is up to 30x slower on two
+    shared cores); the resolved ``device`` (ValueError for an unknown one, or ``"cuda"``
+    without CUDA)."""
+    seed = check_seed(seed)
+    if num_threads is not None:
+        num_threads = check_int("num_threads", num_threads, 1)
+        if torch.get_num_threads() != num_threads:
+            torch.set_num_threads(num_threads)
+    return seed, num_threads, _resolve_device(device)
+
+
+def flat_box_spaces(env: Any, *, what: str = "the env") -> tuple[int, int, np.ndarray, np.ndarray, Any]:
+    """``(obs_dim, act_dim, action low, action high, action dtype)`` of an env whose
+    observation space is a flat Box and whose action space is a flat Box bounded on both
+    sides; ValueError naming the space otherwise."""
+    obs_space, act_space = env.observation_space, env.action_space
+    if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
+        raise ValueError(f"{what}'s observation_space must be a flat Box; got {obs_space!r}")
+    if not isinstance(act_space, spaces.Box) or len(act_space.shape) != 1:
+        raise ValueError(f"{what}'s action_space must be a flat Box; got {act_space!r}")
+    if not act_space.is_bounded("both"):
+        raise ValueError(f"{what}'s action_space must be bounded on both sides; got {act_space!r}")
+    return (int(obs_space.shape[0]), int(act_space.shape[0]), act_space.low.astype(np.float64),
+            act_space.high.astype(np.float64), act_space.dtype)
+
+
 def _resolve_device(device: Any) -> torch.device:
     try:
         dev = torch.device(device)
@@ -235,13 +264,7 @@ class TorchRLStudent:
             raise ValueError(f"precision must be one of {PRECISIONS}; got {precision!r}")
         self.precision = precision
         self.eval_seed = check_int("eval_seed", eval_seed, 0, 2**31 - 1)
-        self.seed = check_seed(seed)
-        if num_threads is not None:
-            num_threads = check_int("num_threads", num_threads, 1)
-            if torch.get_num_threads() != num_threads:
-                torch.set_num_threads(num_threads)
-        self.num_threads = num_threads
-        self.device = _resolve_device(device)
+        self.seed, self.num_threads, self.device = torch_runtime(seed, num_threads, device)
         self._autocast = self.precision == "bfloat16"
 
         self.env = make_env(env)
@@ -249,22 +272,10 @@ class TorchRLStudent:
             eval_env = env
         self._eval_env_spec = eval_env
         self._eval_env: gym.Env | None = None
-        obs_space, act_space = self.env.observation_space, self.env.action_space
-        if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
-            raise ValueError(
-                f"the env's observation_space must be a flat Box; got {obs_space!r}"
-            )
-        if not isinstance(act_space, spaces.Box) or len(act_space.shape) != 1:
-            raise ValueError(f"the env's action_space must be a flat Box; got {act_space!r}")
-        if not act_space.is_bounded("both"):
-            raise ValueError("the env's action_space must be bounded on both sides")
-        self.obs_dim = int(obs_space.shape[0])
-        self.act_dim = int(act_space.shape[0])
-        self._act_low = act_space.low.astype(np.float64)
-        self._act_high = act_space.high.astype(np.float64)
+        (self.obs_dim, self.act_dim, self._act_low, self._act_high,
+         self._act_dtype) = flat_box_spaces(self.env)
         self._act_half = (self._act_high - self._act_low) / 2.0
         self._act_mid = (self._act_high + self._act_low) / 2.0
-        self._act_dtype = act_space.dtype
         self.task_space = get_task_space(self.env) if is_parametric(self.env) else None
 
         self.policy = policy

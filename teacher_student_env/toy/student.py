@@ -83,18 +83,18 @@ class ToyStudent:
         end of the return range: 0).
 
         Called on an instance whose profile maps returns to another range (``walker-scale``:
-        about -150..350), what the walkers declare: every teacher's ``reward_bounds`` is the
+        about -150..350), what the walkers declare: every teacher's ``return_bounds`` is the
         profile's ``return_range``, and the Oracle compares raw returns
-        (``reward_bounds=None``) with the profile's ``success_threshold`` (230 there)."""
+        (``return_bounds=None``) with the profile's ``success_threshold`` (230 there)."""
         from ..knowledge import SFL_SMALL_BUDGET, merge_declared, toy_knowledge
 
         profile = getattr(who, "profile", None)
         rr = (0.0, 1.0) if profile is None else tuple(float(x) for x in profile.return_range)
         if rr == (0.0, 1.0):
-            own = {"*": {"reward_bounds": (0.0, 1.0)}, "oracle": {"threshold": 0.5}}
+            own = {"*": {"return_bounds": (0.0, 1.0)}, "oracle": {"success_threshold": 0.5}}
         else:
-            own = {"*": {"reward_bounds": rr},
-                   "oracle": {"reward_bounds": None, "threshold": float(profile.success_threshold)}}
+            own = {"*": {"return_bounds": rr},
+                   "oracle": {"return_bounds": None, "success_threshold": float(profile.success_threshold)}}
         # SFL's probing fitted to toy budgets (1,000-20,000 episodes)
         own["sfl"] = dict(SFL_SMALL_BUDGET)
         declared = merge_declared(own, toy_knowledge(task_space, float(who.mastered_threshold),

@@ -3,22 +3,23 @@
 A ``gymnasium.vector.VectorEnv`` for training RL teachers fast: sub-env ``b`` is the
 :class:`~teacher_student_env.envs.teacher_env.TeacherEnv` of a fresh
 :class:`~teacher_student_env.toy.ToyStudent` (``n_dims`` relevant and ``irrelevant_dims``
-irrelevant dimensions, ``cubes_per_dim[b]`` cubes per dimension) with an episode budget of
-``budget[b]`` student episodes. All ``B`` students live in one
+irrelevant dimensions, ``cubes_per_dim[b]`` cubes per dimension) with a budget of
+``max_episodes[b]`` student episodes. All ``B`` students live in one
 :class:`~teacher_student_env.toy.VectorToyStudent` and the teacher bookkeeping in one
 :class:`~teacher_student_env.loop.VectorCTSLoop`, the vectorised twin of the loop that
 ``TeacherEnv`` uses, so sub-env ``b`` gives the same observations and rewards as that
 ``TeacherEnv`` (tested).
 
-Random configurations: ``cubes_per_dim`` and ``budget`` are each an int or an inclusive
+Random configurations: ``cubes_per_dim`` and ``max_episodes`` are each an int or an inclusive
 range ``(lo, hi)``; with a range, each sub-env draws its own value from the env's
 ``np_random`` at each of its resets (the task dimension ``d = n_dims + irrelevant_dims`` is
-fixed per vector env). ``reset(options={"cubes_per_dim": ..., "budget": ...})`` sets them
+fixed per vector env). ``reset(options={"cubes_per_dim": ..., "max_episodes": ...})`` sets them
 explicitly (an int, or an array over all sub-envs).
 
 Infos (arrays over sub-envs, each with its ``"_key"`` mask as gymnasium's vector envs do):
 ``"task"`` (raw task played, ``(B, d)``), ``"episode_return"`` (the student's return),
-``"n_episodes"``, ``"budget"``, ``"cubes_per_dim"``, ``"percent_mastered"`` and
+``"n_episodes"``, ``"max_episodes"`` (also as ``"budget"``, its name before issue 31, for one
+release), ``"cubes_per_dim"``, ``"percent_mastered"`` and
 ``"percent_unlocked"`` (in [0, 100]). With ``"same_step"`` autoreset, a restarted sub-env's
 entries describe its new teacher episode and ``infos["final_info"]`` holds the finished
 one's (its ``"percent_mastered"`` at the end of the budget is the score to report).
@@ -34,6 +35,7 @@ sub-env raises ``ResetNeeded``: the RL teacher's trainer does this) or ``"next_s
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -67,10 +69,30 @@ def _int_or_range(value: Any, name: str, lo: int, hi: int) -> tuple[int, int]:
     return a, b
 
 
+def _renamed_budget(cls: str, max_episodes: Any, budget: Any) -> Any:
+    """``max_episodes``, or the deprecated ``budget`` (a DeprecationWarning at the caller)."""
+    if budget is None:
+        return max_episodes
+    warnings.warn(f"{cls}(budget=...) is deprecated; pass max_episodes", DeprecationWarning, stacklevel=3)
+    return budget
+
+
+def _renamed_options(options: dict[str, Any] | None) -> dict[str, Any]:
+    """``options`` with the deprecated key ``"budget"`` under ``"max_episodes"``."""
+    opts = dict(options or {})
+    if "budget" in opts:
+        warnings.warn("options['budget'] is deprecated; pass options['max_episodes']",
+                      DeprecationWarning, stacklevel=3)
+        if "max_episodes" in opts:
+            raise ValueError("options give both 'budget' and 'max_episodes' ('budget' is its deprecated name)")
+        opts["max_episodes"] = opts.pop("budget")
+    return opts
+
+
 class ToyTeacherEnv(TeacherEnv):
     """The scalar twin of :class:`VectorToyTeacherEnv`: ``TeacherEnv`` over a fresh
     :class:`~teacher_student_env.toy.ToyStudent` at every reset, with the same keyword
-    arguments (``cubes_per_dim`` and ``budget``: an int or an inclusive range drawn from
+    arguments (``cubes_per_dim`` and ``max_episodes``: an int or an inclusive range drawn from
     ``np_random`` at each reset).
 
     Registered as ``teacher_student_env/ToyTeacher-v0``; ``gymnasium.make_vec`` of that id with
@@ -83,15 +105,17 @@ class ToyTeacherEnv(TeacherEnv):
         n_dims: int = 2,
         irrelevant_dims: int = 0,
         cubes_per_dim: int | tuple[int, int] = 10,
-        budget: int | tuple[int, int] = 1000,
+        max_episodes: int | tuple[int, int] = 1000,
         teacher_reward: str = "alp",
         history: int = 10,
         return_bounds: tuple[float, float] | None = None,
         clip_actions: bool = False,
         seed: int | None = None,
+        budget: int | tuple[int, int] | None = None,
     ) -> None:
+        max_episodes = _renamed_budget(type(self).__name__, max_episodes, budget)
         self.cubes_range = _int_or_range(cubes_per_dim, "cubes_per_dim", 1, 1000)
-        self.budget_range = _int_or_range(budget, "budget", 1, 10_000_000)
+        self.budget_range = _int_or_range(max_episodes, "max_episodes", 1, 10_000_000)
         self.n_dims, self.irrelevant_dims = n_dims, irrelevant_dims
         self.cubes_per_dim = self.cubes_range[1]
         super().__init__(
@@ -112,27 +136,27 @@ class ToyTeacherEnv(TeacherEnv):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Draw this teacher episode's cubes per dimension and budget, then a fresh student.
 
-        ``options["cubes_per_dim"]`` / ``options["budget"]`` (ints) fix them.
+        ``options["cubes_per_dim"]`` / ``options["max_episodes"]`` (ints) fix them.
         """
         if seed is None and not self._started:
             seed = self.seed
         super(TeacherEnv, self).reset(seed=seed)  # seeds np_random
         self._started = True
-        opts = options or {}
+        opts = _renamed_options(options)
         draws = []
-        for key, (lo, hi) in (("cubes_per_dim", self.cubes_range), ("budget", self.budget_range)):
+        for key, (lo, hi) in (("cubes_per_dim", self.cubes_range), ("max_episodes", self.budget_range)):
             value = opts.get(key)
             if value is None:
                 value = lo if lo == hi else int(self.np_random.integers(lo, hi + 1))
-            elif not lo <= int(value) <= hi and key == "budget":
-                raise ValueError(f"options['budget'] must lie in [1, {hi}]; got {value!r}")
+            elif not lo <= int(value) <= hi and key == "max_episodes":
+                raise ValueError(f"options['max_episodes'] must lie in [1, {hi}]; got {value!r}")
             draws.append(int(value))
         self.cubes_per_dim, budget = draws
         self.max_episodes = budget
         self.loop.max_episodes = budget
         obs, info = super().reset(seed=None)
         info["cubes_per_dim"] = self.cubes_per_dim
-        info["budget"] = budget
+        info["max_episodes"] = info["budget"] = budget  # "budget": the name before issue 31
         return obs, info
 
 
@@ -147,8 +171,9 @@ class VectorToyTeacherEnv(VectorEnv):
         Relevant and irrelevant toy dimensions (``d = n_dims + irrelevant_dims``).
     cubes_per_dim:
         Int, or inclusive range drawn per sub-env reset (default 10).
-    budget:
-        Student episodes per teacher episode: int or inclusive range (default 1000).
+    max_episodes:
+        Student episodes per teacher episode: int or inclusive range (default 1000); the
+        budget's name in every view (``budget``: its deprecated name, before issue 31).
     teacher_reward:
         ``"alp"`` (default) or ``"return"`` (as in :class:`~teacher_student_env.loop.CTSLoop`).
     history:
@@ -178,7 +203,7 @@ class VectorToyTeacherEnv(VectorEnv):
         n_dims: int = 2,
         irrelevant_dims: int = 0,
         cubes_per_dim: int | tuple[int, int] = 10,
-        budget: int | tuple[int, int] = 1000,
+        max_episodes: int | tuple[int, int] = 1000,
         teacher_reward: str = "alp",
         history: int = 10,
         return_bounds: tuple[float, float] | None = None,
@@ -186,12 +211,14 @@ class VectorToyTeacherEnv(VectorEnv):
         autoreset_mode: str | AutoresetMode = AutoresetMode.SAME_STEP,
         seed: int | None = None,
         profiles: Any = None,
+        budget: int | tuple[int, int] | None = None,
     ) -> None:
+        max_episodes = _renamed_budget(type(self).__name__, max_episodes, budget)
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an int >= 1; got {num_envs!r}")
         self.num_envs = int(num_envs)
         self.cubes_range = _int_or_range(cubes_per_dim, "cubes_per_dim", 1, 1000)
-        self.budget_range = _int_or_range(budget, "budget", 1, 10_000_000)
+        self.budget_range = _int_or_range(max_episodes, "max_episodes", 1, 10_000_000)
         try:
             mode = (
                 autoreset_mode
@@ -256,11 +283,12 @@ class VectorToyTeacherEnv(VectorEnv):
     def _reset_envs(self, mask: np.ndarray, options: dict[str, Any]) -> None:
         idx = np.flatnonzero(mask)
         ks = self._draw(options.get("cubes_per_dim"), self.cubes_range, idx, "cubes_per_dim")
-        budgets = self._draw(options.get("budget"), self.budget_range, idx, "budget")
+        options = _renamed_options(options)
+        budgets = self._draw(options.get("max_episodes"), self.budget_range, idx, "max_episodes")
         if np.any(budgets > self.budget_range[1]) or np.any(budgets < 1):
             raise ValueError(
-                f"options['budget'] must lie in [1, {self.budget_range[1]}] (the constructor's "
-                f"largest budget); got {budgets.tolist()}"
+                f"options['max_episodes'] must lie in [1, {self.budget_range[1]}] (the "
+                f"constructor's largest max_episodes); got {budgets.tolist()}"
             )
         if self.profiles is None:
             self.students.reset_students(idx, ks)
@@ -286,7 +314,8 @@ class VectorToyTeacherEnv(VectorEnv):
         mask = self._all
         info: dict[str, Any] = {
             "n_episodes": self.loop.n.copy(),
-            "budget": self.loop.max_episodes.copy(),
+            "max_episodes": self.loop.max_episodes.copy(),
+            "budget": self.loop.max_episodes.copy(),  # the name before issue 31
             "cubes_per_dim": self.students.cubes_per_dim.copy(),
             "percent_mastered": self.students.percent_mastered(),
             "percent_unlocked": self.students.percent_unlocked(),
@@ -307,7 +336,7 @@ class VectorToyTeacherEnv(VectorEnv):
         """Reset all sub-envs, or those in ``options["reset_mask"]`` (bool ``(B,)``).
 
         ``seed`` is one int (a list is accepted; its first entry is used: one generator
-        serves the whole vector env). ``options["cubes_per_dim"]``/``["budget"]`` fix the
+        serves the whole vector env). ``options["cubes_per_dim"]``/``["max_episodes"]`` fix the
         reset sub-envs' configurations.
         """
         if isinstance(seed, (list, tuple)):

@@ -391,7 +391,6 @@ class PymunkWorld(PhysicsWorld):
 
     def __init__(self, description: WorldDescription) -> None:
         super().__init__(description)
-        track, morph = description.track, description.morphology
         self._dt = float(description.dt)
         self._substeps = int(SUBSTEPS)
         #: pymunk's own step; the reported pose is one of these ahead of the stored one
@@ -403,15 +402,22 @@ class PymunkWorld(PhysicsWorld):
         space.collision_bias = COLLISION_BIAS
         space.damping = 1.0
         self._space = space
+        self._paper = description.fidelity == "paper"
+        self._add_static_geometry(description)
+        self._add_walker(description)
+        self._add_joints(description)
+        self._add_contact_handlers(description)
+        self._prepare_hull_probe(description)
 
-        # -- static geometry: the description's exact shapes (the lidar sees them too) ----------
+    def _add_static_geometry(self, description: WorldDescription) -> None:
+        """The ground and the obstacles: the description's exact shapes (the lidar sees them too)."""
+        track, space = description.track, self._space
         static = space.static_body
         friction = math.sqrt(float(track.friction))
         # static elasticity 1: the product with a walker part's restitution is that restitution,
         # i.e. Box2D's max(r, 0) for static geometry of restitution 0
         static_filter = pymunk.ShapeFilter(categories=CATEGORY_GROUND, mask=_ALL)
-        paper = description.fidelity == "paper"
-        self._paper = paper
+        paper = self._paper
         shapes: list[pymunk.Shape] = []
         if paper:
             # the original's ground: one edge per segment, seams included (zero-length segments,
@@ -442,7 +448,10 @@ class PymunkWorld(PhysicsWorld):
         self._fast_rays = _lib is not None and hasattr(space, "_space")
         self._info = _ffi.new("cpSegmentQueryInfo *") if self._fast_rays else None
 
-        # -- walker bodies: skinned polygons, Box2D's mass properties --------------------------
+
+    def _add_walker(self, description: WorldDescription) -> None:
+        """The walker's bodies: skinned polygons with Box2D's mass properties, at their spawn poses."""
+        track, morph, space, paper = description.track, description.morphology, self._space, self._paper
         sx, sy = float(description.spawn[0]), float(description.spawn[1])
         poses = [(sx + float(b.offset[0]), sy + float(b.offset[1]), float(b.angle)) for b in morph.bodies]
         #: paper: the state reported after the first step (Box2D's), which pymunk does not step
@@ -494,7 +503,10 @@ class PymunkWorld(PhysicsWorld):
         #: centre of mass of each body in its local frame (constant)
         self._cogs = [tuple(b.center_of_gravity) for b in bodies]
 
-        # -- joints: pivot + rotary limit + motor ---------------------------------------------
+
+    def _add_joints(self, description: WorldDescription) -> None:
+        """Each joint: a pivot, a rotary limit and a motor."""
+        morph, space = description.morphology, self._space
         motors = []
         self._joint_bodies = []
         #: per joint: [limit, body a, body b, lower, upper, the max_bias last set]
@@ -502,7 +514,7 @@ class PymunkWorld(PhysicsWorld):
         #: per joint, its reference angle (the joint angle is b - a - reference)
         self._references = [float(spec.reference_angle) for spec in morph.joints]
         for spec in morph.joints:
-            a, b = bodies[spec.body_a], bodies[spec.body_b]
+            a, b = self._bodies[spec.body_a], self._bodies[spec.body_b]
             pivot = pymunk.PivotJoint(a, b, tuple(spec.anchor_a), tuple(spec.anchor_b))
             # limits on angle(b) - angle(a), i.e. shifted by the reference angle; a hair inside
             # the bounds: like Box2D, a joint exactly at a limit has it active
@@ -530,8 +542,11 @@ class PymunkWorld(PhysicsWorld):
         )
         self._sensor_bodies = [leg.contact_body for leg in morph.legs]
 
-        # -- contacts ---------------------------------------------------------------------------
-        self._counts = [0] * len(bodies)
+
+    def _add_contact_handlers(self, description: WorldDescription) -> None:
+        """Contact counting of the walker's bodies against static geometry (the hull's hit, the legs' contacts)."""
+        morph, space, paper = description.morphology, self._space, self._paper
+        self._counts = [0] * len(self._bodies)
         self._hull_hit = False
         counts = self._counts
         hull_type = _BODY_TYPE0 + morph.hull
@@ -555,6 +570,10 @@ class PymunkWorld(PhysicsWorld):
 
         space.on_collision(_STATIC_TYPE, None, begin=begin, separate=separate)
 
+
+    def _prepare_hull_probe(self, description: WorldDescription) -> None:
+        """The initial force, and the hull probe of :meth:`_hull_sinks_in` with its bounds."""
+        track, morph = description.track, description.morphology
         fx, fy = description.initial_force
         if fx or fy:
             self._hull.apply_force_at_local_point((float(fx), float(fy)), self._hull.center_of_gravity)
@@ -581,6 +600,7 @@ class PymunkWorld(PhysicsWorld):
             list(itertools.accumulate((sp[1] for sp in spans), max)),
             [sp[2] for sp in spans],
         )
+
 
     # -- reported pose (see the module docstring: Box2D's order) ------------------------------
     def _raw_state(self, i: int) -> tuple[float, float, float, float, float, float]:

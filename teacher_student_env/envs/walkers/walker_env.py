@@ -132,8 +132,8 @@ class WalkerTrackEnv(ParametricEnv):
         corner = [lo if s >= 0 else hi
                   for lo, hi, s in zip(task_space.low, task_space.high, direction)]
         return merge_declared(
-            {"*": {"reward_bounds": tuple(cls.teacher_reward_bounds)},
-             "oracle": {"reward_bounds": None, "threshold": float(cls.mastered_threshold),
+            {"*": {"return_bounds": tuple(cls.teacher_reward_bounds)},
+             "oracle": {"return_bounds": None, "success_threshold": float(cls.mastered_threshold),
                         "direction": direction}},
             walker_knowledge(task_space, corner, cls.knowledge_std_fraction,
                              float(cls.mastered_threshold),
