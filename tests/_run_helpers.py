@@ -1,4 +1,4 @@
-"""Helpers of tests/test_run.py and tests/test_cli.py: a scripted student and a small teacher.
+"""Helpers of tests/run/test_run.py and tests/commands/test_cli.py: a scripted student and a small teacher.
 
 Run as a script (``python tests/_run_helpers.py OUT_DIR TOTAL_STEPS``) it trains the scripted
 pair slowly, so that a test can kill it with SIGKILL mid-run.

@@ -1,4 +1,4 @@
-"""Checks every teacher must pass (used by tests/test_teachers_*.py).
+"""Checks every teacher must pass (used by tests/teachers/).
 
 They are the public :mod:`teacher_student_env.testing` checks (users run them on their own
 teachers with ``check_teacher``); this module keeps the names the teacher tests import.

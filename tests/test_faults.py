@@ -3,7 +3,7 @@
 Each row gives a call, the error type it must raise, words its message must hold, and the
 suite checks that the object's state is exactly what it was (``state_dict()`` before == after,
 the generator included). The promises are written down in ``docs/errors.md``; the crash and
-resume tests of ``tse bench`` are in ``tests/test_faults_bench.py``.
+resume tests of ``tse bench`` are in ``tests/experiments/test_faults_bench.py``.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ from teacher_student_env.experiments.reference import (
 from teacher_student_env.experiments.spec import BenchRun, load_experiment
 from teacher_student_env.experiments.store import RunDir
 
-LEADERBOARD = Path(__file__).resolve().parents[1] / "docs" / "leaderboard.md"
+LEADERBOARD = Path(__file__).resolve().parents[2] / "docs" / "leaderboard.md"
 #: toy runs re-run per record (spread over teachers and configs; each takes about a second)
 SAMPLE = 4
 #: a point-mass prefix (PPO in torch) re-run on the record's machine type and torch version

@@ -31,7 +31,7 @@ from teacher_student_env.envs.walkers.reference import (
     replay,
 )
 
-DATA = os.path.join(os.path.dirname(__file__), "data", "walker_reference.json.gz")
+DATA = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", "walker_reference.json.gz")
 #: every compared step of every case agrees this closely (measured: 5.3e-7, the recording's rounding)
 TOL = 1e-6
 

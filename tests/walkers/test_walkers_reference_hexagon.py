@@ -20,7 +20,7 @@ import pytest
 from teacher_student_env.envs.walkers.reference import load_reference, original_hexagon_track
 from teacher_student_env.envs.walkers.tracks import hexagon_track
 
-DATA = os.path.join(os.path.dirname(__file__), "data", "walker_reference_hexagon.json.gz")
+DATA = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", "walker_reference_hexagon.json.gz")
 TOL = 1e-6
 
 

@@ -1,5 +1,5 @@
 """ACL / Exp3.S and VDS: the shared teacher contract and their mechanisms on constructed cases
-(the cross-checks against psclklnk/currot's code are in tests/test_reference_currot.py)."""
+(the cross-checks against psclklnk/currot's code are in tests/teachers/test_against_currot.py)."""
 
 from __future__ import annotations
 

@@ -222,7 +222,7 @@ def test_the_teacher_tables_of_the_docs_are_generated_from_the_specs():
         teacher_table,
     )
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     table = teacher_table()
     assert all(f"| `{s.name}` |" in table for s in BUILTIN_TEACHERS)
     for rel in ("README.md", "docs/teachers.md"):
@@ -242,7 +242,7 @@ def test_the_names_shown_in_the_docs_are_current():
 
     names = TeacherRegistry(BUILTIN_TEACHERS).names()
     shown = f"# {names[:5]!r}"[:-1] + f", ...] ({len(names)}, sorted)"
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     for rel in ("README.md", "docs/teachers.md"):
         assert shown in (root / rel).read_text(), rel
 

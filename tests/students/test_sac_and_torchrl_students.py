@@ -19,7 +19,7 @@ from teacher_student_env import Student
 from teacher_student_env.students import SACStudent, TorchRLStudent
 
 PM = "teacher_student_env/PointMassReach-v0"
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SMALL = {"hidden_sizes": (32, 32), "batch_size": 32, "random_steps": 50, "update_after": 32,
          "update_every": 5}
 

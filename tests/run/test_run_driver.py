@@ -24,7 +24,7 @@ from teacher_student_env.run import (
     train,
 )
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from _run_helpers import SPACE, MeanTeacher, ScriptedStudent, scripted
 
 TOY = ["train", "--env", "toy", "--teacher", "random", "--no-progress"]

@@ -18,10 +18,10 @@ from teacher_student_env.evaluation import TestSet
 from teacher_student_env.run import Run, latest_checkpoint, load_run, read_jsonl, train
 from teacher_student_env.serialization import to_plain
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from _run_helpers import SPACE, MeanTeacher, ScriptedStudent, scripted
 
-TESTS = Path(__file__).resolve().parent
+TESTS = Path(__file__).resolve().parents[1]
 
 
 def scripted_run(out, total=140, resume=False, **kw):

@@ -25,7 +25,7 @@ from bench_helpers import tiny_toy_experiment
 from teacher_student_env.experiments import RunDir, run_experiment
 from teacher_student_env.experiments.analysis import load_results
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 QUIET = {"log": lambda msg: None}
 EXP_KW = {"episodes": 10000, "teachers": ("riac",), "seeds": 2}  # 4 runs of about 0.35 s
 TIMINGS = ("wall_s", "busy_s", "teacher_s", "cpu_s")
@@ -224,7 +224,7 @@ def test_plot_names_a_corrupt_experiment_json(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------------------ tse train
-# (the mid-run SIGKILL after several checkpoints is tests/test_run.py's; these are the other
+# (the mid-run SIGKILL after several checkpoints is tests/run/test_run.py's; these are the other
 # kill points: before the first checkpoint, right as a checkpoint appears, and SIGTERM)
 def _train_clean(out: Path, total: int):
     sys.path.insert(0, str(REPO / "tests"))

@@ -1,6 +1,6 @@
 """Probes of issue 14 (not a test module: run it as a script against a checkout).
 
-    PYTHONPATH=<checkout> python tests/probes_issue14.py [PROBE_ID ...]
+    PYTHONPATH=<checkout> python benchmarks/probes_issue14.py [PROBE_ID ...]
 
 Prints one line per probe: its id, what happened (``OK`` = the issue's expectation holds,
 ``BAD`` = the defect is there) and a short detail.

@@ -172,7 +172,7 @@ def test_teacher_contract_with_the_default_checkpoint():
     import sys
     from pathlib import Path
 
-    sys.path.insert(0, str(Path(__file__).parent))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from _teacher_contract import (
         check_bad_inputs,
         check_batched,

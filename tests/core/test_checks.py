@@ -20,7 +20,7 @@ from teacher_student_env.spaces import make_task_space
 from teacher_student_env.toy import ToyStudent, VectorToyStudent
 from teacher_student_env.toy.teacher_env import ToyTeacherEnv, VectorToyTeacherEnv
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SPACE = make_task_space([0.0, 0.0], [1.0, 1.0])
 
 SEEDED = {

@@ -264,7 +264,7 @@ def _source_of_line_students():
 def test_the_shipped_training_configs_parse():
     from pathlib import Path
 
-    files = sorted((Path(__file__).resolve().parent.parent / "benchmarks" / "rl_teacher_configs").glob("*.toml"))
+    files = sorted((Path(__file__).resolve().parents[2] / "benchmarks" / "rl_teacher_configs").glob("*.toml"))
     assert files
     for f in files:
         cfg = RLTeacherTrainingConfig.from_file(f)

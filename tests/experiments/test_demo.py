@@ -12,7 +12,7 @@ from teacher_student_env.alp import NearestNeighbourALP
 from teacher_student_env.experiments import demo
 from teacher_student_env.experiments.toy_curriculum import curriculum_figure, record_curriculum
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 

@@ -217,7 +217,7 @@ def test_explicit_track(backend):
 
 
 def _experiment_file(name: str) -> str:
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     for folder in ("teacher_student_env/experiments/files", "benchmarks/experiments"):
         path = os.path.join(root, folder, f"{name}.json")
         if os.path.exists(path):

@@ -126,7 +126,7 @@ def test_the_docs_example_and_its_check_run_as_written(tmp_path, monkeypatch):
     import runpy
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "docs" / "teachers.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "teachers.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.DOTALL)
     own = next(b for b in blocks if "class MyTeacher" in b)
     check = next(b for b in blocks if "check_teacher(MyTeacher)" in b)

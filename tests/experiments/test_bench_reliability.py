@@ -20,7 +20,7 @@ from teacher_student_env.experiments import RunDir, run_experiment
 from teacher_student_env.experiments.analysis import load_results
 
 QUIET = {"log": lambda msg: None}
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _attempts(out, spec):

@@ -18,7 +18,7 @@ import pytest
 from baselines import ACL
 from teacher_student_env import make_task_space
 
-DATA = Path(__file__).parent / "data" / "reference_currot"
+DATA = Path(__file__).resolve().parents[1] / "data" / "reference_currot"
 
 
 def _load(name: str) -> dict:
