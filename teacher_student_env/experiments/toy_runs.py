@@ -122,16 +122,18 @@ def make_baseline(name: str, task_space: Any, seed: int, *, toy_scale: bool = Tr
 
 
 def _takes(name: str, arg: str) -> bool:
-    """Whether the registered teacher's constructor names the argument ``arg``."""
-    import inspect
-
+    """Whether the registered teacher's constructor takes the argument ``arg``: a parameter
+    declared along its MRO (:meth:`~teacher_student_env.Teacher.param_names`; a subclass
+    declares only what it adds), not only in its own ``__init__``."""
     import baselines
 
+    from ..knowledge import accepted_parameters
+
     try:
-        params = inspect.signature(baselines.teacher_class(name).__init__).parameters
+        accepted = accepted_parameters(baselines.teacher_class(name))
     except (TypeError, ValueError):
         return False
-    return arg in params
+    return accepted is not None and arg in accepted
 
 
 def toy_knowledge(name: str, student: ToyStudent) -> dict[str, Any]:

@@ -179,3 +179,20 @@ def test_oracle_needs_an_expert_curriculum_from_the_env_or_the_user():
 
     reach = baselines.make("oracle", knowledge=PointMassReachEnv())
     assert reach.success_threshold == PointMassReachEnv.mastered_threshold
+
+
+def test_toy_runs_give_every_teacher_the_knowledge_its_spec_declares():
+    """Issue 31 regression: CURROT and SPDL declare their knowledge in a base class now (no
+    restated signature); the toy runs' knowledge must follow the MRO, not the class's own
+    ``__init__`` (they once gave CURROT none, and ``tse bench`` refused it)."""
+    from baselines.registry import BUILTIN_TEACHERS
+    from teacher_student_env.experiments.toy_runs import toy_knowledge
+    from teacher_student_env.toy import ToyStudent
+
+    student = ToyStudent(2, 10)
+    toy_names = {"success_threshold", "failure_threshold", "initial_distribution", "target_distribution"}
+    for s in BUILTIN_TEACHERS:
+        if s.extra == "torch":
+            pytest.importorskip("torch")
+        expected = set() if s.name == "oracle" else set(s.knowledge) & toy_names
+        assert set(toy_knowledge(s.name, student)) & toy_names == expected, s.name
