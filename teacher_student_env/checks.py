@@ -173,21 +173,26 @@ def check_real_array(name: str, values: Any) -> np.ndarray:
     objects and ragged lists are refused, never parsed (``np.asarray(x, float)`` would parse
     ``"1.5"`` and turn ``True`` into 1).
     """
+    return _number_array(values, name, "numbers", copy=True)
+
+
+def _number_array(values: Any, name: str, noun: str, *, copy: bool) -> np.ndarray:
+    """The one implementation of :func:`check_real_array` and :func:`numeric_array`."""
     if isinstance(values, np.ndarray) and values.dtype.kind in "iuf":
-        return values.astype(np.float64)
+        return values.astype(np.float64, copy=copy)
     if isinstance(values, (str, bytes)):
-        raise TypeError(f"{name} must be numbers (ints or floats); got the string {values!r}")
+        raise TypeError(f"{name} must be {noun}; got the string {values!r}")
     try:
         arr = np.asarray(values)
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be numbers (ints or floats); got {values!r}") from None
+        raise TypeError(f"{name} must be {noun}; got {values!r}") from None
     if arr.dtype.kind not in "iuf":
         what = {"b": "bools", "U": "strings", "S": "bytes", "O": "objects"}.get(
             arr.dtype.kind, f"dtype {arr.dtype}")
-        raise TypeError(f"{name} must be numbers (ints or floats); got {what}: {values!r}")
-    if _holds_bool(values):  # [True, 0] makes an int array: the bool would become 1
-        raise TypeError(f"{name} must be numbers (ints or floats); got a bool among them: {values!r}")
-    return arr.astype(np.float64)
+        raise TypeError(f"{name} must be {noun} (ints or floats); got {what}: {values!r}")
+    if _holds_bool(values):  # [True, 0.5] makes a float array: the bool would become 1.0
+        raise TypeError(f"{name} must be {noun} (ints or floats); got a bool among them: {values!r}")
+    return arr.astype(np.float64, copy=copy)
 
 
 def _holds_bool(values: Any) -> bool:
@@ -225,28 +230,13 @@ def check_reals(name: str, values: Any, n: int | None = None, *, finite: bool = 
 
 
 def numeric_array(value: Any, name: str) -> np.ndarray:
-    """``value`` as a float64 array if it holds numbers (ints or floats), else TypeError.
+    """``value`` as a float64 array if it holds numbers (ints or floats), else TypeError (no
+    copy when it already is one).
 
     Strings (``"1.5"``), bools, ``None`` and other objects are refused rather than coerced:
     ``np.asarray(["0.5"], dtype=float)`` would silently parse text and ``True`` would become 1.
     """
-    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
-        return value.astype(np.float64, copy=False)
-    if isinstance(value, (str, bytes)):
-        raise TypeError(f"{name} must be an array of numbers; got the string {value!r}")
-    try:
-        raw = np.asarray(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be an array of numbers; got {value!r}") from None
-    if raw.dtype.kind not in "iuf":
-        what = {"b": "bools", "U": "strings", "S": "bytes", "O": "objects"}.get(
-            raw.dtype.kind, f"dtype {raw.dtype}")
-        raise TypeError(f"{name} must be an array of numbers (ints or floats); got {what}: "
-                        f"{value!r}")
-    if _holds_bool(value):  # [True, 0.5] makes a float array: the bool would become 1.0
-        raise TypeError(f"{name} must be an array of numbers (ints or floats); got a bool among "
-                        f"them: {value!r}")
-    return raw.astype(np.float64, copy=False)
+    return _number_array(value, name, "an array of numbers", copy=False)
 
 
 def check_return_bounds(bounds: Any, name: str = "return_bounds") -> tuple[float, float] | None:
