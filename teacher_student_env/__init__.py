@@ -27,11 +27,13 @@ _LAZY = {
     "PolicyStudent": "teacher_student_env.envs.policy_student",
     "ToyStudent": "teacher_student_env.toy",
     "VectorToyStudent": "teacher_student_env.toy",
+    "LoopConfig": "teacher_student_env.loop",
 }
 
 __all__ = [
     "CurriculumVectorEnv",
     "CurriculumWrapper",
+    "LoopConfig",
     "PolicyStudent",
     "Student",
     "Teacher",

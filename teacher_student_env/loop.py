@@ -48,7 +48,9 @@ a callable ``fn(task, episodic_return, loop) -> float``
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -61,6 +63,7 @@ from .spaces import as_task_space, check_return, check_task, check_tasks, normal
 __all__ = [
     "BUILTIN_TEACHER_REWARDS",
     "CTSLoop",
+    "LoopConfig",
     "VectorCTSLoop",
     "make_teacher_observation_space",
     "obs_size",
@@ -94,6 +97,96 @@ def _check_history(history: Any) -> int:
     return int(history)
 
 
+@dataclass(frozen=True)
+class LoopConfig:
+    """The settings of one CTS loop, shared by :class:`CTSLoop` and the three views
+    (:class:`~teacher_student_env.TeacherEnv`, :class:`~teacher_student_env.TeacherStudentEnv`;
+    they take it as ``loop=`` or its fields as keyword arguments). Validated at construction:
+    TypeError for a wrong type, ValueError for a wrong value, the field named. Plain data but
+    for a callable ``teacher_reward`` (:meth:`to_dict` / :meth:`from_dict`)."""
+
+    teacher_reward: str | Callable[..., float] = "alp"
+    """``"alp"``, ``"return"``, ``"competence"``, or a callable ``fn(task, return, loop)``."""
+    history: int = 10
+    """``H``, the number of past (task, return) pairs in the observation window (>= 0)."""
+    max_episodes: int | None = None
+    """Budget in student episodes (>= 1; ``None``: unlimited)."""
+    max_steps: int | None = None
+    """Budget in student steps (>= 1; ``None``: unlimited); the first budget reached ends it."""
+    return_bounds: tuple[float, float] | None = None
+    """``(lo, hi)`` scaling of raw returns in the observation and the built-in rewards."""
+    probe_tasks: Any = 20
+    """The competence probe set: an ``(n, d)`` array of tasks, or an int ``n`` (tasks drawn
+    uniformly with the loop's seed once, at construction)."""
+    probe_every: int = 10
+    """``K``: measure competence every K episodes (>= 1)."""
+    competence_metric: str = "mean_return"
+    """``"mean_return"`` or ``"percent_mastered"``."""
+    mastered_threshold: float | None = None
+    """Raw return above which a probe task counts as mastered (for ``"percent_mastered"``)."""
+
+    def __post_init__(self) -> None:
+        tr = self.teacher_reward
+        if isinstance(tr, str):
+            if tr not in BUILTIN_TEACHER_REWARDS:
+                raise ValueError(
+                    f"teacher_reward must be one of {list(BUILTIN_TEACHER_REWARDS)} or a callable "
+                    f"fn(task, episodic_return, loop); got {tr!r}"
+                )
+        elif not callable(tr):
+            raise TypeError(f"teacher_reward must be a string or a callable; got {tr!r}")
+        object.__setattr__(self, "history", _check_history(self.history))
+        object.__setattr__(self, "max_episodes", _check_budget(self.max_episodes, "max_episodes"))
+        object.__setattr__(self, "max_steps", _check_budget(self.max_steps, "max_steps"))
+        object.__setattr__(self, "return_bounds", check_return_bounds(self.return_bounds))
+        if self.competence_metric not in COMPETENCE_METRICS:
+            raise ValueError(
+                f"competence_metric must be one of {list(COMPETENCE_METRICS)}; "
+                f"got {self.competence_metric!r}"
+            )
+        pe = self.probe_every
+        if not isinstance(pe, (int, np.integer)) or isinstance(pe, bool) or pe < 1:
+            raise ValueError(f"probe_every must be an int >= 1; got {pe!r}")
+        object.__setattr__(self, "probe_every", int(pe))
+        if self.mastered_threshold is not None:
+            object.__setattr__(self, "mastered_threshold",
+                               check_real("mastered_threshold", self.mastered_threshold))
+
+    @classmethod
+    def fields(cls) -> tuple[str, ...]:
+        """The field names (the keyword arguments the views accept for the loop)."""
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    @classmethod
+    def build(cls, config: LoopConfig | None, options: dict[str, Any], where: str) -> LoopConfig:
+        """``config`` (default: the defaults) with the keyword ``options`` over it; TypeError
+        naming an unknown option and the allowed ones (``where``: the constructor's name)."""
+        unknown = sorted(set(options) - set(cls.fields()))
+        if unknown:
+            raise TypeError(f"{where} got unknown keyword argument(s) {unknown}; the loop's are "
+                            f"{list(cls.fields())}")
+        if config is not None and not isinstance(config, LoopConfig):
+            raise TypeError(f"loop must be a LoopConfig or None; got {type(config).__name__}")
+        base = config if config is not None else cls()
+        return dataclasses.replace(base, **options) if options else base
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as plain data (TypeError for a callable ``teacher_reward``)."""
+        if callable(self.teacher_reward):
+            raise TypeError("a LoopConfig with a callable teacher_reward is not plain data")
+        out = dataclasses.asdict(self)
+        if isinstance(out["probe_tasks"], np.ndarray):
+            out["probe_tasks"] = out["probe_tasks"].tolist()
+        if out["return_bounds"] is not None:
+            out["return_bounds"] = list(out["return_bounds"])
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> LoopConfig:
+        """Inverse of :meth:`to_dict` (unknown keys: TypeError naming them)."""
+        return cls.build(None, dict(data), "LoopConfig.from_dict")
+
+
 class CTSLoop:
     """Bookkeeping of one teacher-student loop (see the module docstring).
 
@@ -101,27 +194,13 @@ class CTSLoop:
     ----------
     task_space:
         The bounded task Box (shape ``(d,)``).
-    teacher_reward:
-        ``"alp"``, ``"return"``, ``"competence"``, or a callable ``fn(task, return, loop)``.
-    history:
-        ``H``, the number of past (task, return) pairs in the observation window (>= 0).
-    max_episodes, max_steps:
-        Budget in student episodes and/or student steps (``None``: unlimited). The loop is
-        exhausted when either is reached.
-    return_bounds:
-        ``(lo, hi)`` scaling of returns in the observation and the built-in rewards.
+    config, **options:
+        The loop's settings: a :class:`LoopConfig`, and/or its fields as keyword arguments
+        (over the config's): ``teacher_reward``, ``history``, ``max_episodes``, ``max_steps``
+        (the loop is exhausted when either budget is reached), ``return_bounds``,
+        ``probe_tasks``, ``probe_every``, ``competence_metric``, ``mastered_threshold``.
     evaluate:
         ``evaluate(tasks) -> returns`` without learning; required for ``"competence"``.
-    probe_tasks:
-        The competence probe set: an ``(n, d)`` array of tasks, or an int ``n`` (tasks drawn
-        uniformly with ``seed`` once, at construction). Default 20.
-    probe_every:
-        ``K``: measure competence every K episodes (>= 1; default 10).
-    competence_metric:
-        ``"mean_return"`` or ``"percent_mastered"``.
-    mastered_threshold:
-        Raw return above which a probe task counts as mastered (required for
-        ``"percent_mastered"``).
     seed:
         Seed for drawing the probe tasks.
     """
@@ -129,47 +208,24 @@ class CTSLoop:
     def __init__(
         self,
         task_space: spaces.Box,
+        config: LoopConfig | None = None,
         *,
-        teacher_reward: str | Callable[..., float] = "alp",
-        history: int = 10,
-        max_episodes: int | None = None,
-        max_steps: int | None = None,
-        return_bounds: tuple[float, float] | None = None,
         evaluate: Callable[[np.ndarray], Any] | None = None,
-        probe_tasks: Any = 20,
-        probe_every: int = 10,
-        competence_metric: str = "mean_return",
-        mastered_threshold: float | None = None,
         seed: int | None = None,
+        **options: Any,
     ) -> None:
+        self._config = cfg = LoopConfig.build(config, options, "CTSLoop")
         self.task_space = as_task_space(task_space)
         self.d = int(self.task_space.shape[0])
-        if isinstance(teacher_reward, str):
-            if teacher_reward not in BUILTIN_TEACHER_REWARDS:
-                raise ValueError(
-                    f"teacher_reward must be one of {list(BUILTIN_TEACHER_REWARDS)} or a callable "
-                    f"fn(task, episodic_return, loop); got {teacher_reward!r}"
-                )
-        elif not callable(teacher_reward):
-            raise TypeError(
-                f"teacher_reward must be a string or a callable; got {teacher_reward!r}"
-            )
-        self.teacher_reward = teacher_reward
-        self.history = _check_history(history)
-        self.max_episodes = _check_budget(max_episodes, "max_episodes")
-        self.max_steps = _check_budget(max_steps, "max_steps")
-        self.return_bounds = check_return_bounds(return_bounds)
-        if competence_metric not in COMPETENCE_METRICS:
-            raise ValueError(
-                f"competence_metric must be one of {list(COMPETENCE_METRICS)}; "
-                f"got {competence_metric!r}"
-            )
-        self.competence_metric = competence_metric
-        if not isinstance(probe_every, (int, np.integer)) or probe_every < 1:
-            raise ValueError(f"probe_every must be an int >= 1; got {probe_every!r}")
-        self.probe_every = int(probe_every)
-        self.mastered_threshold = (None if mastered_threshold is None
-                                   else check_real("mastered_threshold", mastered_threshold))
+        teacher_reward = self.teacher_reward = cfg.teacher_reward
+        self.history = cfg.history
+        self.max_episodes = cfg.max_episodes
+        self.max_steps = cfg.max_steps
+        self.return_bounds = cfg.return_bounds
+        competence_metric = self.competence_metric = cfg.competence_metric
+        self.probe_every = cfg.probe_every
+        self.mastered_threshold = cfg.mastered_threshold
+        probe_tasks = cfg.probe_tasks
         self.evaluate = evaluate
         self.probe_tasks: np.ndarray | None = None
         if teacher_reward == "competence":
@@ -195,6 +251,12 @@ class CTSLoop:
                 if self.probe_tasks.shape[0] == 0:
                     raise ValueError("probe_tasks must hold at least one task")
         self._clear()
+
+    @property
+    def config(self) -> LoopConfig:
+        """The loop's settings now (its budget may have been changed since construction, as
+        the toy teacher envs do at each reset)."""
+        return dataclasses.replace(self._config, max_episodes=self.max_episodes, max_steps=self.max_steps)
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:

@@ -19,6 +19,7 @@ default) or left to continue learning (``reset_student=False``).
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -27,7 +28,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..checks import check_real, check_reals, check_seed
-from ..loop import CTSLoop, make_teacher_observation_space
+from ..loop import CTSLoop, LoopConfig, make_teacher_observation_space
 from ..spaces import as_task_space
 from ..student import Student
 from ._common import check_no_reset_options, check_teacher_action
@@ -46,10 +47,14 @@ class TeacherEnv(gym.Env):
     ----------
     student:
         A :class:`Student`, or a callable ``make_student(seed: int) -> Student``.
-    max_episodes:
-        Budget in student episodes (a multiple of ``episodes_per_task``; ``None``: unlimited).
-    teacher_reward, history, return_bounds:
-        As in :class:`~teacher_student_env.loop.CTSLoop` (default ``"alp"``, ``H = 10``).
+    loop, **loop_options:
+        The loop's settings (:class:`~teacher_student_env.loop.LoopConfig`), and/or its fields
+        as keyword arguments over it: ``max_episodes`` (the budget in student episodes, a
+        multiple of ``episodes_per_task``; ``None``: unlimited), ``teacher_reward`` (default
+        ``"alp"``), ``history`` (``H = 10``), ``return_bounds``, and for
+        ``teacher_reward="competence"`` ``probe_tasks``, ``probe_every``,
+        ``competence_metric``, ``mastered_threshold`` (``student.evaluate(probe_tasks)`` every
+        K episodes). ``max_steps`` is refused: this view counts episodes.
     episodes_per_task:
         m >= 1 episodes per task; the teacher sees their mean return.
     seed:
@@ -58,9 +63,6 @@ class TeacherEnv(gym.Env):
         Clip actions outside [-1, 1] instead of raising ValueError (NaN still raises).
     reset_student:
         For a student instance: restore its construction-time state at every reset.
-    probe_tasks, probe_every, competence_metric, mastered_threshold:
-        For ``teacher_reward="competence"``: ``student.evaluate(probe_tasks)`` every K
-        episodes (see :class:`~teacher_student_env.loop.CTSLoop`).
     """
 
     metadata = {"render_modes": []}  # noqa: RUF012
@@ -68,20 +70,19 @@ class TeacherEnv(gym.Env):
     def __init__(
         self,
         student: Student | Callable[[int], Student],
+        loop: LoopConfig | None = None,
         *,
-        max_episodes: int | None = None,
-        teacher_reward: str | Callable[..., float] = "alp",
-        history: int = 10,
         episodes_per_task: int = 1,
         seed: int | None = None,
         clip_actions: bool = False,
-        return_bounds: tuple[float, float] | None = None,
         reset_student: bool = True,
-        probe_tasks: Any = 20,
-        probe_every: int = 10,
-        competence_metric: str = "mean_return",
-        mastered_threshold: float | None = None,
+        **loop_options: Any,
     ) -> None:
+        cfg = LoopConfig.build(loop, loop_options, "TeacherEnv")
+        if cfg.max_steps is not None:
+            raise ValueError("TeacherEnv's budget is in student episodes (max_episodes); "
+                             "max_steps is for TeacherStudentEnv, which sees the student's steps")
+        max_episodes, teacher_reward = cfg.max_episodes, cfg.teacher_reward
         if _is_student(student):
             self._factory: Callable[[int], Student] | None = None
             self.student = student
@@ -119,15 +120,9 @@ class TeacherEnv(gym.Env):
         )
         self.loop = CTSLoop(
             self.task_space,
-            teacher_reward=teacher_reward,
-            history=history,
-            max_episodes=None if max_episodes is None else max_episodes // self.episodes_per_task,
-            return_bounds=return_bounds,
+            dataclasses.replace(
+                cfg, max_episodes=None if max_episodes is None else max_episodes // self.episodes_per_task),
             evaluate=self._evaluate if teacher_reward == "competence" else None,
-            probe_tasks=probe_tasks,
-            probe_every=probe_every,
-            competence_metric=competence_metric,
-            mastered_threshold=mastered_threshold,
             seed=seed,
         )
         self.teacher_reward = teacher_reward

@@ -41,6 +41,7 @@ The student's observation, action and reward are the parametric env's.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Callable
 from typing import Any, ClassVar
@@ -51,7 +52,7 @@ from gymnasium import spaces
 from pettingzoo import AECEnv
 
 from ..checks import check_seed
-from ..loop import CTSLoop, make_teacher_observation_space
+from ..loop import CTSLoop, LoopConfig, make_teacher_observation_space
 from ._common import (
     check_no_reset_options,
     check_reward,
@@ -80,31 +81,26 @@ class TeacherStudentEnv(AECEnv):
     env:
         A registered parametric env id (``"teacher_student_env/PointMassReach-v0"``) or a
         callable returning a parametric env (called with ``render_mode=`` when one is set).
-    max_episodes, max_steps:
-        The budget in student episodes and student steps (``None``: unlimited; both may be
-        given, the first reached ends it), the names of :class:`~teacher_student_env.loop.CTSLoop`
-        and :class:`~teacher_student_env.TeacherEnv`. ``max_student_episodes`` and
-        ``max_student_steps`` are their deprecated names (before issue 31).
-    teacher_reward:
-        ``"alp"`` (default), ``"return"``, ``"competence"`` or a callable
-        ``fn(task, episodic_return, loop) -> float`` (see :mod:`teacher_student_env.loop`).
-    history:
-        ``H``, the number of past (task, return) pairs in the teacher observation (default 10).
+    loop, **loop_options:
+        The loop's settings (:class:`~teacher_student_env.loop.LoopConfig`), and/or its fields
+        as keyword arguments over it: ``max_episodes`` and ``max_steps`` (the budget in student
+        episodes and student steps; ``None``: unlimited; both may be given, the first reached
+        ends it; ``max_student_episodes`` and ``max_student_steps`` are their deprecated names),
+        ``teacher_reward`` (``"alp"`` default, ``"return"``, ``"competence"`` or a callable
+        ``fn(task, episodic_return, loop) -> float``), ``history`` (``H``, default 10),
+        ``return_bounds`` (scaling of returns in the teacher observation and built-in rewards),
+        and for ``"competence"`` ``probe_tasks``, ``probe_every``, ``competence_metric``,
+        ``mastered_threshold`` (default: the env's ``mastered_threshold``).
     seed:
         Default seed of :meth:`reset` when it is called without one.
     render_mode:
         Passed to the parametric env; :meth:`render` shows the student's env.
     clip_actions:
         Clip teacher actions outside [-1, 1] instead of raising ValueError.
-    return_bounds:
-        ``(lo, hi)`` scaling of returns in the teacher observation and built-in rewards.
     probe_policy:
         ``policy(observation) -> action`` of the student (without learning) used by
         ``teacher_reward="competence"`` to play the probe tasks on a separate env instance,
         e.g. ``lambda obs: sac_student.act(obs, deterministic=True)``.
-    probe_tasks, probe_every, competence_metric, mastered_threshold:
-        The competence probe set, period K and metric (see :class:`~teacher_student_env.loop.
-        CTSLoop`); ``mastered_threshold`` defaults to the env's ``mastered_threshold``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -130,26 +126,25 @@ class TeacherStudentEnv(AECEnv):
     def __init__(
         self,
         env: str | Callable[..., gym.Env],
+        loop: LoopConfig | None = None,
         *,
-        max_episodes: int | None = None,
-        max_steps: int | None = None,
-        teacher_reward: str | Callable[..., float] = "alp",
-        history: int = 10,
         seed: int | None = None,
         render_mode: str | None = None,
         clip_actions: bool = False,
-        return_bounds: tuple[float, float] | None = None,
         probe_policy: Callable[[Any], Any] | None = None,
-        probe_tasks: Any = 20,
-        probe_every: int = 10,
-        competence_metric: str = "mean_return",
-        mastered_threshold: float | None = None,
         max_student_episodes: int | None = None,
         max_student_steps: int | None = None,
+        **loop_options: Any,
     ) -> None:
         super().__init__()
-        max_episodes = _renamed("max_student_episodes", max_student_episodes, "max_episodes", max_episodes)
-        max_steps = _renamed("max_student_steps", max_student_steps, "max_steps", max_steps)
+        if max_student_episodes is not None:
+            loop_options["max_episodes"] = _renamed("max_student_episodes", max_student_episodes,
+                                                    "max_episodes", loop_options.get("max_episodes"))
+        if max_student_steps is not None:
+            loop_options["max_steps"] = _renamed("max_student_steps", max_student_steps, "max_steps",
+                                                 loop_options.get("max_steps"))
+        cfg = LoopConfig.build(loop, loop_options, "TeacherStudentEnv")
+        teacher_reward = cfg.teacher_reward
         seed = check_seed(seed)
         self._make = env_factory(env)
         self.render_mode = render_mode
@@ -159,8 +154,10 @@ class TeacherStudentEnv(AECEnv):
         self.seed = seed
         self.clip_actions = bool(clip_actions)
         self.probe_policy = probe_policy
-        if mastered_threshold is None:
-            mastered_threshold = getattr(self.student_env.unwrapped, "mastered_threshold", None)
+        if cfg.mastered_threshold is None:
+            env_threshold = getattr(self.student_env.unwrapped, "mastered_threshold", None)
+            if env_threshold is not None:
+                cfg = dataclasses.replace(cfg, mastered_threshold=env_threshold)
         if teacher_reward == "competence" and probe_policy is None:
             raise ValueError(
                 'teacher_reward="competence" needs probe_policy, the student\'s '
@@ -170,16 +167,8 @@ class TeacherStudentEnv(AECEnv):
         self._probe_seed = 0
         self.loop = CTSLoop(
             self.task_space,
-            teacher_reward=teacher_reward,
-            history=history,
-            max_episodes=max_episodes,
-            max_steps=max_steps,
-            return_bounds=return_bounds,
+            cfg,
             evaluate=self._evaluate_probe if teacher_reward == "competence" else None,
-            probe_tasks=probe_tasks,
-            probe_every=probe_every,
-            competence_metric=competence_metric,
-            mastered_threshold=mastered_threshold,
             seed=seed,
         )
         self.max_episodes = self.loop.max_episodes

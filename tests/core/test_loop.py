@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -295,3 +297,42 @@ def test_vector_alp_env_runs_without_numba_and_gives_the_same_rewards():
     rng = np.random.default_rng(0)
     with_numba = [env.step(rng.uniform(-1, 1, (16, 2)).astype(np.float32))[1] for _ in range(600)]
     np.testing.assert_array_equal(np.array(with_numba), without)
+
+
+def test_loop_config_is_the_loop_settings_of_every_view():
+    """Issue 31: the nine loop settings are one typed object, validated once, which
+    CTSLoop, TeacherEnv and TeacherStudentEnv take as ``loop=`` or as keyword arguments (the
+    keywords over the config); it round-trips through plain data."""
+    from teacher_student_env import LoopConfig, TeacherEnv, TeacherStudentEnv
+    from teacher_student_env.serialization import from_json, to_json
+    from teacher_student_env.toy import ToyStudent
+
+    cfg = LoopConfig(teacher_reward="return", history=3, max_episodes=6, return_bounds=(0, 10))
+    assert cfg.return_bounds == (0.0, 10.0)
+    assert LoopConfig.from_dict(from_json(to_json(cfg.to_dict()))) == cfg
+    loop = CTSLoop(SPACE, cfg, history=5)
+    assert (loop.history, loop.max_episodes, loop.teacher_reward) == (5, 6, "return")
+    assert loop.config == dataclasses.replace(cfg, history=5)
+    env = TeacherEnv(ToyStudent(2, 4), cfg)
+    assert env.loop.config == cfg and env.observation_space.shape == CTSLoop(SPACE, cfg).observation().shape
+    aec = TeacherStudentEnv("teacher_student_env/PointMassReach-v0", loop=cfg, max_steps=40)
+    assert (aec.loop.max_episodes, aec.loop.max_steps, aec.history) == (6, 40, 3)
+    # the same words for bad values everywhere, and unknown settings named
+    for bad, err, word in [({"history": -1}, ValueError, "history"),
+                           ({"max_episodes": 0}, ValueError, "max_episodes"),
+                           ({"teacher_reward": "bogus"}, ValueError, "teacher_reward"),
+                           ({"teacher_reward": 3}, TypeError, "teacher_reward"),
+                           ({"return_bounds": (1, 0)}, ValueError, "return_bounds"),
+                           ({"probe_every": 0}, ValueError, "probe_every")]:
+        with pytest.raises(err, match=word):
+            LoopConfig(**bad)
+        with pytest.raises(err, match=word):
+            TeacherEnv(ToyStudent(2, 4), **bad)
+    with pytest.raises(TypeError, match="histroy"):
+        CTSLoop(SPACE, histroy=3)
+    with pytest.raises(TypeError, match="LoopConfig"):
+        TeacherEnv(ToyStudent(2, 4), {"history": 3})
+    with pytest.raises(ValueError, match="max_steps"):
+        TeacherEnv(ToyStudent(2, 4), max_steps=10)
+    with pytest.raises(TypeError, match="plain data"):
+        LoopConfig(teacher_reward=lambda task, r, loop: 0.0).to_dict()
