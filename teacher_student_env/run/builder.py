@@ -168,11 +168,13 @@ def _check_student_params(cls: type, params: dict[str, Any], what: str,
     ``cls``'s constructor, less the ones the builder sets itself)."""
 
     sig = inspect.signature(cls.__init__)
-    if any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values()):
+    config_class = getattr(cls, "config_class", None)  # PPOStudent: its PPOConfig's fields
+    if config_class is None and any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values()):
         return  # the constructor takes any keyword: it checks them itself
-    allowed = sorted(n for n, p in sig.parameters.items()
-                     if n != "self" and n not in builder_set
-                     and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD))
+    allowed = sorted({n for n, p in sig.parameters.items()
+                      if n != "self" and n not in builder_set
+                      and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
+                     | (set(config_class.fields() if config_class is not None else ()) - set(builder_set)))
     unknown = sorted(set(params) - set(allowed))
     if unknown:
         raise ValueError(f"student_params for {what}: unknown parameter(s) {unknown}; "

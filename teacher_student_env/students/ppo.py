@@ -43,17 +43,17 @@ networks fused per layer (the same gradients as autograd). Helpers live in ``_pp
 from __future__ import annotations
 
 import copy
-import inspect
 import math
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from ..checks import check_float, check_int
+from ..checks import check_float
 from ..envs.parametric import get_task_space, is_parametric
 from ..serialization import rng_from_state, rng_state
 from ..spaces import check_tasks
+from ..student_configs import PPOConfig
 from ._ppo_fused import FusedPPOStep
 from ._ppo_stream import EpisodeStream, RunningNorm
 from .torchrl_student import (
@@ -113,63 +113,24 @@ class PPOStudent:
     seed:
         Seed of the student's generators and of the network initialisation (None: fresh
         entropy, recorded as :attr:`seed`).
-    n_steps:
-        Environment steps per rollout (>= 1). Reference (currot's point mass): 4096.
-    batch_size:
-        Minibatch size (>= 1). Reference: 128.
-    n_epochs:
-        Passes over each rollout (>= 1). SB3 default: 10.
-    gamma, gae_lambda:
-        Discount and GAE lambda in [0, 1]. Reference: 0.95 and 0.99.
-    lr:
-        Adam learning rate (> 0, constant). SB3 default: 3e-4.
-    clip_range:
-        PPO ratio clip (> 0). SB3 default: 0.2.
-    ent_coef, vf_coef:
-        Entropy and value-loss coefficients (>= 0). SB3 defaults: 0 and 0.5.
-    max_grad_norm:
-        Global gradient-norm clip (> 0). SB3 default: 0.5.
-    hidden_sizes, activation:
-        Hidden widths of the mean and value MLPs and their activation (``"tanh"`` or
-        ``"relu"``). Reference: (128, 128, 128), tanh.
-    log_std_init:
-        Initial log standard deviation of the policy (state-independent). SB3 default: 0.
-    normalize_advantage:
-        Normalise advantages per minibatch (SB3 default: True).
-    adam_eps:
-        Adam's epsilon (SB3 sets 1e-5).
-    return_gamma:
-        None (default): :meth:`run_episode` returns the undiscounted return; a number in
-        [0, 1]: the return discounted with it (the teacher's signal; 0.95 for the point mass).
-    eval_deterministic:
-        :meth:`evaluate` plays the policy's mean (True, default, the library's protocol) or
-        samples actions from the student's evaluation stream (False, what currot's
-        evaluation did; reproducible: the stream is reseeded from ``eval_seed`` each call).
-    eval_seed:
-        Evaluation episode ``i`` resets with ``seed=eval_seed + i``.
-    normalize_obs, normalize_reward:
-        Running observation normalisation and reward scaling, as stable-baselines3's
-        ``VecNormalize`` (what rl-baselines3-zoo uses for BipedalWalker-v3): observations
-        become ``clip((o - mean) / sqrt(var + 1e-8), -clip_obs, clip_obs)``, rewards are divided
-        by the running standard deviation of each env's discounted return (``gamma``) and
-        clipped to ``clip_reward``. The statistics are updated by learning episodes only, kept
-        in :meth:`state_dict`, and frozen for :meth:`evaluate` and :meth:`value`. Returns
-        handed to the teacher stay raw. Default False (the point-mass reference has none).
-    clip_obs, clip_reward:
-        The clips of the normalisation (> 0; SB3: 10 and 10).
-    fused_update:
-        Compute each minibatch's gradients with the hand-written fused step (True, default;
-        :mod:`teacher_student_env.students._ppo_fused`: the same gradients as autograd to
-        float32 rounding, several times faster on small networks) or with autograd (False).
-    num_envs:
-        Envs of :meth:`run_next_episode`'s stream (>= 1, default 1: none): that many envs
-        made from ``env`` (an id or a callable) play in lockstep in this process, each on its
-        own task from the one teacher (``tse train`` uses it when the spec's ``num_envs`` > 1).
+    config, **hyperparameters:
+        The hyperparameters: a :class:`~teacher_student_env.student_configs.PPOConfig` and/or
+        its fields as keyword arguments over it (``n_steps``, ``batch_size``, ``n_epochs``,
+        ``gamma``, ``gae_lambda``, ``lr``, ``clip_range``, ``ent_coef``, ``vf_coef``,
+        ``max_grad_norm``, ``hidden_sizes``, ``activation``, ``log_std_init``,
+        ``normalize_advantage``, ``adam_eps``, ``return_gamma``, ``eval_deterministic``,
+        ``eval_seed``, ``normalize_obs``, ``normalize_reward``, ``clip_obs``, ``clip_reward``,
+        ``num_envs``, ``fused_update``; each field's docstring gives its meaning, bounds and
+        reference value). Unknown names: ValueError listing the allowed ones. They are also
+        attributes of the student (``student.gamma``) and ``student.config``.
     device:
         Torch device of the networks and updates (``"cpu"`` default).
     num_threads:
         ``torch.set_num_threads`` at construction (default 1); None leaves it.
     """
+
+    #: the hyperparameters' typed config (the run builder checks ``student_params`` against it)
+    config_class = PPOConfig
 
     def __init__(
         self,
@@ -178,84 +139,15 @@ class PPOStudent:
         vector_env: Any = None,
         eval_env: Any = None,
         seed: int | None = None,
-        n_steps: int = 4096,
-        batch_size: int = 128,
-        n_epochs: int = 10,
-        gamma: float = 0.95,
-        gae_lambda: float = 0.99,
-        lr: float = 3e-4,
-        clip_range: float = 0.2,
-        ent_coef: float = 0.0,
-        vf_coef: float = 0.5,
-        max_grad_norm: float = 0.5,
-        hidden_sizes: tuple[int, ...] = (128, 128, 128),
-        activation: str = "tanh",
-        log_std_init: float = 0.0,
-        normalize_advantage: bool = True,
-        adam_eps: float = 1e-5,
-        return_gamma: float | None = None,
-        eval_deterministic: bool = True,
-        eval_seed: int = 0,
-        normalize_obs: bool = False,
-        normalize_reward: bool = False,
-        clip_obs: float = 10.0,
-        clip_reward: float = 10.0,
-        num_envs: int = 1,
-        fused_update: bool = True,
+        config: PPOConfig | None = None,
         device: Any = "cpu",
         num_threads: int | None = 1,
-        **unknown: Any,
+        **hyperparameters: Any,
     ) -> None:
-        if unknown:
-            raise ValueError(f"unknown hyperparameter(s) {sorted(unknown)} for PPOStudent; "
-                             f"allowed: {sorted(self.default_hyperparameters())}")
-        self.n_steps = check_int("n_steps", n_steps, 1)
-        self.batch_size = check_int("batch_size", batch_size, 1)
-        self.n_epochs = check_int("n_epochs", n_epochs, 1)
-        self.gamma = check_float("gamma", gamma, 0.0, 1.0)
-        self.gae_lambda = check_float("gae_lambda", gae_lambda, 0.0, 1.0)
-        self.lr = check_float("lr", lr, 0.0)
-        self.clip_range = check_float("clip_range", clip_range, 0.0)
-        self.ent_coef = check_float("ent_coef", ent_coef, 0.0)
-        self.vf_coef = check_float("vf_coef", vf_coef, 0.0)
-        self.max_grad_norm = check_float("max_grad_norm", max_grad_norm, 0.0)
-        for name, v in (("lr", self.lr), ("clip_range", self.clip_range),
-                        ("max_grad_norm", self.max_grad_norm)):
-            if v <= 0:
-                raise ValueError(f"{name} must be > 0; got {v}")
-        try:
-            hidden = tuple(int(h) for h in hidden_sizes)
-        except (TypeError, ValueError):
-            raise ValueError(f"hidden_sizes must be a sequence of ints; got {hidden_sizes!r}") from None
-        if not hidden or any(h < 1 for h in hidden):
-            raise ValueError(f"hidden_sizes must be non-empty, every width >= 1; got {hidden_sizes!r}")
-        self.hidden_sizes = hidden
-        if activation not in _ACTIVATIONS:
-            raise ValueError(f"activation must be one of {sorted(_ACTIVATIONS)}; got {activation!r}")
-        self.activation = activation
-        self.log_std_init = check_float("log_std_init", log_std_init, -20.0, 20.0)
-        if not isinstance(normalize_advantage, (bool, np.bool_)):
-            raise TypeError(f"normalize_advantage must be a bool; got {normalize_advantage!r}")
-        self.normalize_advantage = bool(normalize_advantage)
-        self.adam_eps = check_float("adam_eps", adam_eps, 0.0)
-        self.return_gamma = None if return_gamma is None else check_float("return_gamma", return_gamma, 0.0, 1.0)
-        if not isinstance(eval_deterministic, (bool, np.bool_)):
-            raise TypeError(f"eval_deterministic must be a bool; got {eval_deterministic!r}")
-        self.eval_deterministic = bool(eval_deterministic)
-        self.eval_seed = check_int("eval_seed", eval_seed, 0, 2**31 - 1)
-        for name, flag in (("normalize_obs", normalize_obs), ("normalize_reward", normalize_reward)):
-            if not isinstance(flag, (bool, np.bool_)):
-                raise TypeError(f"{name} must be a bool; got {flag!r}")
-        self.normalize_obs, self.normalize_reward = bool(normalize_obs), bool(normalize_reward)
-        self.clip_obs = check_float("clip_obs", clip_obs, 0.0)
-        self.clip_reward = check_float("clip_reward", clip_reward, 0.0)
-        for name, v in (("clip_obs", self.clip_obs), ("clip_reward", self.clip_reward)):
-            if v <= 0:
-                raise ValueError(f"{name} must be > 0; got {v}")
-        self.num_envs = check_int("num_envs", num_envs, 1)
-        if not isinstance(fused_update, (bool, np.bool_)):
-            raise TypeError(f"fused_update must be a bool; got {fused_update!r}")
-        self.fused_update = bool(fused_update)
+        self.config = cfg = PPOConfig.build(config, hyperparameters, "PPOStudent")
+        for name in PPOConfig.fields():  # the hyperparameters, as attributes (sklearn's habit)
+            setattr(self, name, getattr(cfg, name))
+        hidden, activation = cfg.hidden_sizes, cfg.activation
         if self.num_envs > 1 and (isinstance(env, gym.Env) or not (isinstance(env, str) or callable(env))):
             raise ValueError("num_envs > 1 needs env as a gymnasium id or a zero-argument callable "
                              "(the student makes num_envs envs from it)")
@@ -757,12 +649,9 @@ class PPOStudent:
     # ------------------------------------------------------------------ state
     @classmethod
     def default_hyperparameters(cls) -> dict[str, Any]:
-        """The defaults of every hyperparameter (plain data)."""
-        sig = inspect.signature(cls.__init__)
-        return {n: (list(p.default) if isinstance(p.default, tuple) else p.default)
-                for n, p in sig.parameters.items()
-                if p.kind == p.KEYWORD_ONLY and n not in ("seed", "device", "num_threads", "eval_env",
-                                                          "vector_env", "fused_update")}
+        """The defaults of every hyperparameter (plain data): :class:`PPOConfig`'s fields but
+        those that change how, not what (``fused_update``)."""
+        return {k: v for k, v in PPOConfig().to_dict().items() if k not in PPOConfig.NOT_COMPARED}
 
     def hyperparameters(self) -> dict[str, Any]:
         return {n: (list(getattr(self, n)) if n == "hidden_sizes" else getattr(self, n))

@@ -168,3 +168,33 @@ def _flat_tensors(tree, prefix=""):
     for k, v in (tree.items() if isinstance(tree, dict) else enumerate(tree)):
         out.update(_flat_tensors(v, f"{prefix}/{k}"))
     return out
+
+
+def test_ppo_config_is_the_students_hyperparameters():
+    """Issue 31: PPOStudent's hyperparameters are one typed config (a docstring per field,
+    validated once, plain data); the student takes it and/or its fields as keywords, and the
+    run builder checks a spec's student_params against it before building anything."""
+    import dataclasses
+
+    from teacher_student_env.run import RunSpec, build_run
+    from teacher_student_env.serialization import from_json, to_json
+    from teacher_student_env.student_configs import PPOConfig
+
+    cfg = PPOConfig(n_steps=64, batch_size=32, hidden_sizes=[16, 16], gamma=0.9)
+    assert cfg.hidden_sizes == (16, 16) and PPOConfig.from_dict(from_json(to_json(cfg.to_dict()))) == cfg
+    student = PPOStudent("teacher_student_env/PointMassGate-v0", seed=0, config=cfg, n_epochs=2)
+    assert student.config == dataclasses.replace(cfg, n_epochs=2)
+    assert (student.gamma, student.n_epochs, student.hidden_sizes) == (0.9, 2, (16, 16))
+    assert "fused_update" not in student.default_hyperparameters()
+    assert set(student.default_hyperparameters()) == set(PPOConfig.fields()) - {"fused_update"}
+    for bad, err in [({"gamma": 1.5}, ValueError), ({"lr": 0}, ValueError),
+                     ({"normalize_obs": 1}, TypeError), ({"activation": "gelu"}, ValueError),
+                     ({"hidden_sizes": []}, ValueError)]:
+        with pytest.raises(err, match=next(iter(bad))):
+            PPOConfig(**bad)
+    with pytest.raises(ValueError, match="unknown hyperparameter.*gama"):
+        PPOStudent("teacher_student_env/PointMassGate-v0", gama=0.9)
+    spec = RunSpec(env="point-mass-gate", teacher="random", student="ppo", total_steps=10,
+                   student_params={"gama": 0.9})
+    with pytest.raises(ValueError, match="gama"):
+        build_run(spec)
