@@ -43,9 +43,14 @@ _ENV_BOUND = ("walker", "backend", "task_bounds", "test_set", "student", "studen
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from teacher_student_env.run import ENVS
+    from teacher_student_env.student_configs import PPOConfig, SACConfig, hyperparameter_help
 
     p.formatter_class = argparse.RawDescriptionHelpFormatter
-    p.epilog = __doc__.split("Example (", 1)[1].split("\n", 1)[1]
+    p.epilog = (__doc__.split("Example (", 1)[1].split("\n", 1)[1]
+                + "\n--student-param NAME=VALUE for --student sac (SACConfig; the paper's defaults):\n"
+                + hyperparameter_help(SACConfig)
+                + "\n\n--student-param NAME=VALUE for --student ppo (PPOConfig):\n"
+                + hyperparameter_help(PPOConfig) + "\n")
     p.add_argument("--config", type=Path, default=None, metavar="FILE",
                    help="a run spec file (.json or .toml; keys are RunSpec fields); flags override it")
     p.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE_OR_FILE",

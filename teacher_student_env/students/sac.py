@@ -17,8 +17,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ..checks import check_int
-from .torchrl_student import TorchRLStudent, derive_seeds, make_env
+from ..student_configs import SACConfig
+from .torchrl_student import TorchRLStudent, derive_seeds, flat_box_spaces, make_env, torch_runtime
 
 try:
     import torch
@@ -34,7 +34,7 @@ except ImportError as exc:  # pragma: no cover
 
 __all__ = ["SACStudent"]
 
-_LOSS_FUNCTIONS = ("l2", "l1", "smooth_l1")
+
 
 
 class _Float32Linear(nn.Linear):
@@ -94,41 +94,14 @@ class SACStudent(TorchRLStudent):
     eval_env:
         The env of :meth:`evaluate` (see :class:`TorchRLStudent`); default: a new instance
         from an id or callable ``env``, the instance itself otherwise.
-    hidden_sizes:
-        Hidden layer widths of the policy and of both Q networks (ReLU). Paper: (400, 300).
-    alpha:
-        Fixed entropy coefficient, > 0. Paper: 0.005.
-    lr:
-        Adam learning rate of policy and Q networks, > 0. Paper: 1e-3.
-    gamma:
-        Discount in [0, 1]. Paper: 0.99.
-    polyak:
-        Target smoothing: ``target <- polyak * target + (1 - polyak) * online``, in [0, 1).
-        Paper: 0.995.
-    batch_size:
-        Transitions per gradient step, >= 1. Paper: 1000.
-    buffer_size:
-        Replay capacity in transitions, >= 1. Paper: 2,000,000 (storage is allocated on the
-        first write: about 200 bytes per transition for the walkers).
-    random_steps:
-        Learning steps with uniform random actions first, >= 0. Paper: 10,000.
-    update_after:
-        Stored transitions before the first gradient step, >= 0. Default 1000 (one batch).
-    update_every:
-        Environment steps per update round, >= 1. Default 10 (one gradient step per 10 steps,
-        the paper's ratio).
-    gradient_steps:
-        Gradient steps per round, >= 0 (0: never learn). Default 1.
-    loss_function:
-        Q regression loss, one of ``"l2"``, ``"l1"``, ``"smooth_l1"``. Default ``"l2"`` (the
-        original's mean squared error).
-    max_grad_norm:
-        Optional global gradient-norm clip (None: none, as the paper).
-    precision:
-        ``"float32"`` (default, as the paper) or ``"bfloat16"`` (updates under autocast, about
-        2x faster on CPUs with AMX/AVX-512 bf16 and on GPUs; see :class:`TorchRLStudent`).
-    eval_seed:
-        ``evaluate`` resets task ``i`` with seed ``eval_seed + i``.
+    config, **hyperparameters:
+        The hyperparameters: a :class:`~teacher_student_env.student_configs.SACConfig` and/or
+        its fields as keyword arguments over it (``hidden_sizes``, ``alpha``, ``lr``,
+        ``gamma``, ``polyak``, ``batch_size``, ``buffer_size``, ``random_steps``,
+        ``update_after``, ``update_every``, ``gradient_steps``, ``loss_function``,
+        ``max_grad_norm``, ``precision``, ``eval_seed``; each field's docstring gives its
+        meaning, bounds and the paper's value). Unknown names: ValueError listing the allowed
+        ones. They are also attributes of the student and ``student.config``.
     num_threads:
         ``torch.set_num_threads`` at construction (process-wide; default 1, right for 2-core
         machines shared by several processes); None leaves it.
@@ -139,6 +112,9 @@ class SACStudent(TorchRLStudent):
     (it is not defined for the deterministic action, and ``alpha = 0.005`` makes it small).
     """
 
+    #: the hyperparameters' typed config (the run builder checks ``student_params`` against it)
+    config_class = SACConfig
+
     def __init__(
         self,
         env: Any,
@@ -146,62 +122,21 @@ class SACStudent(TorchRLStudent):
         seed: int | None = None,
         device: Any = "cpu",
         eval_env: Any = None,
-        hidden_sizes: tuple[int, ...] = (400, 300),
-        alpha: float = 0.005,
-        lr: float = 1e-3,
-        gamma: float = 0.99,
-        polyak: float = 0.995,
-        batch_size: int = 1000,
-        buffer_size: int = 2_000_000,
-        random_steps: int = 10_000,
-        update_after: int = 1000,
-        update_every: int = 10,
-        gradient_steps: int = 1,
-        loss_function: str = "l2",
-        max_grad_norm: float | None = None,
-        precision: str = "float32",
-        eval_seed: int = 0,
+        config: SACConfig | None = None,
         num_threads: int | None = 1,
-        **unknown: Any,
+        **hyperparameters: Any,
     ) -> None:
-        if unknown:
-            raise ValueError(
-                f"unknown hyperparameter(s) {sorted(unknown)} for SACStudent; allowed: "
-                f"{sorted(self.default_hyperparameters())}"
-            )
-        try:
-            hidden = tuple(int(h) for h in hidden_sizes)
-        except (TypeError, ValueError):
-            raise ValueError(f"hidden_sizes must be a sequence of ints; got {hidden_sizes!r}") from None
-        if not hidden or any(h < 1 for h in hidden):
-            raise ValueError(f"hidden_sizes must be non-empty with every width >= 1; got {hidden_sizes!r}")
-        self.hidden_sizes = hidden
-        self.alpha = _positive(alpha, "alpha")
-        self.lr = _positive(lr, "lr")
-        self.gamma = _in_range(gamma, "gamma", 0.0, 1.0, hi_open=False)
-        self.polyak = _in_range(polyak, "polyak", 0.0, 1.0, hi_open=True)
-        self.buffer_size = check_int("buffer_size", buffer_size, 1)
-        if loss_function not in _LOSS_FUNCTIONS:
-            raise ValueError(f"loss_function must be one of {_LOSS_FUNCTIONS}; got {loss_function!r}")
-        self.loss_function = loss_function
+        self.config = cfg = SACConfig.build(config, hyperparameters, "SACStudent")
+        hidden = self.hidden_sizes = cfg.hidden_sizes
+        self.alpha, self.lr, self.gamma, self.polyak = cfg.alpha, cfg.lr, cfg.gamma, cfg.polyak
+        self.buffer_size, self.loss_function = cfg.buffer_size, cfg.loss_function
+        loss_function = cfg.loss_function
         if seed is None:  # resolve fresh entropy now, so that the seed can be recorded
             seed = int(np.random.SeedSequence().entropy % (2**63))
-        seed = check_int("seed", seed, 0)
-        if num_threads is not None:
-            num_threads = check_int("num_threads", num_threads, 1)
-            if torch.get_num_threads() != num_threads:
-                torch.set_num_threads(num_threads)
-        from .torchrl_student import _resolve_device
-
-        dev = _resolve_device(device)
+        seed, num_threads, dev = torch_runtime(seed, num_threads, device)
 
         built = make_env(env)
-        obs_space, act_space = built.observation_space, built.action_space
-        if getattr(obs_space, "shape", None) is None or len(obs_space.shape) != 1:
-            raise ValueError(f"the env's observation_space must be a flat Box; got {obs_space!r}")
-        if getattr(act_space, "shape", None) is None or len(act_space.shape) != 1:
-            raise ValueError(f"the env's action_space must be a flat Box; got {act_space!r}")
-        obs_dim, act_dim = int(obs_space.shape[0]), int(act_space.shape[0])
+        obs_dim, act_dim, *_ = flat_box_spaces(built)
         spec = Bounded(-1.0, 1.0, (act_dim,), device=dev)
 
         _, _, init_seed = derive_seeds(seed)
@@ -247,14 +182,14 @@ class SACStudent(TorchRLStudent):
             target_updater=updater,
             fast_act=self._fast_act,
             eval_env=eval_env if eval_env is not None or isinstance(env, gym.Env) else env,
-            batch_size=batch_size,
-            random_steps=random_steps,
-            update_after=update_after,
-            update_every=update_every,
-            gradient_steps=gradient_steps,
-            max_grad_norm=max_grad_norm,
-            precision=precision,
-            eval_seed=eval_seed,
+            batch_size=cfg.batch_size,
+            random_steps=cfg.random_steps,
+            update_after=cfg.update_after,
+            update_every=cfg.update_every,
+            gradient_steps=cfg.gradient_steps,
+            max_grad_norm=cfg.max_grad_norm,
+            precision=cfg.precision,
+            eval_seed=cfg.eval_seed,
             seed=seed,
             device=dev,
             num_threads=num_threads,
@@ -277,15 +212,8 @@ class SACStudent(TorchRLStudent):
 
     @classmethod
     def default_hyperparameters(cls) -> dict[str, Any]:
-        """The paper's defaults of every hyperparameter (plain data)."""
-        import inspect
-
-        sig = inspect.signature(cls.__init__)
-        return {
-            n: (list(p.default) if isinstance(p.default, tuple) else p.default)
-            for n, p in sig.parameters.items()
-            if p.kind == p.KEYWORD_ONLY and n not in ("seed", "device", "num_threads", "eval_env")
-        }
+        """The paper's defaults of every hyperparameter (plain data): :class:`SACConfig`'s."""
+        return SACConfig().to_dict()
 
     def hyperparameters(self) -> dict[str, Any]:
         out = super().hyperparameters()
@@ -299,25 +227,3 @@ class SACStudent(TorchRLStudent):
             loss_function=self.loss_function,
         )
         return out
-
-
-def _positive(value: Any, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number; got {value!r}") from None
-    if not (np.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be a positive finite number; got {value!r}")
-    return v
-
-
-def _in_range(value: Any, name: str, lo: float, hi: float, *, hi_open: bool) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number; got {value!r}") from None
-    ok = lo <= v < hi if hi_open else lo <= v <= hi
-    if not ok:
-        bracket = ")" if hi_open else "]"
-        raise ValueError(f"{name} must be in [{lo}, {hi}{bracket}; got {value!r}")
-    return v

@@ -60,11 +60,11 @@ from ..checks import check_float, check_int, check_seed
 from ..envs.parametric import get_task_space, is_parametric
 from ..serialization import rng_from_state, rng_state
 from ..spaces import check_task, check_tasks
+from ..student_configs import check_update_schedule
 
 __all__ = ["STATE_FORMAT", "TorchRLStudent", "derive_seeds", "make_env"]
 
 STATE_FORMAT = 1
-PRECISIONS = ("float32", "bfloat16")
 
 
 def make_env(env: Any) -> gym.Env:
@@ -245,25 +245,23 @@ class TorchRLStudent:
         value_fn: Callable[[torch.Tensor], torch.Tensor] | None = None,
         gamma: float | None = None,
     ) -> None:
-        self.batch_size = check_int("batch_size", batch_size, 1)
+        schedule = check_update_schedule(
+            batch_size=batch_size, random_steps=random_steps, update_after=update_after,
+            update_every=update_every, gradient_steps=gradient_steps, max_grad_norm=max_grad_norm,
+            precision=precision, eval_seed=eval_seed)
+        self.batch_size = schedule["batch_size"]
         self.gamma = None if gamma is None else check_float("gamma", gamma, 0.0, 1.0)
         self._trace: tuple[Any, ...] | None = None  # the last run_episode's (task, obs, rewards, terminated)
         if value_fn is not None and not callable(value_fn):
             raise TypeError(f"value_fn must be callable or None; got {type(value_fn).__name__}")
         self.value_fn = value_fn
-        self.random_steps = check_int("random_steps", random_steps, 0)
-        self.update_after = check_int("update_after", update_after, 0)
-        self.update_every = check_int("update_every", update_every, 1)
-        self.gradient_steps = check_int("gradient_steps", gradient_steps, 0)
-        if max_grad_norm is not None and not (
-            isinstance(max_grad_norm, (int, float)) and np.isfinite(max_grad_norm) and max_grad_norm > 0
-        ):
-            raise ValueError(f"max_grad_norm must be a positive number or None; got {max_grad_norm!r}")
-        self.max_grad_norm = None if max_grad_norm is None else float(max_grad_norm)
-        if precision not in PRECISIONS:
-            raise ValueError(f"precision must be one of {PRECISIONS}; got {precision!r}")
-        self.precision = precision
-        self.eval_seed = check_int("eval_seed", eval_seed, 0, 2**31 - 1)
+        self.random_steps = schedule["random_steps"]
+        self.update_after = schedule["update_after"]
+        self.update_every = schedule["update_every"]
+        self.gradient_steps = schedule["gradient_steps"]
+        self.max_grad_norm = schedule["max_grad_norm"]
+        self.precision = schedule["precision"]
+        self.eval_seed = schedule["eval_seed"]
         self.seed, self.num_threads, self.device = torch_runtime(seed, num_threads, device)
         self._autocast = self.precision == "bfloat16"
 

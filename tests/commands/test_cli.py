@@ -99,3 +99,21 @@ def test_output_into_a_closed_pipe_ends_quietly():
         os.close(w)
     assert proc.returncode == 0
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr
+
+
+def test_train_help_lists_every_student_hyperparameter_from_the_configs(capsys):
+    """Issue 31: the CLI's student hyperparameters are generated from PPOConfig and SACConfig
+    (each field with its default and docstring); a field without a docstring fails here."""
+    import dataclasses
+
+    from teacher_student_env.cli import main
+    from teacher_student_env.student_configs import PPOConfig, SACConfig, field_docs
+
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    out = capsys.readouterr().out
+    for cls in (PPOConfig, SACConfig):
+        docs = field_docs(cls)
+        for f in dataclasses.fields(cls):
+            assert docs.get(f.name), f"{cls.__name__}.{f.name} has no docstring"
+            assert f"  {f.name}={f.default!r}: " in out, f.name

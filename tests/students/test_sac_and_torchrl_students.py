@@ -363,3 +363,29 @@ def test_td3_student_has_a_value():
                                      random_steps=20, update_after=32)
     assert student.has_value
     assert np.all(np.isfinite(student.value(easy_tasks(3, 0))))
+
+
+def test_sac_config_is_the_students_hyperparameters():
+    """Issue 31: SACStudent's hyperparameters are one typed config (the paper's values as
+    defaults, validated once, plain data); the run builder checks student_params against it;
+    the update schedule has one check, shared with TorchRLStudent."""
+    import dataclasses
+
+    from teacher_student_env.run import RunSpec, build_run
+    from teacher_student_env.student_configs import SACConfig
+
+    assert SACConfig().to_dict() == SACStudent.default_hyperparameters()
+    assert (SACConfig().hidden_sizes, SACConfig().alpha, SACConfig().batch_size) == ((400, 300), 0.005, 1000)
+    cfg = SACConfig(hidden_sizes=[32, 32], batch_size=16, random_steps=10, update_after=16)
+    s = SACStudent("teacher_student_env/PointMassReach-v0", seed=0, config=cfg, gamma=0.9)
+    assert s.config == dataclasses.replace(cfg, gamma=0.9) and s.gamma == 0.9 and s.batch_size == 16
+    for bad, err in [({"alpha": 0}, ValueError), ({"polyak": 1.0}, ValueError), ({"alpha": "0.1"}, TypeError),
+                     ({"batch_size": 0}, ValueError), ({"precision": "fp16"}, ValueError),
+                     ({"loss_function": "huber"}, ValueError)]:
+        with pytest.raises(err, match=next(iter(bad))):
+            SACConfig(**bad)
+    with pytest.raises(ValueError, match="unknown hyperparameter.*alhpa"):
+        SACStudent("teacher_student_env/PointMassReach-v0", alhpa=0.1)
+    with pytest.raises(ValueError, match="alhpa"):
+        build_run(RunSpec(env="point-mass", teacher="random", student="sac", total_steps=10,
+                          student_params={"alhpa": 0.1}))
