@@ -27,6 +27,7 @@ one torch thread by default).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import pickle  # only for its UnpicklingError: torch.load(weights_only=True) raises it
@@ -366,50 +367,26 @@ def _to_td(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
 
 
 def train_rl_teacher(
+    config: RLTeacherTrainingConfig | None = None,
     *,
-    seed: int = 0,
-    total_steps: int = 20_000_000,
     groups: Sequence[tuple[int, int, Sequence[int]]] = DEFAULT_GROUPS,
-    num_students: int = 256,
-    budget_range: tuple[int, int] = (1000, 20000),
-    window: int = 16,
-    hidden: int = 64,
-    max_scale: float | None = None,
-    reward: str = "zpd",
-    mirror: bool = False,
     profiles: str | None = None,
-    profile_pool: int = 512,
-    profile_seed: int = TRAIN_PROFILE_SEED,
-    profile_upweight: dict[str, float] | None = None,
-    init_checkpoint: str | None = None,
-    critic_warmup: int = 0,
-    random_task_ratio: float = 0.0,
-    return_features: int | None = None,
-    search_head: bool | None = None,
     stop_after: int | None = None,
     save_every: int = 0,
-    rollout_len: int = 32,
-    epochs: int = 2,
-    minibatch_size: int = 4096,
-    lr: float = 3e-4,
-    gamma: float = 0.98,
-    lmbda: float = 0.95,
-    clip_epsilon: float = 0.2,
-    entropy_coeff: float = 1e-2,
-    max_grad_norm: float = 1.0,
-    num_threads: int = 1,
     checkpoint: str | None = None,
     log: Callable[[str], None] | None = print,
     log_every: int = 50,
-    config: RLTeacherTrainingConfig | None = None,
+    **training: Any,
 ) -> tuple[WindowPolicy, dict[str, Any]]:
     """Train a :class:`WindowPolicy` teacher with PPO on random toy spaces.
 
     ``config`` (an :class:`~baselines.rl_teacher_config.RLTeacherTrainingConfig`, e.g. with
-    calibrated or user student families) replaces every training keyword below; ``stop_after``,
-    ``save_every``, ``checkpoint``, ``log`` and ``log_every`` still apply. The keywords are
-    the config's fields, with ``groups`` ``(n_dims, irrelevant_dims, cubes)`` and
-    ``profiles`` (None or ``"mixture"``) for its toy families.
+    calibrated or user student families) is the training; without one, ``training`` holds the
+    config's fields as keywords (``seed``, ``total_steps``, ``num_students``, ``budget_range``,
+    ``window``, ``hidden``, ``lr``, ...; each documented on the config), with ``groups``
+    ``(n_dims, irrelevant_dims, cubes)`` and ``profiles`` (None or ``"mixture"``) for its toy
+    families. Both at once is a TypeError (a config's fields are not overridden silently);
+    ``stop_after``, ``save_every``, ``checkpoint``, ``log`` and ``log_every`` apply to either.
 
     ``total_steps`` counts teacher steps (= student episodes) over all groups. Returns the
     policy and a plain-data summary (config, per-iteration mean reward of finished episodes);
@@ -439,23 +416,26 @@ def train_rl_teacher(
     a uniform task (see :class:`~baselines.rl_teacher.WindowPolicy`); added to a loaded policy
     without one at a constant probability of 0.2 (:func:`~baselines.rl_teacher.add_search_head`).
     """
-    if config is None:  # (the config checks every other keyword)
+    if config is None:  # (the config checks the values of every training keyword)
         if profiles not in (None, "mixture"):
             raise ValueError(f"profiles must be None or 'mixture'; got {profiles!r}")
+        known = {f.name for f in dataclasses.fields(RLTeacherTrainingConfig)} - {"students"}
+        unknown = sorted(set(training) - known)
+        if unknown:
+            raise TypeError(f"train_rl_teacher() got unknown keyword argument(s) {unknown}; the "
+                            f"training keywords are RLTeacherTrainingConfig's: {sorted(known)}")
         family = "toy" if profiles is None else "profiles"
+        if "profile_upweight" in training:
+            training["profile_upweight"] = dict(training["profile_upweight"] or {})
+        if "budget_range" in training:
+            training["budget_range"] = tuple(training["budget_range"])
         config = RLTeacherTrainingConfig(
-            seed=seed, total_steps=total_steps,
             students=tuple(StudentFamily(family, int(n), int(i), tuple(int(k) for k in c))
                            for n, i, c in groups),
-            num_students=num_students, budget_range=tuple(budget_range), window=window,
-            hidden=hidden, max_scale=max_scale, reward=reward, mirror=mirror,
-            profile_pool=profile_pool, profile_seed=profile_seed,
-            profile_upweight=dict(profile_upweight or {}), init_checkpoint=init_checkpoint,
-            critic_warmup=critic_warmup, random_task_ratio=random_task_ratio,
-            return_features=return_features, search_head=search_head, rollout_len=rollout_len,
-            epochs=epochs, minibatch_size=minibatch_size, lr=lr, gamma=gamma, lmbda=lmbda,
-            clip_epsilon=clip_epsilon, entropy_coeff=entropy_coeff, max_grad_norm=max_grad_norm,
-            num_threads=num_threads)
+            **training)
+    elif training or groups is not DEFAULT_GROUPS or profiles is not None:
+        raise TypeError("train_rl_teacher() takes a config or its fields as keywords, not both: "
+                        f"got config= and {sorted(training) + (['groups'] if groups is not DEFAULT_GROUPS else []) + (['profiles'] if profiles is not None else [])}")
     trainer = RLTeacherTrainer(config, stop_after=stop_after, log=log, log_every=log_every)
     trainer.run(checkpoint=checkpoint, save_every=save_every)
     if checkpoint is not None:

@@ -269,3 +269,18 @@ def test_the_shipped_training_configs_parse():
     for f in files:
         cfg = RLTeacherTrainingConfig.from_file(f)
         assert cfg.students and cfg.total_steps >= 1
+
+
+def test_train_rl_teacher_takes_a_config_or_its_fields_never_both():
+    """Issue 31: train_rl_teacher's training keywords are RLTeacherTrainingConfig's fields
+    (an unknown one is named); a config and keywords together are refused instead of the
+    keywords being ignored without a word."""
+    from baselines.rl_teacher_config import RLTeacherTrainingConfig
+    from baselines.rl_teacher_training import train_rl_teacher
+
+    with pytest.raises(TypeError, match="total_stpes"):
+        train_rl_teacher(total_stpes=10, log=None)
+    with pytest.raises(TypeError, match="not both.*lr"):
+        train_rl_teacher(RLTeacherTrainingConfig(total_steps=10), lr=1e-3, log=None)
+    with pytest.raises(TypeError, match="not both.*profiles"):
+        train_rl_teacher(RLTeacherTrainingConfig(total_steps=10), profiles="mixture", log=None)
