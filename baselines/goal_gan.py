@@ -23,7 +23,12 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from teacher_student_env.checks import check_float, check_int
+from teacher_student_env.checks import (
+    check_float,
+    check_int,
+    check_layer_widths,
+    check_unit_interval_pair,
+)
 from teacher_student_env.teacher import Teacher
 
 from ._torch_nets import (
@@ -37,27 +42,6 @@ from ._torch_nets import (
 )
 
 __all__ = ["GoalGAN"]
-
-
-def _check_layers(name: str, value: Any) -> tuple[int, ...]:
-    if isinstance(value, (int, np.integer)) or not hasattr(value, "__iter__"):
-        raise TypeError(f"{name} must be a sequence of layer widths (ints >= 1); got {value!r}")
-    out = tuple(check_int(f"{name}[{i}]", v, 1) for i, v in enumerate(value))
-    if not out:
-        raise ValueError(f"{name} must name at least one hidden layer; got {value!r}")
-    return out
-
-
-def _check_band(value: Any) -> tuple[float, float]:
-    try:
-        lo, hi = value
-    except (TypeError, ValueError):
-        raise TypeError(f"intermediate_band must be a pair (low, high) in [0, 1]; got {value!r}") from None
-    lo = check_float("intermediate_band[0]", lo, 0.0, 1.0)
-    hi = check_float("intermediate_band[1]", hi, 0.0, 1.0)
-    if lo > hi:
-        raise ValueError(f"intermediate_band must have low <= high; got ({lo}, {hi})")
-    return (lo, hi)
 
 
 def _mlp_params(rng: np.random.Generator, sizes: list[int]) -> list[Any]:
@@ -165,10 +149,10 @@ class GoalGAN(Teacher):
         self.success_distance_threshold = check_float("success_distance_threshold", success_distance_threshold, 0.0)
         self.update_size = check_int("update_size", update_size, 1)
         self.n_rollouts = check_int("n_rollouts", n_rollouts, 1)
-        self.intermediate_band = _check_band(intermediate_band)
+        self.intermediate_band = check_unit_interval_pair("intermediate_band", intermediate_band)
         self.replay_ratio = check_float("replay_ratio", replay_ratio, 0.0, 1.0)
-        self.generator_layers = _check_layers("generator_layers", generator_layers)
-        self.discriminator_layers = _check_layers("discriminator_layers", discriminator_layers)
+        self.generator_layers = check_layer_widths("generator_layers", generator_layers)
+        self.discriminator_layers = check_layer_widths("discriminator_layers", discriminator_layers)
         d = self.task_space.shape[0]
         self.noise_size = None if noise_size is None else check_int("noise_size", noise_size, 1)
         self.batch_size = check_int("batch_size", batch_size, 1)

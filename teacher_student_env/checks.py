@@ -28,15 +28,19 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "check_budget",
     "check_choice",
     "check_float",
+    "check_history",
     "check_int",
     "check_int_range",
+    "check_layer_widths",
     "check_real",
     "check_real_array",
     "check_reals",
     "check_return_bounds",
     "check_seed",
+    "check_unit_interval_pair",
     "check_vector",
     "numeric_array",
 ]
@@ -257,3 +261,44 @@ def check_return_bounds(bounds: Any, name: str = "return_bounds") -> tuple[float
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and math.isfinite(hi - lo)):
         raise ValueError(f"{name} must be finite with lo < hi (and hi - lo finite); got ({lo}, {hi})")
     return (float(lo), float(hi))
+
+
+def check_budget(value: Any, name: str) -> int | None:
+    """A budget (episodes, steps, a capacity): an int >= 1, or None (unlimited); ValueError
+    otherwise (bools refused)."""
+    if value is None:
+        return None
+    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+        raise ValueError(f"{name} must be an int >= 1 or None; got {value!r}")
+    return int(value)
+
+
+def check_history(history: Any) -> int:
+    """The loop's observation window ``H``: an int >= 0."""
+    if not isinstance(history, (int, np.integer)) or isinstance(history, bool) or history < 0:
+        raise ValueError(f"history must be an int >= 0 (window of past pairs); got {history!r}")
+    return int(history)
+
+
+def check_layer_widths(name: str, value: Any) -> tuple[int, ...]:
+    """Hidden layer widths: a non-empty sequence of ints >= 1 (TypeError for a bare int or a
+    non-sequence, ValueError for an empty one or a bad width)."""
+    if isinstance(value, (int, np.integer)) or not hasattr(value, "__iter__"):
+        raise TypeError(f"{name} must be a sequence of layer widths (ints >= 1); got {value!r}")
+    out = tuple(check_int(f"{name}[{i}]", v, 1) for i, v in enumerate(value))
+    if not out:
+        raise ValueError(f"{name} must name at least one hidden layer; got {value!r}")
+    return out
+
+
+def check_unit_interval_pair(name: str, value: Any) -> tuple[float, float]:
+    """A pair ``(low, high)`` in [0, 1] with ``low <= high`` (a band of probabilities)."""
+    try:
+        lo, hi = value
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a pair (low, high) in [0, 1]; got {value!r}") from None
+    lo = check_float(f"{name}[0]", lo, 0.0, 1.0)
+    hi = check_float(f"{name}[1]", hi, 0.0, 1.0)
+    if lo > hi:
+        raise ValueError(f"{name} must have low <= high; got ({lo}, {hi})")
+    return (lo, hi)

@@ -57,7 +57,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .alp import NearestNeighbourALP, VectorNearestALP
-from .checks import check_real, check_reals, check_return_bounds
+from .checks import check_budget, check_history, check_real, check_reals, check_return_bounds
 from .spaces import as_task_space, check_return, check_task, check_tasks, normalise_task
 
 __all__ = [
@@ -81,20 +81,6 @@ def obs_size(d: int, history: int) -> int:
 def make_teacher_observation_space(d: int, history: int) -> spaces.Box:
     """The teacher's observation Box: float32, shape ``(obs_size(d, history),)``, unbounded."""
     return spaces.Box(-np.inf, np.inf, shape=(obs_size(d, history),), dtype=np.float32)
-
-
-def _check_budget(value: Any, name: str) -> int | None:
-    if value is None:
-        return None
-    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-        raise ValueError(f"{name} must be an int >= 1 or None; got {value!r}")
-    return int(value)
-
-
-def _check_history(history: Any) -> int:
-    if not isinstance(history, (int, np.integer)) or isinstance(history, bool) or history < 0:
-        raise ValueError(f"history must be an int >= 0 (window of past pairs); got {history!r}")
-    return int(history)
 
 
 @dataclass(frozen=True)
@@ -135,9 +121,9 @@ class LoopConfig:
                 )
         elif not callable(tr):
             raise TypeError(f"teacher_reward must be a string or a callable; got {tr!r}")
-        object.__setattr__(self, "history", _check_history(self.history))
-        object.__setattr__(self, "max_episodes", _check_budget(self.max_episodes, "max_episodes"))
-        object.__setattr__(self, "max_steps", _check_budget(self.max_steps, "max_steps"))
+        object.__setattr__(self, "history", check_history(self.history))
+        object.__setattr__(self, "max_episodes", check_budget(self.max_episodes, "max_episodes"))
+        object.__setattr__(self, "max_steps", check_budget(self.max_steps, "max_steps"))
         object.__setattr__(self, "return_bounds", check_return_bounds(self.return_bounds))
         if self.competence_metric not in COMPETENCE_METRICS:
             raise ValueError(
@@ -438,11 +424,11 @@ class VectorCTSLoop:
         self.B = int(num_loops)
         self.task_space = as_task_space(task_space)
         self.d = int(self.task_space.shape[0])
-        cap = _check_budget(capacity, "capacity")
+        cap = check_budget(capacity, "capacity")
         assert cap is not None
         self.capacity = cap
         self.teacher_reward = teacher_reward
-        self.history = _check_history(history)
+        self.history = check_history(history)
         self.return_bounds = check_return_bounds(return_bounds)
         self._rows = np.arange(self.B)
         self.alp_method = alp_method
