@@ -19,8 +19,8 @@ import numpy as np
 
 from .checks import check_float, check_int
 
-__all__ = ["PRECISIONS", "PPOConfig", "SACConfig", "check_update_schedule", "field_docs",
-           "hyperparameter_help"]
+__all__ = ["PRECISIONS", "PPOConfig", "SACConfig", "UpdateSchedule", "check_update_schedule",
+           "field_docs", "hyperparameter_help"]
 
 _ACTIVATIONS = ("relu", "tanh")
 #: Precisions of a torchrl student's updates.
@@ -98,6 +98,33 @@ class _Config:
     def from_dict(cls, data: dict[str, Any]) -> Any:
         """Inverse of :meth:`to_dict` (unknown keys: ValueError naming them)."""
         return cls.build(None, dict(data), cls.__name__)
+
+
+@dataclass(frozen=True)
+class UpdateSchedule(_Config):
+    """When and how an off-policy :class:`~teacher_student_env.students.TorchRLStudent` learns
+    (its defaults; :class:`SACConfig` carries the paper's values of the same fields)."""
+
+    batch_size: int = 256
+    """Transitions per gradient step, >= 1."""
+    random_steps: int = 0
+    """Learning steps with uniform random actions first, >= 0."""
+    update_after: int = 0
+    """Stored transitions before the first gradient step, >= 0."""
+    update_every: int = 1
+    """Environment steps per update round, >= 1."""
+    gradient_steps: int = 1
+    """Gradient steps per round, >= 0 (0: never learn)."""
+    max_grad_norm: float | None = None
+    """Clip of the global gradient norm, > 0 (None: no clipping)."""
+    precision: str = "float32"
+    """``"float32"`` or ``"bfloat16"`` (the loss's forward under ``torch.autocast``)."""
+    eval_seed: int = 0
+    """``evaluate`` plays task ``i`` with ``reset(seed=eval_seed + i)``."""
+
+    def __post_init__(self) -> None:
+        for k, v in check_update_schedule(**dataclasses.asdict(self)).items():
+            object.__setattr__(self, k, v)
 
 
 def _check_hidden(value: Any) -> tuple[int, ...]:

@@ -60,7 +60,7 @@ from ..checks import check_float, check_int, check_seed
 from ..envs.parametric import get_task_space, is_parametric
 from ..serialization import rng_from_state, rng_state
 from ..spaces import check_task, check_tasks
-from ..student_configs import check_update_schedule
+from ..student_configs import UpdateSchedule
 
 __all__ = ["STATE_FORMAT", "TorchRLStudent", "derive_seeds", "make_env"]
 
@@ -186,19 +186,16 @@ class TorchRLStudent:
         ``policy`` on plain tensors (observation shape ``(1, n)`` on ``device``, action shape
         ``(1, m)`` in ``[-1, 1]``; draw noise from ``generator``, a CPU ``torch.Generator``).
         Without it, each step builds a one-row TensorDict for ``policy``.
-    batch_size, random_steps, update_after, update_every, gradient_steps:
-        The schedule (see the module docstring). ``update_after`` counts stored transitions.
-    max_grad_norm:
-        Clip the global gradient norm to this value (None: no clipping).
-    precision:
-        ``"float32"`` (default) or ``"bfloat16"``: the loss's forward (and so its backward) runs
-        under ``torch.autocast`` in bfloat16 (matrix products in bfloat16 with float32
-        accumulation; parameters, optimiser state, replay buffer and acting stay float32).
-        About 2x faster updates on CPUs with AMX/AVX-512 bf16 units and on GPUs; numerics
-        differ from float32, so it is opt-in.
-    eval_seed:
-        ``evaluate`` plays task ``i`` with ``reset(seed=eval_seed + i)``, so evaluations are
-        reproducible and do not draw from the student's generators.
+    schedule, **schedule_options:
+        When it learns: an :class:`~teacher_student_env.student_configs.UpdateSchedule` and/or
+        its fields as keywords over it (``batch_size``, ``random_steps``, ``update_after``
+        (counts stored transitions), ``update_every``, ``gradient_steps``, ``max_grad_norm``,
+        ``precision``, ``eval_seed``; see the module docstring). ``precision="bfloat16"`` runs
+        the loss's forward (and so its backward) under ``torch.autocast`` (parameters,
+        optimiser state, replay buffer and acting stay float32; about 2x faster updates on
+        CPUs with AMX/AVX-512 bf16 and on GPUs; numerics differ, so it is opt-in).
+        ``evaluate`` plays task ``i`` with ``reset(seed=eval_seed + i)``, reproducible and
+        without drawing from the student's generators. Unknown names: ValueError.
     seed:
         Seed of the student's generators (None: fresh entropy).
     device:
@@ -231,37 +228,28 @@ class TorchRLStudent:
         target_updater: Any = None,
         fast_act: Callable[..., torch.Tensor] | None = None,
         eval_env: Any = None,
-        batch_size: int = 256,
-        random_steps: int = 0,
-        update_after: int = 0,
-        update_every: int = 1,
-        gradient_steps: int = 1,
-        max_grad_norm: float | None = None,
-        precision: str = "float32",
-        eval_seed: int = 0,
         seed: int | None = None,
         device: Any = "cpu",
         num_threads: int | None = 1,
         value_fn: Callable[[torch.Tensor], torch.Tensor] | None = None,
         gamma: float | None = None,
+        schedule: UpdateSchedule | None = None,
+        **schedule_options: Any,
     ) -> None:
-        schedule = check_update_schedule(
-            batch_size=batch_size, random_steps=random_steps, update_after=update_after,
-            update_every=update_every, gradient_steps=gradient_steps, max_grad_norm=max_grad_norm,
-            precision=precision, eval_seed=eval_seed)
-        self.batch_size = schedule["batch_size"]
+        self.schedule = sched = UpdateSchedule.build(schedule, schedule_options, type(self).__name__)
+        self.batch_size = sched.batch_size
         self.gamma = None if gamma is None else check_float("gamma", gamma, 0.0, 1.0)
         self._trace: tuple[Any, ...] | None = None  # the last run_episode's (task, obs, rewards, terminated)
         if value_fn is not None and not callable(value_fn):
             raise TypeError(f"value_fn must be callable or None; got {type(value_fn).__name__}")
         self.value_fn = value_fn
-        self.random_steps = schedule["random_steps"]
-        self.update_after = schedule["update_after"]
-        self.update_every = schedule["update_every"]
-        self.gradient_steps = schedule["gradient_steps"]
-        self.max_grad_norm = schedule["max_grad_norm"]
-        self.precision = schedule["precision"]
-        self.eval_seed = schedule["eval_seed"]
+        self.random_steps = sched.random_steps
+        self.update_after = sched.update_after
+        self.update_every = sched.update_every
+        self.gradient_steps = sched.gradient_steps
+        self.max_grad_norm = sched.max_grad_norm
+        self.precision = sched.precision
+        self.eval_seed = sched.eval_seed
         self.seed, self.num_threads, self.device = torch_runtime(seed, num_threads, device)
         self._autocast = self.precision == "bfloat16"
 

@@ -389,3 +389,20 @@ def test_sac_config_is_the_students_hyperparameters():
     with pytest.raises(ValueError, match="alhpa"):
         build_run(RunSpec(env="point-mass", teacher="random", student="sac", total_steps=10,
                           student_params={"alhpa": 0.1}))
+
+
+def test_the_update_schedule_is_one_config():
+    """Issue 31: TorchRLStudent's schedule (batch size, random steps, update cadence, clip,
+    precision, evaluation seed) is one typed object, UpdateSchedule, given as ``schedule=``
+    and/or keywords; SACConfig validates the same fields with the same check."""
+    from teacher_student_env.student_configs import SACConfig, UpdateSchedule
+
+    sched = UpdateSchedule(batch_size=32, update_every=2)
+    assert UpdateSchedule.from_dict(sched.to_dict()) == sched
+    with pytest.raises(ValueError, match="update_every"):
+        UpdateSchedule(update_every=0)
+    with pytest.raises(ValueError, match="update_every"):
+        SACConfig(update_every=0)
+    assert set(UpdateSchedule.fields()) <= set(SACConfig.fields())
+    s = small_student(seed=0)
+    assert s.schedule.batch_size == s.batch_size and s.hyperparameters()["batch_size"] == s.batch_size
