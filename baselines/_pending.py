@@ -1,4 +1,5 @@
-"""Tasks a teacher handed out and has not had back yet (Robust PLR, ACCEL, SFL)."""
+"""Tasks a teacher handed out and has not had back yet (Robust PLR, ACCEL, SFL, GoalGAN,
+Setter-Solver)."""
 
 from __future__ import annotations
 
@@ -36,6 +37,21 @@ class PendingTasks:
                 del self.items[i]
                 return tag, t
         return None
+
+    def first(self, task: np.ndarray) -> tuple[int, list[Any], np.ndarray] | None:
+        """``(index, tag, proposed task)`` of the first matching entry, left in place (its
+        ``tag`` may be changed in place: GoalGAN gathers a task's rollouts there), else None."""
+        for i, (t, tag) in enumerate(self.items):
+            if np.all(np.abs(t - task) <= self.tol):
+                return i, tag, t
+        return None
+
+    def remove_at(self, i: int) -> None:
+        """Drop entry ``i`` (from :meth:`first`)."""
+        del self.items[i]
+
+    def __len__(self) -> int:
+        return len(self.items)
 
     def to_plain(self) -> list[Any]:
         return [[t.tolist(), list(tag)] for t, tag in self.items]

@@ -17,7 +17,6 @@ torch is imported by this module only; ``import baselines`` does not import torc
 from __future__ import annotations
 
 import itertools
-from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -31,6 +30,7 @@ from teacher_student_env.checks import (
 )
 from teacher_student_env.teacher import Teacher
 
+from ._pending import PendingTasks
 from ._torch_nets import (
     RMSProp,
     check_arrays,
@@ -187,8 +187,8 @@ class GoalGAN(Teacher):
         self._queue: list[np.ndarray] = []
         # generated task (bytes) -> list of success lists, oldest first (a task generated
         # twice, e.g. after clipping, has two lists; returns go to the first)
-        self._pending: OrderedDict[bytes, list[list[float]]] = OrderedDict()
-        self._pending_task: dict[bytes, np.ndarray] = {}
+        #: generated tasks whose rollouts are under way: (task, [successes so far]), in order
+        self._pending = PendingTasks(cap=self.max_pending)
         self._contexts: list[np.ndarray] = []
         self._labels: list[bool] = []
         self._buffer = np.zeros((0, d))
@@ -279,43 +279,30 @@ class GoalGAN(Teacher):
         return out
 
     def _add_pending(self, task: np.ndarray) -> None:
-        key = task.tobytes()
-        if key in self._pending:
-            self._pending[key].append([])
-        else:
-            self._pending[key] = [[]]
-            self._pending_task[key] = task.copy()
-        while sum(len(v) for v in self._pending.values()) > self.max_pending:
-            old = next(iter(self._pending))
-            self._pending[old].pop(0)
-            if not self._pending[old]:
-                del self._pending[old], self._pending_task[old]
+        self._pending.push(task, [])  # the oldest are dropped past max_pending
 
     def sampling_horizon(self) -> int:
         """Episodes until a generated task can complete its rollouts (which changes the
         replay buffer or triggers training): at most ``n_rollouts``."""
         need = self.n_rollouts
-        for lists in self._pending.values():
-            need = min(need, self.n_rollouts - len(lists[0]))
+        for _, results in self._pending.items:
+            need = min(need, self.n_rollouts - len(results))
         return max(1, need)
 
     # ------------------------------------------------------------------ learning
     def _update(self, task: np.ndarray, episodic_return: float) -> None:
-        key = task.tobytes()
-        lists = self._pending.get(key)
-        if lists is not None:
-            lists[0].append(1.0 if episodic_return > self._threshold else 0.0)
-            if len(lists[0]) >= self.n_rollouts:
-                rate = float(np.mean(lists[0]))
+        hit = self._pending.first(task)
+        if hit is not None:
+            i, results, t = hit
+            results.append(1.0 if episodic_return > self._threshold else 0.0)
+            if len(results) >= self.n_rollouts:
+                rate = float(np.mean(results))
                 lo, hi = self.intermediate_band
-                t = self._pending_task[key]
                 self._contexts.append(t.copy())
                 self._labels.append(lo <= rate <= hi)
                 if rate > hi:
                     self._add_success(t)
-                lists.pop(0)
-                if not lists:
-                    del self._pending[key], self._pending_task[key]
+                self._pending.remove_at(i)
         if len(self._contexts) >= self.update_size:
             if any(self._labels):
                 self._fit(np.asarray(self._contexts), np.asarray(self._labels), self.gan_iterations)
@@ -336,8 +323,10 @@ class GoalGAN(Teacher):
             "generator_optimizer": self._gen_opt.get_state(),
             "discriminator_optimizer": self._dis_opt.get_state(),
             "queue": np.asarray(self._queue, dtype=np.float64).reshape(-1, d),
-            "pending_tasks": np.asarray(list(self._pending_task.values()), dtype=np.float64).reshape(-1, d),
-            "pending_results": [[list(r) for r in lists] for lists in self._pending.values()],
+            # one row per pending task (a task pending twice: two rows), its results as a
+            # one-element list (the format before issue 31 grouped equal tasks' lists)
+            "pending_tasks": np.asarray([t for t, _ in self._pending.items], dtype=np.float64).reshape(-1, d),
+            "pending_results": [[list(r)] for _, r in self._pending.items],
             "contexts": np.asarray(self._contexts, dtype=np.float64).reshape(-1, d),
             "labels": np.asarray(self._labels, dtype=bool),
             "success_buffer": self._buffer.copy(),
@@ -359,19 +348,17 @@ class GoalGAN(Teacher):
         results = state["pending_results"]
         if not isinstance(results, list) or len(results) != pending_tasks.shape[0]:
             raise ValueError("pending_results must be a list with one entry per pending task")
-        pending: OrderedDict[bytes, list[list[float]]] = OrderedDict()
-        pending_task: dict[bytes, np.ndarray] = {}
+        pending = PendingTasks(cap=self.max_pending)
         for t, lists in zip(pending_tasks, results):
             if not isinstance(lists, list) or not lists or not all(
                 isinstance(r, list) and len(r) < self.n_rollouts and all(v in (0.0, 1.0) for v in r)
                 for r in lists
             ):
                 raise ValueError("pending_results entries must be non-empty lists of success lists")
-            key = t.tobytes()
-            if key in pending:
-                raise ValueError("pending_tasks holds a task twice")
-            pending[key] = [[float(v) for v in r] for r in lists]
-            pending_task[key] = t.copy()
+            for r in lists:  # one list per pending instance (several: the format before issue 31)
+                pending.items.append((t.copy(), [float(v) for v in r]))
+        if len(pending) > self.max_pending:
+            raise ValueError(f"{len(pending)} pending tasks, more than max_pending={self.max_pending}")
         contexts = _tasks(state["contexts"], d, "contexts")
         labels = np.asarray(state["labels"])
         if labels.dtype != bool or labels.shape != (contexts.shape[0],):
@@ -389,7 +376,7 @@ class GoalGAN(Teacher):
         self._gen_opt.set_checked(gen_ms)
         self._dis_opt.set_checked(dis_ms)
         self._queue = [q.copy() for q in queue]
-        self._pending, self._pending_task = pending, pending_task
+        self._pending = pending
         self._contexts = [c.copy() for c in contexts]
         self._labels = [bool(v) for v in labels]
         self._buffer = buffer.copy()

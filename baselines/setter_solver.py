@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -33,6 +32,7 @@ from gymnasium import spaces
 from teacher_student_env.checks import check_float, check_int
 from teacher_student_env.teacher import Teacher
 
+from ._pending import PendingTasks
 from ._torch_nets import (
     Adam,
     check_arrays,
@@ -241,8 +241,8 @@ class SetterSolver(Teacher):
         self._judge_opt = Adam(self._judge, self.learning_rate)
         self._cache_tasks = np.zeros((0, d))  # drawn from the current setter, not yet served
         self._cache_f = np.zeros(0)
-        self._pending: OrderedDict[bytes, list[float]] = OrderedDict()  # task -> feasibilities
-        self._pending_task: dict[bytes, np.ndarray] = {}
+        #: proposed tasks not back yet: (task, [its feasibility]), in order
+        self._pending = PendingTasks(cap=self.max_pending)
         self._goals: list[np.ndarray] = []  # unit-cube goals since the last training
         self._feasibility: list[float] = []  # -1: not proposed by the setter
         self._success: list[float] = []
@@ -279,15 +279,7 @@ class SetterSolver(Teacher):
         self._cache_f = np.concatenate([self._cache_f, f[:, 0]])
 
     def _add_pending(self, task: np.ndarray, f: float) -> None:
-        key = task.tobytes()
-        if key in self._pending:
-            self._pending[key].append(f)
-        else:
-            self._pending[key] = [f]
-            self._pending_task[key] = task.copy()
-        if len(self._pending) > self.max_pending:
-            old = next(iter(self._pending))
-            del self._pending[old], self._pending_task[old]
+        self._pending.push(task, [f])  # the oldest are dropped past max_pending
 
     def sampling_horizon(self) -> int:
         """Episodes left until the next training (the setter is fixed until then)."""
@@ -315,13 +307,8 @@ class SetterSolver(Teacher):
 
     # ------------------------------------------------------------------ learning
     def _update(self, task: np.ndarray, episodic_return: float) -> None:
-        key = task.tobytes()
-        fs = self._pending.get(key)
-        f = -1.0
-        if fs is not None:
-            f = fs.pop(0)
-            if not fs:
-                del self._pending[key], self._pending_task[key]
+        hit = self._pending.pop(task)
+        f = -1.0 if hit is None else float(hit[0][0])
         self._goals.append(self._to_goals(task))
         self._feasibility.append(f)
         self._success.append(1.0 if episodic_return > self._threshold else 0.0)
@@ -380,8 +367,10 @@ class SetterSolver(Teacher):
             "judge_optimizer": self._judge_opt.get_state(),
             "cache_tasks": self._cache_tasks.copy(),
             "cache_feasibility": self._cache_f.copy(),
-            "pending_tasks": np.asarray(list(self._pending_task.values()), dtype=np.float64).reshape(-1, d),
-            "pending_feasibility": [list(v) for v in self._pending.values()],
+            # one row per pending task (a task proposed twice: two rows), its feasibility as a
+            # one-element list (the format before issue 31 grouped equal tasks' values)
+            "pending_tasks": np.asarray([t for t, _ in self._pending.items], dtype=np.float64).reshape(-1, d),
+            "pending_feasibility": [list(f) for _, f in self._pending.items],
             "goals": np.asarray(self._goals, dtype=np.float64).reshape(-1, d),
             "feasibility": np.asarray(self._feasibility, dtype=np.float64),
             "success": np.asarray(self._success, dtype=np.float64),
@@ -410,16 +399,14 @@ class SetterSolver(Teacher):
         p_f = state["pending_feasibility"]
         if p_tasks.ndim != 2 or p_tasks.shape[1] != d or not isinstance(p_f, list) or len(p_f) != p_tasks.shape[0]:
             raise ValueError("pending_tasks (n, d) and pending_feasibility (n lists) do not match")
-        pending: OrderedDict[bytes, list[float]] = OrderedDict()
-        pending_task: dict[bytes, np.ndarray] = {}
+        pending = PendingTasks(cap=self.max_pending)
         for t, fs in zip(p_tasks, p_f):
             if not isinstance(fs, list) or not fs or not all(0.0 < float(v) <= 1.0 for v in fs):
                 raise ValueError("pending_feasibility entries must be non-empty lists in (0, 1]")
-            key = t.tobytes()
-            if key in pending:
-                raise ValueError("pending_tasks holds a task twice")
-            pending[key] = [float(v) for v in fs]
-            pending_task[key] = t.copy()
+            for v in fs:  # one value per pending instance (several: the format before issue 31)
+                pending.items.append((t.copy(), [float(v)]))
+        if len(pending) > self.max_pending:
+            raise ValueError(f"{len(pending)} pending tasks, more than max_pending={self.max_pending}")
         goals = np.asarray(state["goals"], dtype=np.float64)
         feas = np.asarray(state["feasibility"], dtype=np.float64)
         succ = np.asarray(state["success"], dtype=np.float64)
@@ -440,7 +427,7 @@ class SetterSolver(Teacher):
         self._setter_opt.set_checked(s_opt)
         self._judge_opt.set_checked(j_opt)
         self._cache_tasks, self._cache_f = c_tasks.copy(), c_f.copy()
-        self._pending, self._pending_task = pending, pending_task
+        self._pending = pending
         self._goals = [g.copy() for g in goals]
         self._feasibility = [float(v) for v in feas]
         self._success = [float(v) for v in succ]

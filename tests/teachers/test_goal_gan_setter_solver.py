@@ -273,3 +273,33 @@ def test_goal_gan_pretrains_on_the_initial_distribution():
     # the dict form works too, and the state round-trips
     v = GoalGAN(space, seed=0, success_threshold=0.5, initial_distribution=easy.to_dict(), **kw)
     assert to_json(v.state_dict()) == to_json(t.state_dict())
+
+
+def test_pending_tasks_are_the_shared_helper_and_old_states_load():
+    """Issue 31: GoalGAN and Setter-Solver keep their tasks in flight in PendingTasks, as PLR
+    and SFL do (one entry per proposal, in order; a task proposed twice is two entries). A
+    state written before, which grouped equal tasks (several result lists, or several
+    feasibilities, under one row), loads as one entry per proposal."""
+    from baselines._pending import PendingTasks
+
+    space = space2d()
+    g, s = goal_gan(space, seed=0), setter_solver(space, seed=0)
+    assert isinstance(g._pending, PendingTasks) and isinstance(s._pending, PendingTasks)
+    task = g.sample_task()
+    state = copy.deepcopy(g.state_dict())
+    state["algorithm"]["pending_tasks"] = np.asarray([task])
+    state["algorithm"]["pending_results"] = [[[1.0], []]]  # the old grouped form: two proposals
+    h = goal_gan(space, seed=1)
+    h.load_state_dict(state)
+    assert len(h._pending) == 2 and h._pending.items[0][1] == [1.0] and h._pending.items[1][1] == []
+    out = h.state_dict()["algorithm"]
+    assert out["pending_results"] == [[[1.0]], [[]]] and out["pending_tasks"].shape == (2, 2)
+    t2 = s.sample_task()
+    st = copy.deepcopy(s.state_dict())
+    st["algorithm"]["pending_tasks"] = np.asarray([t2])
+    st["algorithm"]["pending_feasibility"] = [[0.5, 0.25]]
+    u = setter_solver(space, seed=1)
+    u.load_state_dict(st)
+    assert [f for _, f in u._pending.items] == [[0.5], [0.25]]
+    u.update(t2, 1.0)  # the first proposal comes back first
+    assert [f for _, f in u._pending.items] == [[0.25]]
