@@ -127,7 +127,12 @@ class InlineExecutor:
 
 
 class LocalExecutor:
-    """A ``spawn`` process pool of ``workers`` processes (default: ``os.cpu_count()``)."""
+    """A ``spawn`` process pool of ``workers`` processes (default: ``os.cpu_count()``).
+
+    Student runs (deep RL: torch, physics worlds, replay buffers) each get a fresh worker
+    process (``max_tasks_per_child=1``): what one run leaves allocated cannot pile up over the
+    runs a worker plays (a Stump Tracks PPO study's workers held 10-12 GB after five runs
+    each) nor leak into the next run. Toy runs, a second or less each, share their workers."""
 
     name = "local"
 
@@ -152,6 +157,7 @@ class LocalExecutor:
             pool = cf.ProcessPoolExecutor(
                 max_workers=n, mp_context=ctx, initializer=_worker_init,
                 initargs=(list(imports), os.getpid(), main),
+                max_tasks_per_child=fresh_worker_per_run(specs),
             )
         with pool:
             # the thread variables stay set while workers may still be spawned (on demand)
@@ -169,6 +175,12 @@ class LocalExecutor:
                     yield Outcome(
                         spec.run_id, "failed", f"{type(exc).__name__}: {exc}", time.time() - start
                     )
+
+
+def fresh_worker_per_run(specs: Sequence[BenchRun]) -> int | None:
+    """``1`` (a new worker process for every run) when any run is a student run, else None
+    (workers play many runs)."""
+    return 1 if any(s.kind == "student" for s in specs) else None
 
 
 def make_executor(name: str = "local", *, workers: int | None = None, address: str | None = None):

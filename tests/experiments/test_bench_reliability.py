@@ -194,3 +194,22 @@ def test_an_unreadable_checkpoint_means_the_run_is_redone(tmp_path, damage):
     assert summary.ok and summary["ran"] == 1
     assert (rd.path / "train.corrupt-0").is_dir()
     assert rd.read_result()["y"] == good["y"]
+
+
+def test_student_runs_each_get_a_fresh_worker_process(tmp_path):
+    """A bench worker that plays student run after student run kept what each left allocated
+    (a Stump Tracks PPO study's two workers held 10 and 12 GB after five runs each): student runs
+    now get a new process each, toy runs share their workers."""
+    from teacher_student_env.experiments.executors import fresh_worker_per_run
+
+    marker = tmp_path / "inits.txt"
+    mod = tmp_path / "count_inits.py"
+    mod.write_text(f"import os\nwith open({str(marker)!r}, 'a') as f:\n    f.write(str(os.getpid()) + '\\n')\n")
+    exp = toy_student_experiment(total_steps=300, checkpoint_every=300, seeds=3)
+    assert fresh_worker_per_run(exp.expand(1.0)) == 1
+    assert fresh_worker_per_run(tiny_toy_experiment().expand(1.0)) is None
+    summary = run_experiment(exp, tmp_path / "out", executor="local", workers=1, imports=[str(mod)],
+                             log=lambda m: None)
+    assert summary.ok and summary["ran"] == 3
+    pids = marker.read_text().split()
+    assert len(set(pids)) >= 4  # this process, then one worker per run
