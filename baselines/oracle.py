@@ -30,7 +30,7 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from teacher_student_env.checks import check_float, check_int, check_vector
+from teacher_student_env.checks import check_float, check_int, check_vector, renamed_argument
 from teacher_student_env.teacher import Teacher
 
 __all__ = ["OracleTeacher"]
@@ -77,10 +77,9 @@ class OracleTeacher(Teacher):
     ) -> None:
         super().__init__(task_space, seed=seed, return_bounds=return_bounds, **hyperparameters)
         d = self.task_space.shape[0]
-        if threshold is not None:
-            warnings.warn("OracleTeacher(threshold=...) is deprecated; pass success_threshold (a raw "
-                          "return)", DeprecationWarning, stacklevel=2)
-            success_threshold = threshold
+        if threshold is not None:  # the name before issue 31 (success_threshold has a default)
+            success_threshold = renamed_argument("OracleTeacher", "threshold", threshold,
+                                                 "success_threshold (a raw return)", None)
         self.success_threshold = check_float("success_threshold", success_threshold)
         # the block's mean is of scaled returns: compared with the scaled threshold (identity
         # without return_bounds), which is the raw comparison

@@ -30,7 +30,7 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from teacher_student_env.checks import check_float
+from teacher_student_env.checks import check_float, renamed_argument
 from teacher_student_env.spaces import denormalise_task, normalise_task
 from teacher_student_env.teacher import MAX_ABS_RETURN, Teacher
 
@@ -412,12 +412,7 @@ class RLTeacher(Teacher):
         self.deterministic = bool(deterministic)
         path = self.default_checkpoint if self.checkpoint is None else self.checkpoint
         self.policy, self.config = load_checkpoint(SHIPPED_CHECKPOINTS.get(str(path), path))
-        if budget is not None:
-            warnings.warn("RLTeacher(budget=...) is deprecated; pass max_episodes", DeprecationWarning,
-                          stacklevel=2)
-            if max_episodes is not None:
-                raise TypeError("pass max_episodes or budget (deprecated), not both")
-            max_episodes = budget
+        max_episodes = renamed_argument("RLTeacher", "budget", budget, "max_episodes", max_episodes)
         if max_episodes is None:
             max_episodes = int(self.config.get("default_budget", 20000))
         if (not isinstance(max_episodes, (int, np.integer)) or isinstance(max_episodes, bool)

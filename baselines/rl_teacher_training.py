@@ -46,9 +46,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from baselines.rl_teacher import (
-    DEFAULT_CHECKPOINT,
-    V1_CHECKPOINT,
-    V2_CHECKPOINT,
+    SHIPPED_CHECKPOINTS,  # the names init_checkpoint also accepts
     WindowPolicy,
     WindowValue,
     add_search_head,
@@ -443,8 +441,6 @@ def train_rl_teacher(
     return trainer.policy, trainer.summary()
 
 
-#: Shipped checkpoint names ``init_checkpoint`` also accepts.
-SHIPPED_CHECKPOINTS = {"default": DEFAULT_CHECKPOINT, "v1": V1_CHECKPOINT, "v2": V2_CHECKPOINT}
 #: Version of the training-state files (``state.json`` + ``state.pt``).
 STATE_FORMAT = 1
 

@@ -43,6 +43,7 @@ __all__ = [
     "check_unit_interval_pair",
     "check_vector",
     "numeric_array",
+    "renamed_argument",
 ]
 
 
@@ -302,3 +303,21 @@ def check_unit_interval_pair(name: str, value: Any) -> tuple[float, float]:
     if lo > hi:
         raise ValueError(f"{name} must have low <= high; got ({lo}, {hi})")
     return (lo, hi)
+
+
+def renamed_argument(where: str, old: str, old_value: Any, new: str, new_value: Any, *,
+                     stacklevel: int = 3) -> Any:
+    """The value of an argument renamed from ``old`` to ``new`` (kept one release):
+    ``new_value``, or ``old_value`` with a DeprecationWarning (``stacklevel`` counted from
+    here: 3 is the caller of the function that calls this) when the old name was given.
+    TypeError when both were (pass ``new_value=None`` where the new name has a non-None
+    default, which cannot tell "given")."""
+    import warnings
+
+    if old_value is None:
+        return new_value
+    warnings.warn(f"{where}({old}=...) is deprecated; pass {new}", DeprecationWarning,
+                  stacklevel=stacklevel)
+    if new_value is not None:
+        raise TypeError(f"pass {new} or {old} (deprecated), not both")
+    return old_value

@@ -30,7 +30,7 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from .checks import check_int, check_return_bounds, check_seed
+from .checks import check_int, check_return_bounds, check_seed, renamed_argument
 from .serialization import rng_from_state, rng_state
 from .spaces import (
     as_task_space,
@@ -92,13 +92,9 @@ class Teacher:
         return_bounds: tuple[float, float] | None = None,
         **hyperparameters: Any,
     ) -> None:
-        if "reward_bounds" in hyperparameters:  # the name before issue 31
-            old = hyperparameters.pop("reward_bounds")
-            warnings.warn(f"{type(self).__name__}(reward_bounds=...) is deprecated; pass return_bounds",
-                          DeprecationWarning, stacklevel=3)
-            if return_bounds is not None and old is not None:
-                raise TypeError("pass return_bounds or reward_bounds (deprecated), not both")
-            return_bounds = return_bounds if old is None else old
+        return_bounds = renamed_argument(type(self).__name__, "reward_bounds",  # before issue 31
+                                         hyperparameters.pop("reward_bounds", None), "return_bounds",
+                                         return_bounds, stacklevel=4)
         if hyperparameters:
             allowed = sorted(type(self).param_names())
             unknown = sorted(hyperparameters)

@@ -51,7 +51,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import AECEnv
 
-from ..checks import check_seed
+from ..checks import check_seed, renamed_argument
 from ..loop import CTSLoop, LoopConfig, make_teacher_observation_space
 from ._common import (
     check_no_reset_options,
@@ -137,12 +137,11 @@ class TeacherStudentEnv(AECEnv):
         **loop_options: Any,
     ) -> None:
         super().__init__()
-        if max_student_episodes is not None:
-            loop_options["max_episodes"] = _renamed("max_student_episodes", max_student_episodes,
-                                                    "max_episodes", loop_options.get("max_episodes"))
-        if max_student_steps is not None:
-            loop_options["max_steps"] = _renamed("max_student_steps", max_student_steps, "max_steps",
-                                                 loop_options.get("max_steps"))
+        for old, value, new in (("max_student_episodes", max_student_episodes, "max_episodes"),
+                                ("max_student_steps", max_student_steps, "max_steps")):
+            if value is not None:  # the names before issue 31
+                loop_options[new] = renamed_argument("TeacherStudentEnv", old, value, new,
+                                                     loop_options.get(new))
         cfg = LoopConfig.build(loop, loop_options, "TeacherStudentEnv")
         teacher_reward = cfg.teacher_reward
         seed = check_seed(seed)
@@ -381,15 +380,3 @@ class TeacherStudentEnv(AECEnv):
     def num_student_episodes(self) -> int:
         """Student episodes finished in this teacher episode."""
         return self.loop.n_episodes
-
-
-def _renamed(old: str, old_value: Any, new: str, new_value: Any) -> Any:
-    """``new_value``, or ``old_value`` given under the deprecated name ``old`` (a
-    DeprecationWarning at the caller of the constructor; TypeError when both are given)."""
-    if old_value is None:
-        return new_value
-    warnings.warn(f"TeacherStudentEnv({old}=...) is deprecated; pass {new}", DeprecationWarning,
-                  stacklevel=3)
-    if new_value is not None:
-        raise TypeError(f"pass {new} or {old} (deprecated), not both")
-    return old_value

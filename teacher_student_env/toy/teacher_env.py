@@ -44,7 +44,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..checks import check_seed, numeric_array
+from ..checks import check_seed, numeric_array, renamed_argument
 from ..envs.teacher_env import TeacherEnv
 from ..loop import VectorCTSLoop, make_teacher_observation_space
 from ..serialization import rng_from_state, rng_state
@@ -67,14 +67,6 @@ def _int_or_range(value: Any, name: str, lo: int, hi: int) -> tuple[int, int]:
     if not lo <= a <= b <= hi:
         raise ValueError(f"{name} must lie in [{lo}, {hi}] with lo <= hi; got {value!r}")
     return a, b
-
-
-def _renamed_budget(cls: str, max_episodes: Any, budget: Any) -> Any:
-    """``max_episodes``, or the deprecated ``budget`` (a DeprecationWarning at the caller)."""
-    if budget is None:
-        return max_episodes
-    warnings.warn(f"{cls}(budget=...) is deprecated; pass max_episodes", DeprecationWarning, stacklevel=3)
-    return budget
 
 
 def _renamed_options(options: dict[str, Any] | None) -> dict[str, Any]:
@@ -113,7 +105,8 @@ class ToyTeacherEnv(TeacherEnv):
         seed: int | None = None,
         budget: int | tuple[int, int] | None = None,
     ) -> None:
-        max_episodes = _renamed_budget(type(self).__name__, max_episodes, budget)
+        if budget is not None:  # the name before issue 31 (max_episodes has a default)
+            max_episodes = renamed_argument(type(self).__name__, "budget", budget, "max_episodes", None)
         self.cubes_range = _int_or_range(cubes_per_dim, "cubes_per_dim", 1, 1000)
         self.budget_range = _int_or_range(max_episodes, "max_episodes", 1, 10_000_000)
         self.n_dims, self.irrelevant_dims = n_dims, irrelevant_dims
@@ -213,7 +206,8 @@ class VectorToyTeacherEnv(VectorEnv):
         profiles: Any = None,
         budget: int | tuple[int, int] | None = None,
     ) -> None:
-        max_episodes = _renamed_budget(type(self).__name__, max_episodes, budget)
+        if budget is not None:  # the name before issue 31 (max_episodes has a default)
+            max_episodes = renamed_argument(type(self).__name__, "budget", budget, "max_episodes", None)
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an int >= 1; got {num_envs!r}")
         self.num_envs = int(num_envs)
