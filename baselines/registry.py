@@ -172,6 +172,9 @@ BUILTIN_TEACHERS: tuple[TeacherSpec, ...] = (
                 paper="this library: the first shipped checkpoint", extra="torch"),
     TeacherSpec("rl-teacher-v2", "baselines.rl_teacher:RLTeacher", kwargs={"checkpoint": "v2"},
                 paper="this library: the second shipped checkpoint", extra="torch"),
+    TeacherSpec("rl-teacher-mastery", "baselines.rl_teacher:MasteryRLTeacher",
+                paper="this library: trained over toy profiles and calibrated students, told the success threshold",
+                knowledge=("success_threshold",), extra="torch"),
 )
 
 

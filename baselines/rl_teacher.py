@@ -30,9 +30,11 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
+from baselines._value_fn import UnitsMixin
 from teacher_student_env.checks import check_float, renamed_argument
 from teacher_student_env.spaces import denormalise_task, normalise_task
 from teacher_student_env.teacher import MAX_ABS_RETURN, Teacher
+from teacher_student_env.units import check_unit
 
 try:
     import torch
@@ -44,10 +46,14 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 
 __all__ = [
     "DEFAULT_CHECKPOINT",
+    "MASTERY_CHECKPOINT",
+    "MASTERY_LEVEL",
     "RETURN_FEATURES",
+    "RETURN_MAPS",
     "SHIPPED_CHECKPOINTS",
     "V1_CHECKPOINT",
     "V2_CHECKPOINT",
+    "MasteryRLTeacher",
     "RLTeacher",
     "RLTeacherV1",
     "RLTeacherV2",
@@ -56,6 +62,7 @@ __all__ = [
     "add_search_head",
     "amplified_returns",
     "load_checkpoint",
+    "mastery_returns",
     "parse_observation",
     "save_checkpoint",
     "widen_return_features",
@@ -72,8 +79,38 @@ V1_CHECKPOINT = DEFAULT_CHECKPOINT.with_name("rl_teacher_v1.pt")
 V2_CHECKPOINT = DEFAULT_CHECKPOINT.with_name("rl_teacher_v2.pt")
 #: The shipped checkpoints by name: ``checkpoint="v1"`` is :data:`V1_CHECKPOINT` (the
 #: registry's ``rl-teacher-v1`` and ``-v2`` are specs over :class:`RLTeacher` with these).
+#: The checkpoint of :class:`MasteryRLTeacher` (issue 30: trained over the profile mixture plus
+#: calibrated student models, on returns mapped by :func:`mastery_returns`; teacher name
+#: ``rl-teacher-mastery``).
+MASTERY_CHECKPOINT = DEFAULT_CHECKPOINT.with_name("rl_teacher_mastery.pt")
 SHIPPED_CHECKPOINTS: dict[str, Path] = {"default": DEFAULT_CHECKPOINT, "v1": V1_CHECKPOINT,
-                                        "v2": V2_CHECKPOINT}
+                                        "v2": V2_CHECKPOINT, "mastery": MASTERY_CHECKPOINT}
+
+#: How a checkpoint's policy was shown the returns (its config's ``return_map``): ``"bounds"``
+#: (v1, v2, default): scaled by ``return_bounds`` onto [0, 1]; ``"mastery"``: then mapped by
+#: :func:`mastery_returns`, so that the declared success threshold reads as the toy's mastery.
+RETURN_MAPS = ("bounds", "mastery")
+#: The toy space's mastery in its own returns (its declared ``success_threshold``, 0.765: a task
+#: in a cube that already holds more than 75 of its 100 tasks): where :func:`mastery_returns`
+#: puts a success threshold.
+MASTERY_LEVEL = 0.765
+
+
+def mastery_returns(scaled: np.ndarray | float, threshold: float) -> np.ndarray:
+    """Returns already scaled by ``return_bounds`` (so mostly in [0, 1]), mapped piecewise
+    linearly so that ``threshold`` (the success threshold, scaled the same way, in (0, 1))
+    lands at :data:`MASTERY_LEVEL`: ``[0, threshold] -> [0, 0.765]`` and ``[threshold, 1] ->
+    [0.765, 1]``, continued linearly outside [0, 1]. With ``threshold == MASTERY_LEVEL`` it is
+    the identity (the toy space). Same shape as ``scaled``."""
+    u = np.asarray(scaled, dtype=np.float64)
+    t = float(threshold)
+    if not 0.0 < t < 1.0:
+        raise ValueError(f"the scaled success threshold must lie in (0, 1) (inside return_bounds); got {t!r}")
+    if t == MASTERY_LEVEL:
+        return u.copy()
+    below = MASTERY_LEVEL * u / t
+    above = MASTERY_LEVEL + (1.0 - MASTERY_LEVEL) * (u - t) / (1.0 - t)
+    return np.where(u <= t, below, above)
 
 CONFIG_FORMAT = 1
 
@@ -412,6 +449,15 @@ class RLTeacher(Teacher):
         self.deterministic = bool(deterministic)
         path = self.default_checkpoint if self.checkpoint is None else self.checkpoint
         self.policy, self.config = load_checkpoint(SHIPPED_CHECKPOINTS.get(str(path), path))
+        self.return_map = str(self.config.get("return_map", "bounds"))
+        if self.return_map not in RETURN_MAPS:
+            raise ValueError(f"checkpoint {path}: return_map must be one of {RETURN_MAPS}; "
+                             f"got {self.return_map!r}")
+        if self.return_map == "mastery" and not isinstance(self, MasteryRLTeacher):
+            raise ValueError(f"checkpoint {path} was trained on returns mapped by a success "
+                             "threshold (return_map 'mastery'): load it with "
+                             "baselines.make('rl-teacher-mastery', space, checkpoint=..., "
+                             "success_threshold=...)")
         max_episodes = renamed_argument("RLTeacher", "budget", budget, "max_episodes", max_episodes)
         if max_episodes is None:
             max_episodes = int(self.config.get("default_budget", 20000))
@@ -535,6 +581,77 @@ class RLTeacher(Teacher):
         if self.policy.search_head:  # probability that the next task is a uniform search
             out["search_prob"] = float(0.5 * (1.0 + math.erf(loc[d] / math.sqrt(2.0))))
         return out
+
+
+class MasteryRLTeacher(UnitsMixin, RLTeacher):
+    """An :class:`RLTeacher` told what return counts as a success (issue 30).
+
+    The toy-trained policies read a (scaled) return as the toy's count of a cube: in (0, 0.765]
+    a cube being learned (their reward: propose there), above it a mastered one. On another
+    student that reading depends on ``return_bounds`` alone: on the point mass with a gate, the
+    wide gates' returns (about 12 of the declared 0-20) read as "being learned" long after they
+    are mastered, so the default checkpoint stays there. This teacher maps every return it
+    receives by :func:`mastery_returns`, so that the env's ``success_threshold`` reads as the
+    toy's mastery, and its checkpoint (``checkpoint="mastery"``, :data:`MASTERY_CHECKPOINT`) was
+    trained on returns mapped the same way (toy spaces, whose threshold is their mastery, and
+    calibrated students with a declared threshold).
+
+    Parameters (beyond :class:`RLTeacher`'s)
+    ----------------------------------------
+    success_threshold:
+        Raw episodic return (before ``return_bounds`` scaling, in ``success_threshold_unit``)
+        above which an episode counts as a success: the env's declared knowledge (TeachMyAgent's
+        *low* level), e.g. 4.0 (discounted) on the point mass with a gate, 230 on the walkers.
+        Must lie strictly inside ``return_bounds``. ``None``: the returns are already on the
+        toy's scale (mastery at 0.765 after ``return_bounds``), and nothing is remapped.
+    success_threshold_unit:
+        Its unit, ``"undiscounted"`` (default) or ``"discounted(gamma=g)"``; it must be the unit
+        of the returns the teacher receives (declared by the run builder), else ValueError at the
+        first update.
+    checkpoint:
+        As for :class:`RLTeacher`; ``None`` here is ``"mastery"``. A checkpoint trained without
+        the map (``"default"``, ``"v1"``, ``"v2"``) runs with it too (the ablation in
+        ``benchmarks/RESULTS.md``).
+    """
+
+    name = "rl-teacher-mastery"
+    default_checkpoint: Path = MASTERY_CHECKPOINT
+
+    def __init__(self, task_space: spaces.Box, *, success_threshold: float | None = None,
+                 success_threshold_unit: str = "undiscounted", **hyperparameters: Any) -> None:
+        super().__init__(task_space, **hyperparameters)
+        self.success_threshold_unit = check_unit("success_threshold_unit", success_threshold_unit)
+        self.success_threshold = (None if success_threshold is None
+                                  else check_float("success_threshold", success_threshold))
+        if self.success_threshold is None:
+            self._scaled_threshold = MASTERY_LEVEL
+        else:
+            t = float(self.scale_return(self.success_threshold))
+            if not 0.0 < t < 1.0:
+                raise ValueError(
+                    f"success_threshold={self.success_threshold:g} must lie strictly inside "
+                    f"return_bounds={self.return_bounds} (scaled: {t:g}, not in (0, 1))")
+            self._scaled_threshold = t
+        self._units_checked = False
+
+    def compared_units(self) -> dict[str, str]:
+        """The returns are compared with the threshold: one unit (when a threshold is given)."""
+        if self.success_threshold is None:
+            return {}
+        return {"the observed returns": self.returns_unit,
+                "success_threshold": self.success_threshold_unit}
+
+    def _mapped(self, scaled: np.ndarray) -> np.ndarray:
+        if not self._units_checked:
+            self.check_units()
+            self._units_checked = True
+        return mastery_returns(scaled, self._scaled_threshold)
+
+    def _update(self, task: np.ndarray, episodic_return: float) -> None:
+        super()._update(task, float(self._mapped(np.array(episodic_return))))
+
+    def _update_many(self, tasks: np.ndarray, returns: np.ndarray) -> None:
+        super()._update_many(tasks, self._mapped(returns))
 
 
 def _deprecated_variant(checkpoint: str):

@@ -34,12 +34,15 @@ from typing import Any
 
 from teacher_student_env.checks import check_float, check_int
 
-__all__ = ["BUILTIN_FAMILIES", "DEFAULT_TOY_FAMILIES", "TEACHER_REWARDS", "RLTeacherTrainingConfig", "StudentFamily"]
+__all__ = ["BUILTIN_FAMILIES", "DEFAULT_TOY_FAMILIES", "RETURN_MAPS", "TEACHER_REWARDS", "RLTeacherTrainingConfig", "StudentFamily"]
 
 #: The families built in (anything else must be a ``module:callable`` factory reference).
 BUILTIN_FAMILIES = ("toy", "profiles", "calibrated")
 #: The teacher rewards (see :mod:`baselines.rl_teacher_training`).
 TEACHER_REWARDS = ("zpd", "competence", "return")
+#: How the policy is shown the returns (the same names as ``baselines.rl_teacher.RETURN_MAPS``,
+#: which this module does not import: it needs no torch).
+RETURN_MAPS = ("bounds", "mastery")
 
 #: (relevant dims, irrelevant dims, cubes-per-dim choices) of the shipped teacher's toy groups.
 DEFAULT_TOY_FAMILIES: tuple[tuple[int, int, tuple[int, ...]], ...] = (
@@ -79,6 +82,14 @@ class StudentFamily:
     return_bounds: tuple[float, float] | None = None
     """Non-toy families: ``(lo, hi)`` raw returns mapped onto [0, 1] for the policy (None:
     the student's ``return_bounds`` attribute)."""
+    success_threshold: float | None = None
+    """Non-toy families: the raw return above which an episode counts as a success (inside
+    ``return_bounds``). Needed by the config's ``return_map = "mastery"`` (the policy then sees
+    returns mapped by :func:`baselines.rl_teacher.mastery_returns`, as
+    :class:`~baselines.rl_teacher.MasteryRLTeacher` shows them); for ``"calibrated"`` it also
+    makes the ``"competence"`` reward the share of the task space whose expected return
+    reaches it (percentage points), instead of the mean competence. The toy families' own
+    threshold is their mastery (0.765), so they take none."""
 
     def __post_init__(self) -> None:
         fam = self.family
@@ -114,6 +125,15 @@ class StudentFamily:
             if not hi > lo:
                 raise ValueError(f"return_bounds must have hi > lo; got {rb!r}")
             object.__setattr__(self, "return_bounds", (lo, hi))
+        if self.success_threshold is not None:
+            if self.is_toy:
+                raise ValueError(f"success_threshold applies to the non-toy families (family {fam!r}): "
+                                 "a toy space's threshold is its mastery, 0.765")
+            thr = check_float("success_threshold", self.success_threshold, -1e12, 1e12)
+            rb = self.return_bounds
+            if rb is not None and not rb[0] < thr < rb[1]:
+                raise ValueError(f"success_threshold={thr:g} must lie strictly inside return_bounds={rb}")
+            object.__setattr__(self, "success_threshold", thr)
 
     @property
     def is_toy(self) -> bool:
@@ -178,6 +198,12 @@ class RLTeacherTrainingConfig:
     """Bound of the policy's Gaussian scale (None: unbounded softplus)."""
     reward: str = "zpd"
     """Default teacher reward: ``"zpd"``, ``"competence"`` or ``"return"``."""
+    return_map: str = "bounds"
+    """How the policy is shown the returns: ``"bounds"`` (scaled onto [0, 1] by each family's
+    return bounds: the shipped ``rl-teacher`` checkpoints) or ``"mastery"`` (then mapped so that
+    each family's success threshold reads as the toy's mastery, 0.765: what
+    :class:`~baselines.rl_teacher.MasteryRLTeacher` shows its checkpoint; every non-toy family
+    needs a ``success_threshold``). Written into the checkpoint's config."""
     mirror: bool = False
     """Toy families: show each sub-env its space mirrored along random axes."""
     profile_pool: int = 512
@@ -243,6 +269,13 @@ class RLTeacherTrainingConfig:
             check_float("max_scale", self.max_scale, 0.0, 100.0, lo_open=True)
         if self.reward not in TEACHER_REWARDS:
             raise ValueError(f"reward must be one of {TEACHER_REWARDS}; got {self.reward!r}")
+        if self.return_map not in RETURN_MAPS:
+            raise ValueError(f"return_map must be one of {RETURN_MAPS}; got {self.return_map!r}")
+        if self.return_map == "mastery":
+            lacking = [i for i, f in enumerate(fams) if not f.is_toy and f.success_threshold is None]
+            if lacking:
+                raise ValueError(f'return_map "mastery" needs a success_threshold in every non-toy '
+                                 f"family; students{lacking} have none")
         if not isinstance(self.mirror, bool):
             raise TypeError(f"mirror must be a bool; got {self.mirror!r}")
         check_int("profile_pool", self.profile_pool, 1, 1 << 20)

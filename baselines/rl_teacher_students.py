@@ -127,7 +127,7 @@ class CalibratedBlock:
     on the unit box ``[0, 1]^d`` (``competence``: the mean competence over the anchors)."""
 
     def __init__(self, params: CalibratedParams, *, num_students: int, seed: int,
-                 max_anchors: int = 256) -> None:
+                 max_anchors: int = 256, success_threshold: float | None = None) -> None:
         d = len(params.easiness)
         self.task_space = spaces.Box(0.0, 1.0, shape=(d,), dtype=np.float64)
         self.student = VectorCalibratedStudent(self.task_space, params, num_students=num_students,
@@ -135,12 +135,22 @@ class CalibratedBlock:
         self.num_students = int(num_students)
         self.params = self.student.params
         self.return_bounds = (self.params.return_low, self.params.return_high)
+        self.success_threshold = success_threshold
+        self._success_competence = None
+        if success_threshold is not None:
+            lo, hi = self.return_bounds
+            self._success_competence = (float(success_threshold) - lo) / (hi - lo)
 
     def run_episodes_batch(self, tasks: np.ndarray) -> np.ndarray:
         return self.student.run_episodes_batch(tasks)
 
     def competence(self) -> np.ndarray:
-        return self.student.competence_grid.mean(axis=1)
+        """``(B,)`` in [0, 1]: the mean competence over the anchors, or with a
+        ``success_threshold`` the share of anchors whose expected return reaches it."""
+        grid = self.student.competence_grid
+        if self._success_competence is None:
+            return grid.mean(axis=1)
+        return (grid >= self._success_competence).mean(axis=1)
 
     def state_dict(self) -> dict[str, Any]:
         return self.student.state_dict()
@@ -150,13 +160,16 @@ class CalibratedBlock:
 
 
 def make_calibrated_block(*, num_students: int, seed: int, base: dict[str, Any] | None = None,
-                          n_dims: int = 2, spread: float = 1.0) -> CalibratedBlock:
+                          n_dims: int = 2, spread: float = 1.0,
+                          success_threshold: float | None = None) -> CalibratedBlock:
     """The calibrated family's factory: parameters drawn with ``np.random.default_rng(seed)``
-    around ``base`` (a :class:`CalibratedParams` dict; None or empty: the point-mass fit)."""
+    around ``base`` (a :class:`CalibratedParams` dict; None or empty: the point-mass fit);
+    ``success_threshold`` (raw return) makes ``competence()`` the share reaching it."""
     rng = np.random.default_rng(seed)
     params = draw_calibrated_params(rng, CalibratedParams.from_dict(base) if base else None,
                                     n_dims, spread)
-    return CalibratedBlock(params, num_students=num_students, seed=int(rng.integers(2**62)))
+    return CalibratedBlock(params, num_students=num_students, seed=int(rng.integers(2**62)),
+                           success_threshold=success_threshold)
 
 
 class StudentGroup:
@@ -182,6 +195,7 @@ class StudentGroup:
         random_task_ratio: float = 0.0,
         stagger: bool = True,
         name: str = "student",
+        success_threshold: float | None = None,
     ) -> None:
         if reward not in ("competence", "return"):
             raise ValueError(f'{name}: reward must be "competence" or "return"; got {reward!r}')
@@ -206,6 +220,11 @@ class StudentGroup:
         self.loop = VectorCTSLoop(self.B, self.task_space, capacity=self.budget_range[1],
                                   teacher_reward="return", history=self.window,
                                   return_bounds=(lo, hi))
+        # return_map "mastery": the policy sees returns mapped so that the threshold reads 0.765
+        self.success_threshold = None if success_threshold is None else float(success_threshold)
+        if self.success_threshold is not None and not lo < self.success_threshold < hi:
+            raise ValueError(f"{name}: success_threshold={self.success_threshold:g} must lie "
+                             f"strictly inside the return bounds ({lo:g}, {hi:g})")
         self.explored = np.zeros(self.B, dtype=bool)
         self.episode_return = np.zeros(self.B)
         self.finished: list[tuple[float, float, int]] = []
@@ -275,6 +294,12 @@ class StudentGroup:
             for j, blk in enumerate(self.blocks)])
         if not np.isfinite(ret).all():
             raise ValueError(f"{self.name}: the student returned non-finite returns")
+        if self.success_threshold is not None:  # raw returns whose bounds scaling is the map
+            from baselines.rl_teacher import mastery_returns
+
+            lo, hi = self.return_bounds
+            u = mastery_returns((ret - lo) / (hi - lo), (self.success_threshold - lo) / (hi - lo))
+            ret = lo + (hi - lo) * u
         scaled = self.loop.record(tasks, ret)
         if self.reward == "competence":
             comp = self._competence()

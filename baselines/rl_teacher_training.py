@@ -520,7 +520,7 @@ class RLTeacherTrainer:
             "seed": c.seed, "total_steps": c.total_steps, "num_students": c.num_students,
             "budget_range": list(c.budget_range), "window": window, "hidden": hidden,
             "max_scale": max_scale, "return_features": return_features, "search_head": search_head,
-            "reward": c.reward, "mirror": c.mirror, "profiles": "mixture" if mixture else None,
+            "reward": c.reward, "return_map": c.return_map, "mirror": c.mirror, "profiles": "mixture" if mixture else None,
             "profile_pool": c.profile_pool if mixture else None,
             "profile_seed": c.profile_seed if mixture else None,
             "profile_upweight": dict(c.profile_upweight or {}) if mixture else None,
@@ -577,7 +577,8 @@ class RLTeacherTrainer:
 
         if f.family == "calibrated":
             factory = functools.partial(make_calibrated_block, base=f.params or None,
-                                        n_dims=f.n_dims, spread=f.spread)
+                                        n_dims=f.n_dims, spread=f.spread,
+                                        success_threshold=f.success_threshold)
         else:
             fn = self.factories.get(f.family) or _import_factory(f.family)
             factory = functools.partial(fn, **f.params)
@@ -585,7 +586,8 @@ class RLTeacherTrainer:
                             window=self.window, budget_range=c.budget_range, reward=reward,
                             rng=rng, return_bounds=f.return_bounds,
                             random_task_ratio=c.random_task_ratio,
-                            name=f"students[{i}] ({f.family})")
+                            name=f"students[{i}] ({f.family})",
+                            success_threshold=f.success_threshold if c.return_map == "mastery" else None)
 
     @property
     def done(self) -> bool:
@@ -688,6 +690,7 @@ class RLTeacherTrainer:
         save_checkpoint(path, self.policy, {
             "training": self.train_config, "default_budget": int(self.train_config["budget_range"][1]),
             "random_task_ratio": self.train_config["random_task_ratio"],
+            "return_map": self.train_config.get("return_map", "bounds"),
             "steps_done": self.steps, "train_seconds": self.seconds})
 
     # ------------------------------------------------------------------ state

@@ -211,7 +211,7 @@ def test_the_teacher_tables_of_the_docs_are_generated_from_the_specs():
     """Issue 31: the README's and docs/teachers.md's teacher tables are
     ``baselines.teacher_table()`` (the hand-kept ones went stale: "Random, Oracle, RIAC,
     Covar-GMM, ALP-GMM" for 22 teachers). To refresh them after adding a teacher:
-    ``python -c "from baselines.registry import *; import pathlib; [p.write_text(replace_table(p.read_text(), teacher_table())) for p in map(pathlib.Path, ['README.md', 'docs/teachers.md'])]"``."""
+    ``python -c "from baselines.registry import replace_table, teacher_table; import pathlib; [p.write_text(replace_table(p.read_text(), teacher_table())) for p in map(pathlib.Path, ['README.md', 'docs/teachers.md'])]"``."""
     from pathlib import Path
 
     from baselines.registry import (

@@ -1,0 +1,189 @@
+"""Issue 30: the RL teacher told the success threshold (``rl-teacher-mastery``) and its training
+on returns mapped the same way (``return_map = "mastery"``)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("torchrl")
+
+import baselines
+from baselines.rl_teacher import (
+    MASTERY_CHECKPOINT,
+    MASTERY_LEVEL,
+    MasteryRLTeacher,
+    RLTeacher,
+    mastery_returns,
+)
+from baselines.rl_teacher_config import RLTeacherTrainingConfig, StudentFamily
+from baselines.rl_teacher_students import StudentGroup, make_calibrated_block
+from teacher_student_env import make_task_space
+from teacher_student_env.toy import ToyStudent
+from teacher_student_env.units import discounted
+
+GATE = make_task_space([-4.0, 0.5], [4.0, 8.0])
+
+
+def test_the_map_puts_the_threshold_at_the_toys_mastery_and_keeps_the_ends():
+    u = np.array([-0.1, 0.0, 0.1, 0.2, 0.6, 1.0, 1.2])
+    m = mastery_returns(u, 0.2)
+    np.testing.assert_allclose(m[[1, 3, 5]], [0.0, MASTERY_LEVEL, 1.0])
+    assert np.all(np.diff(m) > 0)  # monotone, continued linearly outside [0, 1]
+    # the toy's own threshold: exactly the identity (its checkpoints' inputs do not move)
+    np.testing.assert_array_equal(mastery_returns(u, MASTERY_LEVEL), u)
+    for bad in (0.0, 1.0, -0.5, float("nan")):
+        with pytest.raises(ValueError, match="success threshold"):
+            mastery_returns(u, bad)
+
+
+def test_the_teacher_sees_returns_mapped_by_the_declared_threshold():
+    t = MasteryRLTeacher(GATE, seed=0, checkpoint="default", return_bounds=(0.0, 20.0),
+                         success_threshold=4.0)
+    for ret in (0.5, 4.0, 12.0):
+        t.update(t.sample_task(), ret)
+    # 0.5 / 20 = 0.025 -> 0.0956; the threshold -> 0.765; a wide gate's 12 -> 0.8825
+    np.testing.assert_allclose(t.state_dict()["algorithm"]["returns"],
+                               [0.025 * MASTERY_LEVEL / 0.2, MASTERY_LEVEL, 0.8825])
+
+
+def test_without_a_threshold_it_is_the_rl_teacher_with_that_checkpoint():
+    """``success_threshold=None``: the toy's scale, no remapping: the same tasks exactly."""
+    student_a, student_b = ToyStudent(2, 6, seed=4), ToyStudent(2, 6, seed=4)
+    a = RLTeacher(student_a.task_space, seed=9, max_episodes=500)
+    b = MasteryRLTeacher(student_b.task_space, seed=9, checkpoint="default", max_episodes=500)
+    for _ in range(60):
+        ta, tb = a.sample_task(), b.sample_task()
+        np.testing.assert_array_equal(ta, tb)
+        a.update(ta, student_a.run_episode(ta))
+        b.update(tb, student_b.run_episode(tb))
+
+
+def test_bad_thresholds_and_units_are_refused_by_name():
+    with pytest.raises(ValueError, match="strictly inside return_bounds"):
+        MasteryRLTeacher(GATE, checkpoint="default", return_bounds=(0.0, 20.0), success_threshold=25.0)
+    with pytest.raises(ValueError, match="success_threshold"):
+        MasteryRLTeacher(GATE, checkpoint="default", return_bounds=(0.0, 20.0), success_threshold=float("nan"))
+    t = MasteryRLTeacher(GATE, seed=0, checkpoint="default", return_bounds=(0.0, 20.0),
+                         success_threshold=4.0, success_threshold_unit=discounted(0.95))
+    t.declare_units(returns="undiscounted", check=False)  # a student declaring other returns
+    with pytest.raises(ValueError, match="success_threshold"):
+        t.update(t.sample_task(), 3.0)
+    assert t.n_updates == 0  # refused before anything was recorded
+
+
+def _mastery_checkpoint(tmp_path):
+    """A copy of the default checkpoint whose config says it was trained with the map."""
+    import shutil
+
+    from baselines.rl_teacher import DEFAULT_CHECKPOINT
+
+    pt = tmp_path / "m.pt"
+    shutil.copy(DEFAULT_CHECKPOINT, pt)
+    cfg = json.loads(DEFAULT_CHECKPOINT.with_suffix(".json").read_text())
+    cfg["return_map"] = "mastery"
+    pt.with_suffix(".json").write_text(json.dumps(cfg))
+    return pt
+
+
+def test_a_mastery_checkpoint_refuses_the_plain_rl_teacher(tmp_path):
+    pt = _mastery_checkpoint(tmp_path)
+    with pytest.raises(ValueError, match="rl-teacher-mastery"):
+        RLTeacher(GATE, checkpoint=str(pt))
+    t = MasteryRLTeacher(GATE, checkpoint=str(pt), return_bounds=(0.0, 20.0), success_threshold=4.0)
+    assert t.return_map == "mastery"
+    bad = tmp_path / "b.pt"
+    bad.write_bytes(pt.read_bytes())
+    bad.with_suffix(".json").write_text(json.dumps({**json.loads(pt.with_suffix(".json").read_text()),
+                                                    "return_map": "log"}))
+    with pytest.raises(ValueError, match="return_map"):
+        MasteryRLTeacher(GATE, checkpoint=str(bad))
+
+
+def test_the_spec_declares_its_knowledge_and_the_run_builder_passes_the_threshold():
+    s = baselines.spec("rl-teacher-mastery")
+    assert s.knowledge == ("success_threshold",) and s.class_name == "MasteryRLTeacher"
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
+    from teacher_student_env.knowledge import teacher_params_for
+
+    declared = PointMassGateEnv.teacher_defaults(GATE)
+    params = teacher_params_for("rl-teacher-mastery", MasteryRLTeacher, declared, {})
+    assert params["success_threshold"] == 4.0 and params["return_bounds"] == (0.0, 20.0)
+    assert params["success_threshold_unit"] == discounted(0.95)
+    # the plain RL teacher takes no threshold: its records do not move
+    assert "success_threshold" not in teacher_params_for("rl-teacher", RLTeacher, declared, {})
+
+
+@pytest.mark.skipif(not MASTERY_CHECKPOINT.is_file(), reason="no mastery checkpoint shipped")
+def test_the_shipped_mastery_checkpoint_loads_and_restores_exactly():
+    t = baselines.make("rl-teacher-mastery", GATE, seed=2, return_bounds=(0.0, 20.0),
+                       success_threshold=4.0, max_episodes=2000)
+    assert t.return_map == "mastery" and t.config["training"]["return_map"] == "mastery"
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        t.update(t.sample_task(), float(rng.uniform(0, 15)))
+    clone = baselines.make("rl-teacher-mastery", GATE, seed=99, return_bounds=(0.0, 20.0),
+                           success_threshold=4.0, max_episodes=2000)
+    clone.load_state_dict(t.state_dict())
+    for _ in range(10):
+        a, b = t.sample_task(), clone.sample_task()
+        np.testing.assert_array_equal(a, b)
+        r = float(rng.uniform(0, 15))
+        t.update(a, r)
+        clone.update(b, r)
+
+
+# ---------------------------------------------------------------------- training side
+def test_the_config_needs_a_threshold_for_every_non_toy_family_under_the_map():
+    cal = {"family": "calibrated", "n_dims": 2}
+    with pytest.raises(ValueError, match=r"students\[1\] have none"):
+        RLTeacherTrainingConfig(return_map="mastery", students=({"family": "profiles"}, cal))
+    with pytest.raises(ValueError, match="return_map"):
+        RLTeacherTrainingConfig(return_map="clipped")
+    with pytest.raises(ValueError, match="non-toy"):
+        StudentFamily("profiles", success_threshold=0.5)
+    with pytest.raises(ValueError, match="strictly inside"):
+        StudentFamily("calibrated", return_bounds=(0.0, 20.0), success_threshold=20.0)
+    c = RLTeacherTrainingConfig(return_map="mastery",
+                                students=({"family": "profiles"}, {**cal, "success_threshold": 4.0}))
+    assert RLTeacherTrainingConfig.from_dict(c.to_dict()) == c
+
+
+def test_the_group_shows_the_policy_mapped_returns_and_rewards_the_mastered_share():
+    factory = lambda num_students, seed: make_calibrated_block(
+        num_students=num_students, seed=seed, n_dims=2, spread=0.0, success_threshold=4.0)
+    kw = {"num_students": 4, "block_size": 4, "window": 4, "budget_range": (50, 50),
+          "reward": "competence", "stagger": False, "return_bounds": (0.0, 20.0)}
+    plain = StudentGroup(factory, rng=np.random.default_rng(0), **kw)
+    mapped = StudentGroup(factory, rng=np.random.default_rng(0), success_threshold=4.0, **kw)
+    a = np.tile([0.0, 0.9], (4, 1))  # central, wide gates: easy from the start
+    rp, _ = plain.step(a)
+    rm, _ = mapped.step(a)
+    np.testing.assert_array_equal(rp, rm)  # the reward is the student's, not the map's
+    u = plain.obs()["returns"][:, -1]
+    np.testing.assert_allclose(mapped.obs()["returns"][:, -1], mastery_returns(u, 0.2), atol=1e-6)
+    # the competence is the share of anchors whose expected return reaches the threshold
+    blk = plain.blocks[0]
+    c_thr = (4.0 - blk.params.return_low) / (blk.params.return_high - blk.params.return_low)
+    np.testing.assert_allclose(blk.competence(), (blk.student.competence_grid >= c_thr).mean(axis=1))
+
+
+def test_training_with_the_map_writes_it_into_the_checkpoint(tmp_path):
+    from baselines.rl_teacher_training import train_rl_teacher
+
+    cfg = RLTeacherTrainingConfig(
+        return_map="mastery", total_steps=2048, num_students=32, window=4, hidden=8,
+        rollout_len=8, minibatch_size=128, budget_range=(40, 80),
+        students=({"family": "toy", "n_dims": 1, "cubes": [4]},
+                  {"family": "calibrated", "n_dims": 1, "block_size": 8, "success_threshold": 4.0}))
+    train_rl_teacher(cfg, checkpoint=str(tmp_path / "t.pt"), log=None)
+    saved = json.loads((tmp_path / "t.json").read_text())
+    assert saved["return_map"] == "mastery" and saved["training"]["return_map"] == "mastery"
+    with pytest.raises(ValueError, match="rl-teacher-mastery"):
+        baselines.make("rl-teacher", GATE, checkpoint=str(tmp_path / "t.pt"))
+    t = baselines.make("rl-teacher-mastery", GATE, checkpoint=str(tmp_path / "t.pt"),
+                       return_bounds=(0.0, 20.0), success_threshold=4.0)
+    assert GATE.contains(t.sample_task().astype(np.float32))
