@@ -9,7 +9,14 @@ that hide one part of what the policy observes, with the same checkpoint and arg
     every return of the window reads the window's mean return (the level stays, which task
     gave which return is gone);
 ``rl-teacher-mastery-last-4``
-    only the newest 4 of the 16 (task, return) pairs are shown.
+    only the newest 4 of the 16 (task, return) pairs are shown;
+
+and one that keeps the observation and changes the policy:
+
+``rl-teacher-mastery-default-checkpoint``
+    the shipped default's policy (trained on the toy profiles only, without the mapped
+    returns and without calibrated students) behind the same threshold map: what the
+    calibrated training adds.
 
 They are benchmark instruments, not teachers to use (so not in ``baselines``). Use them with
 ``tse bench ... --import benchmarks/rl_teacher_ablations.py`` or by importing the module, e.g.
@@ -23,7 +30,7 @@ import numpy as np
 from baselines.registry import register
 from baselines.rl_teacher import MasteryRLTeacher
 
-__all__ = ["ABLATIONS", "HiddenBudget", "HiddenReturns", "LastFour"]
+__all__ = ["ABLATIONS", "HiddenBudget", "HiddenReturns", "LastFour"]  # and the checkpoint variant
 
 
 class HiddenBudget(MasteryRLTeacher):
@@ -74,3 +81,6 @@ ABLATIONS = {cls.name: cls for cls in (HiddenBudget, HiddenReturns, LastFour)}
 for _name, _cls in ABLATIONS.items():
     register(_name, _cls, paper="issue 30 ablation (benchmarks/rl_teacher_ablations.py)",
              knowledge=("success_threshold",), extra="torch", overwrite=True)
+register("rl-teacher-mastery-default-checkpoint", MasteryRLTeacher, kwargs={"checkpoint": "default"},
+         paper="issue 30 ablation (benchmarks/rl_teacher_ablations.py)",
+         knowledge=("success_threshold",), extra="torch", overwrite=True)

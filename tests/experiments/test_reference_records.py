@@ -70,7 +70,8 @@ def test_toy_record_runs_reproduce_exactly(name, tmp_path):
     may differ across machines, are left out of the sample)."""
     runs = [r for r in load_record(name)["runs"]
             if r["spec"]["teacher"].split("+")[0] not in ("goal-gan", "setter-solver", "rl-teacher",
-                                                         "rl-teacher-v1", "rl-teacher-v2")]
+                                                         "rl-teacher-v1", "rl-teacher-v2",
+                                                         "rl-teacher-mastery")]
     picks = np.random.default_rng(0).choice(len(runs), size=min(SAMPLE, len(runs)), replace=False)
     for i in sorted(picks):
         spec = BenchRun.from_dict(runs[i]["spec"])
