@@ -163,7 +163,9 @@ def record_from_results(root: str | os.PathLike, *, command: str) -> dict[str, A
     """A record of every valid finished run of the results directory ``root``.
 
     Refuses (ValueError) a directory with runs left out (unfinished or corrupt): a record holds
-    a whole study or nothing.
+    a whole study or nothing. The runs a ``tse bench --compare`` wrote beside the user's
+    (teachers labelled ``<name>@ref``) are copies of a record, not runs of this directory, and
+    are left out.
     """
     from .analysis import load_results
 
@@ -172,10 +174,13 @@ def record_from_results(root: str | os.PathLike, *, command: str) -> dict[str, A
         listed = "; ".join(f"{r}: {why}" for r, why in rs.invalid[:5])
         raise ValueError(f"{root}: {len(rs.invalid)} runs are unfinished or corrupt ({listed}); "
                          "finish them (tse bench resumes) before writing a record")
-    if not rs.runs:
-        raise ValueError(f"{root}: no finished runs")
+    own = [r for r in rs.runs if not r.spec.teacher.endswith(REFERENCE_SUFFIX)]
+    if not own:
+        raise ValueError(f"{root}: no finished runs" + (
+            f" other than the {len(rs.runs)} '<teacher>{REFERENCE_SUFFIX}' copies of a record"
+            if rs.runs else ""))
     runs = []
-    for r in sorted(rs.runs, key=lambda r: (r.spec.config_id, r.spec.teacher, r.spec.seed)):
+    for r in sorted(own, key=lambda r: (r.spec.config_id, r.spec.teacher, r.spec.seed)):
         runs.append({"spec": r.spec.to_dict(),
                      "payload": {k: r.payload[k] for k in _KEPT if k in r.payload}})
     exp = rs.experiment

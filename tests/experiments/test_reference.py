@@ -117,6 +117,9 @@ def test_bench_compare_runs_only_the_new_teacher_and_marks_the_reference(small_r
     assert sorted(rs.teachers) == ["alp-gmm@ref", "covar-gmm", "random@ref"]
     assert len(rs.select(teacher="covar-gmm")) == 4 and len(rs.select(teacher="random@ref")) == 4
     assert "reference runs" in capsys.readouterr().out
+    # a record written from that directory holds the new teacher only, not the copies
+    written = record_from_results(out, command="tse bench ...")
+    assert {r["spec"]["teacher"] for r in written["runs"]} == {"covar-gmm"}
     # other conditions: refused before anything is run or written
     other = tmp_path / "other"
     assert main([*args[:-1], str(other), "--scale", "0.1", "--compare", str(path)]) == 2
