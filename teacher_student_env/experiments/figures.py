@@ -61,6 +61,7 @@ COLOURS = {
     "rl-teacher": "teal",
     "rl-teacher-v1": "darkslategrey",
     "rl-teacher-v2": "cadetblue",
+    "rl-teacher-mastery": "lightseagreen",
     "cell-lp": "saddlebrown",
     "acl": "slateblue",
     "vds": "mediumvioletred",
