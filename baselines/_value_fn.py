@@ -43,6 +43,16 @@ class UnitsMixin:
         """The one unit of :meth:`compared_units`; ValueError naming two that differ."""
         return check_same_unit(type(self).__name__, self.compared_units())
 
+    #: set once :meth:`check_units_once` has passed (per instance)
+    _units_checked: bool = False
+
+    def check_units_once(self) -> None:
+        """:meth:`check_units` on the first call (a teacher's first update, when the run
+        builder has declared the returns' unit), nothing after it passed."""
+        if not self._units_checked:
+            self.check_units()
+            self._units_checked = True
+
 
 class ValueFnMixin(UnitsMixin):
     """``set_value_fn(fn, unit=...)`` and the checked call of ``fn``, shared by SPDL and the

@@ -151,7 +151,6 @@ class CURROT(CurriculumKnowledgeMixin, UnitsMixin, Teacher):
         # seed, return_bounds and the knowledge (success_threshold, initial_distribution,
         # target_distribution, success_threshold_unit) are declared by the bases
         super().__init__(task_space, **hyperparameters)
-        self._units_checked = False
         self.n_samples = check_int("n_samples", n_samples, 2)
         self.update_interval = check_int("update_interval", update_interval, 1, self.n_samples - 1)
         low, high = self.task_space.low, self.task_space.high
@@ -214,9 +213,7 @@ class CURROT(CurriculumKnowledgeMixin, UnitsMixin, Teacher):
                 "success_threshold (delta)": self.success_threshold_unit}
 
     def _update(self, task: np.ndarray, episodic_return: float) -> None:
-        if not self._units_checked:
-            self.check_units()
-            self._units_checked = True
+        self.check_units_once()
         self._new_x.append(task.tolist())
         self._new_y.append(float(episodic_return))
         if len(self._new_y) >= self.update_interval:

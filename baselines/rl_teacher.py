@@ -31,6 +31,7 @@ import numpy as np
 from gymnasium import spaces
 
 from baselines._value_fn import UnitsMixin
+from baselines.rl_teacher_config import RETURN_MAPS
 from teacher_student_env.checks import check_float, renamed_argument
 from teacher_student_env.spaces import denormalise_task, normalise_task
 from teacher_student_env.teacher import MAX_ABS_RETURN, Teacher
@@ -86,10 +87,10 @@ MASTERY_CHECKPOINT = DEFAULT_CHECKPOINT.with_name("rl_teacher_mastery.pt")
 SHIPPED_CHECKPOINTS: dict[str, Path] = {"default": DEFAULT_CHECKPOINT, "v1": V1_CHECKPOINT,
                                         "v2": V2_CHECKPOINT, "mastery": MASTERY_CHECKPOINT}
 
-#: How a checkpoint's policy was shown the returns (its config's ``return_map``): ``"bounds"``
-#: (v1, v2, default): scaled by ``return_bounds`` onto [0, 1]; ``"mastery"``: then mapped by
-#: :func:`mastery_returns`, so that the declared success threshold reads as the toy's mastery.
-RETURN_MAPS = ("bounds", "mastery")
+# RETURN_MAPS (imported above from the torch-free config module): how a checkpoint's policy
+# was shown the returns (its config's ``return_map``): ``"bounds"`` (v1, v2, default): scaled
+# by ``return_bounds`` onto [0, 1]; ``"mastery"``: then mapped by :func:`mastery_returns`, so
+# that the declared success threshold reads as the toy's mastery.
 #: The toy space's mastery in its own returns (its declared ``success_threshold``, 0.765: a task
 #: in a cube that already holds more than 75 of its 100 tasks): where :func:`mastery_returns`
 #: puts a success threshold.
@@ -632,7 +633,6 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                     f"success_threshold={self.success_threshold:g} must lie strictly inside "
                     f"return_bounds={self.return_bounds} (scaled: {t:g}, not in (0, 1))")
             self._scaled_threshold = t
-        self._units_checked = False
 
     def compared_units(self) -> dict[str, str]:
         """The returns are compared with the threshold: one unit (when a threshold is given)."""
@@ -642,9 +642,7 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                 "success_threshold": self.success_threshold_unit}
 
     def _mapped(self, scaled: np.ndarray) -> np.ndarray:
-        if not self._units_checked:
-            self.check_units()
-            self._units_checked = True
+        self.check_units_once()
         return mastery_returns(scaled, self._scaled_threshold)
 
     def _update(self, task: np.ndarray, episodic_return: float) -> None:

@@ -40,8 +40,8 @@ __all__ = ["BUILTIN_FAMILIES", "DEFAULT_TOY_FAMILIES", "RETURN_MAPS", "TEACHER_R
 BUILTIN_FAMILIES = ("toy", "profiles", "calibrated")
 #: The teacher rewards (see :mod:`baselines.rl_teacher_training`).
 TEACHER_REWARDS = ("zpd", "competence", "return")
-#: How the policy is shown the returns (the same names as ``baselines.rl_teacher.RETURN_MAPS``,
-#: which this module does not import: it needs no torch).
+#: How the policy is shown the returns (``return_map``; :mod:`baselines.rl_teacher` shows a
+#: checkpoint's policy its returns by the same names): ``"bounds"`` or ``"mastery"``.
 RETURN_MAPS = ("bounds", "mastery")
 
 #: (relevant dims, irrelevant dims, cubes-per-dim choices) of the shipped teacher's toy groups.

@@ -116,9 +116,8 @@ def run_calibrated(teacher: str, seed: int, space: CalibratedSpace) -> dict[str,
     """One teacher teaching one held-out calibrated student (``seed``: teacher and return noise)."""
     from threadpoolctl import threadpool_limits
 
-    from baselines.rl_teacher_students import draw_calibrated_params
+    from baselines.rl_teacher_students import CalibratedBlock, draw_calibrated_params
     from teacher_student_env import make_task_space
-    from teacher_student_env.calibrated import VectorCalibratedStudent
     from teacher_student_env.experiments.toy_runs import _takes, make_baseline
 
     with threadpool_limits(1):
@@ -126,7 +125,9 @@ def run_calibrated(teacher: str, seed: int, space: CalibratedSpace) -> dict[str,
             np.random.default_rng(HELD_OUT_CALIBRATED_SEED + 97 * space.n_dims + space.index),
             None, space.n_dims, 1.0)
         box = make_task_space([0.0] * space.n_dims, [1.0] * space.n_dims)
-        student = VectorCalibratedStudent(box, params, seed=seed)
+        # one student; competence() is the share of its anchors reaching the threshold
+        student = CalibratedBlock(params, num_students=1, seed=seed,
+                                  success_threshold=CALIBRATED_THRESHOLD)
         kwargs: dict[str, Any] = {}
         if _takes(teacher, "return_bounds"):
             kwargs["return_bounds"] = CALIBRATED_BOUNDS
@@ -144,26 +145,31 @@ def run_calibrated(teacher: str, seed: int, space: CalibratedSpace) -> dict[str,
             task = t.sample_task()
             t.update(task, float(student.run_episodes_batch(task[None])[0]))
         seconds = time.process_time() - start
-        c_thr = (CALIBRATED_THRESHOLD - params.return_low) / (params.return_high - params.return_low)
-        share = float((student.competence_grid[0] >= c_thr).mean()) * 100.0
+        share = float(student.competence()[0]) * 100.0
     return {"teacher": teacher, "seed": seed, "space": space.name, "percent_mastered": share,
             "percent_unlocked": float("nan"), "seconds": seconds}
+
+
+def laid_out_teacher(teacher: str, student: LaidOutStudent, seed: int) -> Any:
+    """``teacher`` built with ``baselines.make`` on the box ``student`` shows, given what the
+    toy declares (its corner distributions left out: wrong under a layout) and the budget."""
+    from teacher_student_env.experiments.toy_runs import _takes, make_baseline, toy_knowledge
+
+    kwargs = toy_knowledge(teacher, student.student)
+    kwargs.pop("initial_distribution", None)  # the origin corner: wrong under a layout
+    kwargs.pop("target_distribution", None)
+    if _takes(teacher, "max_episodes"):
+        kwargs["max_episodes"] = student.space.episodes
+    return make_baseline(teacher, student.task_space, seed, **kwargs)
 
 
 def run_one(teacher: str, seed: int, space: TransferSpace) -> dict[str, Any]:
     """One run: ``{"teacher", "seed", "space", "percent_mastered", "percent_unlocked", "seconds"}``."""
     from threadpoolctl import threadpool_limits
 
-    from teacher_student_env.experiments.toy_runs import _takes, make_baseline, toy_knowledge
-
     with threadpool_limits(1):
         student = LaidOutStudent(space, seed)
-        kwargs = toy_knowledge(teacher, student.student)
-        kwargs.pop("initial_distribution", None)  # the origin corner: wrong under a layout
-        kwargs.pop("target_distribution", None)
-        if _takes(teacher, "max_episodes"):
-            kwargs["max_episodes"] = space.episodes
-        t = make_baseline(teacher, student.task_space, seed, **kwargs)
+        t = laid_out_teacher(teacher, student, seed)
         start = time.process_time()
         for _ in range(space.episodes):
             task = t.sample_task()

@@ -16,22 +16,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from benchmarks.rl_teacher_transfer import SPACES, LaidOutStudent, TransferSpace
+from benchmarks.rl_teacher_transfer import SPACES, LaidOutStudent, TransferSpace, laid_out_teacher
 
 
 def trace(teacher: str, space: TransferSpace, seed: int) -> tuple[np.ndarray, float]:
     """Cube states (0 locked, 1 being learned, 2 mastered) of every proposed task, in order,
     and the student's final % mastered."""
-    from teacher_student_env.experiments.toy_runs import _takes, make_baseline, toy_knowledge
     from teacher_student_env.toy.student import MASTERED_COUNT
 
     laid = LaidOutStudent(space, seed)
-    kwargs = toy_knowledge(teacher, laid.student)
-    kwargs.pop("initial_distribution", None)
-    kwargs.pop("target_distribution", None)
-    if _takes(teacher, "max_episodes"):
-        kwargs["max_episodes"] = space.episodes
-    t = make_baseline(teacher, laid.task_space, seed, **kwargs)
+    t = laid_out_teacher(teacher, laid, seed)
     toy = laid.student
     states = np.empty(space.episodes, dtype=np.int8)
     for i in range(space.episodes):
