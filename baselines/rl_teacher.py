@@ -595,7 +595,11 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
     receives by :func:`mastery_returns`, so that the env's ``success_threshold`` reads as the
     toy's mastery, and its checkpoint (``checkpoint="mastery"``, :data:`MASTERY_CHECKPOINT`) was
     trained on returns mapped the same way (toy spaces, whose threshold is their mastery, and
-    calibrated students with a declared threshold).
+    calibrated students with a declared threshold). That checkpoint is kept (``checkpoint=
+    "mastery"``), but the defaults are the shipped default's policy behind the map with 25 %
+    uniform tasks: on a validation pool of toy profile draws (seed 2019, used for nothing else)
+    it beat the trained ``"mastery"`` checkpoint and the trained share 0.5
+    (``benchmarks/rl_teacher_validation.py``).
 
     Parameters (beyond :class:`RLTeacher`'s)
     ----------------------------------------
@@ -610,17 +614,27 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
         of the returns the teacher receives (declared by the run builder), else ValueError at the
         first update.
     checkpoint:
-        As for :class:`RLTeacher`; ``None`` here is ``"mastery"``. A checkpoint trained without
-        the map (``"default"``, ``"v1"``, ``"v2"``) runs with it too (the ablation in
-        ``benchmarks/RESULTS.md``).
+        As for :class:`RLTeacher`; ``None`` here is ``"default"`` (the shipped default's policy,
+        trained without the map, runs behind it); ``"mastery"``: the checkpoint trained on
+        mapped returns over profiles and calibrated students.
+    random_task_ratio:
+        As for :class:`RLTeacher`; ``None`` here is :attr:`default_random_task_ratio` (0.25),
+        not the checkpoint's trained value.
     """
 
     name = "rl-teacher-mastery"
-    default_checkpoint: Path = MASTERY_CHECKPOINT
+    default_checkpoint: Path = DEFAULT_CHECKPOINT
+    #: The share of uniform tasks when ``random_task_ratio`` is None (the checkpoints were
+    #: trained with 0.5): chosen on a validation pool of toy profile draws used for nothing
+    #: else (``benchmarks/rl_teacher_validation.py``; see ``benchmarks/RESULTS.md``).
+    default_random_task_ratio: float = 0.25
 
     def __init__(self, task_space: spaces.Box, *, success_threshold: float | None = None,
-                 success_threshold_unit: str = "undiscounted", **hyperparameters: Any) -> None:
-        super().__init__(task_space, **hyperparameters)
+                 success_threshold_unit: str = "undiscounted",
+                 random_task_ratio: float | None = None, **hyperparameters: Any) -> None:
+        if random_task_ratio is None:
+            random_task_ratio = self.default_random_task_ratio
+        super().__init__(task_space, random_task_ratio=random_task_ratio, **hyperparameters)
         self.success_threshold_unit = check_unit("success_threshold_unit", success_threshold_unit)
         self.success_threshold = (None if success_threshold is None
                                   else check_float("success_threshold", success_threshold))

@@ -167,14 +167,17 @@ def named_profile_configs() -> list[tuple[str, ToyConfig]]:
     return out
 
 
-def held_out_configs(n: int) -> list[tuple[str, ToyConfig]]:
-    """``n`` random profile combinations of the held-out pool (``HELD_OUT_PROFILE_SEED``),
-    each on a 2-D space of 5 or 7 cubes per dimension (2 irrelevant dims when permuted), with
-    a budget of 2.7 times the counted tasks that master every learnable cube (1,000-20,000)."""
+def held_out_configs(n: int, pool_seed: int | None = None,
+                     prefix: str = "held-out") -> list[tuple[str, ToyConfig]]:
+    """``n`` random profile combinations of the held-out pool (``pool_seed``, default
+    ``HELD_OUT_PROFILE_SEED``; names ``f"{prefix}-{i}"``), each on a 2-D space of 5 or 7 cubes
+    per dimension (2 irrelevant dims when permuted), with a budget of 2.7 times the counted
+    tasks that master every learnable cube (1,000-20,000)."""
     from baselines.rl_teacher_training import HELD_OUT_PROFILE_SEED, profile_mixture
 
+    seed = HELD_OUT_PROFILE_SEED if pool_seed is None else pool_seed
     out = []
-    for i, prof in enumerate(profile_mixture(n, HELD_OUT_PROFILE_SEED, "held-out").profiles):
+    for i, prof in enumerate(profile_mixture(n, seed, prefix).profiles):
         k = 5 if i % 2 == 0 else 7
         learnable = k * k * (1.0 - prof.unfeasible_share - prof.trivial_share)
         episodes = int(np.clip(round(2.7 * (prof.unlock_count + 1) * learnable, -2), 1000, 20000))

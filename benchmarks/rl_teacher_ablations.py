@@ -11,12 +11,17 @@ that hide one part of what the policy observes, with the same checkpoint and arg
 ``rl-teacher-mastery-last-4``
     only the newest 4 of the 16 (task, return) pairs are shown;
 
-and one that keeps the observation and changes the policy:
+and three that keep the observation and change the policy or its share of uniform tasks
+(the teacher's defaults are the shipped default's policy behind the map, 25 % uniform tasks):
 
-``rl-teacher-mastery-default-checkpoint``
-    the shipped default's policy (trained on the toy profiles only, without the mapped
-    returns and without calibrated students) behind the same threshold map: what the
-    calibrated training adds.
+``rl-teacher-mastery-trained-checkpoint``
+    the checkpoint trained on mapped returns over the profiles and calibrated students
+    (``checkpoint="mastery"``), at the same 25 %: what the calibrated training adds;
+``rl-teacher-mastery-ratio-0.5``
+    the defaults with the share the checkpoints were trained with, 0.5;
+``rl-teacher-mastery-trained`` / ``rl-teacher-mastery-default-checkpoint``
+    the trained checkpoint / the default's, both at 0.5: the teacher's earlier defaults and
+    the earlier ablation (their rows in ``benchmarks/RESULTS.md`` stay reproducible).
 
 They are benchmark instruments, not teachers to use (so not in ``baselines``). Use them with
 ``tse bench ... --import benchmarks/rl_teacher_ablations.py`` or by importing the module, e.g.
@@ -30,7 +35,7 @@ import numpy as np
 from baselines.registry import register
 from baselines.rl_teacher import MasteryRLTeacher
 
-__all__ = ["ABLATIONS", "HiddenBudget", "HiddenReturns", "LastFour"]  # and the checkpoint variant
+__all__ = ["ABLATIONS", "POLICY_VARIANTS", "HiddenBudget", "HiddenReturns", "LastFour"]
 
 
 class HiddenBudget(MasteryRLTeacher):
@@ -81,6 +86,14 @@ ABLATIONS = {cls.name: cls for cls in (HiddenBudget, HiddenReturns, LastFour)}
 for _name, _cls in ABLATIONS.items():
     register(_name, _cls, paper="issue 30 ablation (benchmarks/rl_teacher_ablations.py)",
              knowledge=("success_threshold",), extra="torch", overwrite=True)
-register("rl-teacher-mastery-default-checkpoint", MasteryRLTeacher, kwargs={"checkpoint": "default"},
-         paper="issue 30 ablation (benchmarks/rl_teacher_ablations.py)",
-         knowledge=("success_threshold",), extra="torch", overwrite=True)
+#: registry name -> keyword arguments of the policy variants
+POLICY_VARIANTS: dict[str, dict[str, object]] = {
+    "rl-teacher-mastery-trained-checkpoint": {"checkpoint": "mastery"},
+    "rl-teacher-mastery-ratio-0.5": {"random_task_ratio": 0.5},
+    "rl-teacher-mastery-trained": {"checkpoint": "mastery", "random_task_ratio": 0.5},
+    "rl-teacher-mastery-default-checkpoint": {"checkpoint": "default", "random_task_ratio": 0.5},
+}
+for _name, _kwargs in POLICY_VARIANTS.items():
+    register(_name, MasteryRLTeacher, kwargs=_kwargs,
+             paper="issue 30 ablation (benchmarks/rl_teacher_ablations.py)",
+             knowledge=("success_threshold",), extra="torch", overwrite=True)

@@ -51,10 +51,13 @@ def test_the_teacher_sees_returns_mapped_by_the_declared_threshold():
 
 
 def test_without_a_threshold_it_is_the_rl_teacher_with_that_checkpoint():
-    """``success_threshold=None``: the toy's scale, no remapping: the same tasks exactly."""
+    """``success_threshold=None``: the toy's scale, no remapping: the same tasks exactly as the
+    default rl-teacher playing the same share of uniform tasks (its own default, 0.25, is not
+    the checkpoint's 0.5)."""
     student_a, student_b = ToyStudent(2, 6, seed=4), ToyStudent(2, 6, seed=4)
-    a = RLTeacher(student_a.task_space, seed=9, max_episodes=500)
-    b = MasteryRLTeacher(student_b.task_space, seed=9, checkpoint="default", max_episodes=500)
+    a = RLTeacher(student_a.task_space, seed=9, max_episodes=500, random_task_ratio=0.25)
+    b = MasteryRLTeacher(student_b.task_space, seed=9, max_episodes=500)
+    assert b.random_task_ratio == 0.25 and RLTeacher(student_a.task_space).random_task_ratio == 0.5
     for _ in range(60):
         ta, tb = a.sample_task(), b.sample_task()
         np.testing.assert_array_equal(ta, tb)
@@ -119,14 +122,17 @@ def test_the_spec_declares_its_knowledge_and_the_run_builder_passes_the_threshol
 
 @pytest.mark.skipif(not MASTERY_CHECKPOINT.is_file(), reason="no mastery checkpoint shipped")
 def test_the_shipped_mastery_checkpoint_loads_and_restores_exactly():
+    # the defaults: the default checkpoint (trained without the map) behind it
+    default = baselines.make("rl-teacher-mastery", GATE, return_bounds=(0.0, 20.0), success_threshold=4.0)
+    assert default.return_map == "bounds" and default.random_task_ratio == 0.25
     t = baselines.make("rl-teacher-mastery", GATE, seed=2, return_bounds=(0.0, 20.0),
-                       success_threshold=4.0, max_episodes=2000)
+                       success_threshold=4.0, max_episodes=2000, checkpoint="mastery")
     assert t.return_map == "mastery" and t.config["training"]["return_map"] == "mastery"
     rng = np.random.default_rng(0)
     for _ in range(20):
         t.update(t.sample_task(), float(rng.uniform(0, 15)))
     clone = baselines.make("rl-teacher-mastery", GATE, seed=99, return_bounds=(0.0, 20.0),
-                           success_threshold=4.0, max_episodes=2000)
+                           success_threshold=4.0, max_episodes=2000, checkpoint="mastery")
     clone.load_state_dict(t.state_dict())
     for _ in range(10):
         a, b = t.sample_task(), clone.sample_task()
@@ -187,3 +193,19 @@ def test_training_with_the_map_writes_it_into_the_checkpoint(tmp_path):
     t = baselines.make("rl-teacher-mastery", GATE, checkpoint=str(tmp_path / "t.pt"),
                        return_bounds=(0.0, 20.0), success_threshold=4.0)
     assert GATE.contains(t.sample_task().astype(np.float32))
+
+
+def test_a_state_of_other_defaults_is_refused_not_continued_under_new_ones():
+    """A state saved with the trained checkpoint's share of uniform tasks (0.5) does not load
+    into a teacher built with the defaults (0.25): it fails by name instead of silently
+    continuing under another policy."""
+    old = MasteryRLTeacher(GATE, seed=0, checkpoint="mastery", random_task_ratio=0.5,
+                           return_bounds=(0.0, 20.0), success_threshold=4.0)
+    old.update(old.sample_task(), 3.0)
+    new = MasteryRLTeacher(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0)
+    before = new.state_dict()
+    with pytest.raises(ValueError, match="random_task_ratio|checkpoint"):
+        new.load_state_dict(old.state_dict())
+    after = new.state_dict()
+    assert after["params"] == before["params"] and after["n_updates"] == before["n_updates"] == 0
+    assert after["algorithm"]["returns"].size == 0

@@ -1,0 +1,109 @@
+"""Choosing ``rl-teacher-mastery``'s defaults on a validation pool (issue 30).
+
+The RL teacher's ``random_task_ratio`` (the share of uniform tasks it plays instead of the
+policy's; the checkpoints were trained with 0.5) and its checkpoint are chosen here, on toy
+profile combinations drawn from a pool used for nothing else
+(:data:`VALIDATION_PROFILE_SEED`; training draws from 19, the held-out profile report from
+1019), never on the testbeds the teacher is judged on (the named skill profiles, the held-out
+toy layouts of :mod:`benchmarks.rl_teacher_transfer`, the point-mass gate).
+
+Every variant is ``rl-teacher-mastery`` with one ``(checkpoint, random_task_ratio)`` pair, run
+one task per episode (:func:`benchmarks.toy_space.run_all`) on ``--draws`` profile
+combinations (2-D spaces of 5 or 7 cubes, as :func:`benchmarks.rl_teacher.held_out_configs`)
+with seeds 2000 + s. The table gives each variant's median final % mastered per draw, the
+mean of those medians, and the draws where it is at least Random's and above ALP-GMM's
+median; the chosen variant is the one with the highest mean.
+
+    OMP_NUM_THREADS=1 python -m benchmarks.rl_teacher_validation --workers 2 --out runs/rlt-validation
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Seed of the validation profile pool (training: 19; held-out report: 1019).
+VALIDATION_PROFILE_SEED = 2019
+#: The (checkpoint, random_task_ratio) pairs compared.
+VARIANTS: tuple[tuple[str, float], ...] = tuple(
+    (c, r) for c in ("mastery", "default") for r in (0.1, 0.25, 0.5))
+
+
+def variant_name(checkpoint: str, ratio: float) -> str:
+    return f"{checkpoint}@{ratio:g}"
+
+
+def run(draws: int, seeds: Sequence[int], workers: int,
+        variants: Sequence[tuple[str, float]] = VARIANTS) -> tuple[list[dict[str, Any]], list[Any]]:
+    """Records of every variant and of Random and ALP-GMM on the validation draws."""
+    from benchmarks.rl_teacher import held_out_configs
+    from benchmarks.toy_space import run_all
+
+    configs = held_out_configs(draws, VALIDATION_PROFILE_SEED, "validation")
+    records: list[dict[str, Any]] = []
+    for _, c in configs:
+        for r in run_all(["random", "alp-gmm"], seeds, [c], workers=workers,
+                         record_every=c.episodes):
+            records.append({**r, "variant": r["teacher"]})
+        for ckpt, ratio in variants:
+            kw = {"rl-teacher-mastery": {"checkpoint": ckpt, "random_task_ratio": ratio}}
+            for r in run_all(["rl-teacher-mastery"], seeds, [c], workers=workers,
+                             record_every=c.episodes, per_teacher_kwargs=kw):
+                records.append({**r, "variant": variant_name(ckpt, ratio)})
+    return records, configs
+
+
+def table(records: Sequence[dict[str, Any]], configs: Sequence[Any]) -> tuple[str, str]:
+    """(markdown table, chosen variant)."""
+    from dataclasses import asdict
+
+    names = list(dict.fromkeys(r["variant"] for r in records))
+    med: dict[tuple[str, str], float] = {}
+    for cid, c in configs:
+        key = asdict(c)
+        for v in names:
+            finals = [r["percent_mastered"] for r in records if r["variant"] == v
+                      and r["config"] == key and r["episode"] == c.episodes]
+            med[(cid, v)] = float(np.median(finals))
+    lines = ["| draw | episodes | " + " | ".join(names) + " |", "|---" * (len(names) + 2) + "|"]
+    for cid, c in configs:
+        lines.append(f"| {cid} | {c.episodes:,} | " + " | ".join(f"{med[(cid, v)]:.1f}" for v in names) + " |")
+    means = {v: float(np.mean([med[(cid, v)] for cid, _ in configs])) for v in names}
+    lines.append("| **mean** | | " + " | ".join(f"**{means[v]:.1f}**" for v in names) + " |")
+    rl = [v for v in names if v not in ("random", "alp-gmm")]
+    lines.append("")
+    for v in rl:
+        ge = sum(med[(cid, v)] >= med[(cid, "random")] for cid, _ in configs)
+        gt = sum(med[(cid, v)] > med[(cid, "alp-gmm")] for cid, _ in configs)
+        lines.append(f"{v}: >= Random on {ge}/{len(configs)}, > ALP-GMM on {gt}/{len(configs)}")
+    chosen = max(rl, key=lambda v: means[v])
+    lines.append(f"\nchosen (highest mean): {chosen}")
+    return "\n".join(lines), chosen
+
+
+def main(argv: Sequence[str] | None = None) -> str:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--draws", type=int, default=10)
+    p.add_argument("--seeds", default="2000,2001")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--out", type=Path, default=None)
+    args = p.parse_args(argv)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    records, configs = run(args.draws, seeds, args.workers)
+    text, _ = table(records, configs)
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        with open(args.out / "records.jsonl", "w") as fh:
+            fh.writelines(json.dumps(r) + "\n" for r in records)
+        (args.out / "table.md").write_text(text + "\n")
+    print(text)
+    return text
+
+
+if __name__ == "__main__":
+    main()
