@@ -209,3 +209,43 @@ def test_a_state_of_other_defaults_is_refused_not_continued_under_new_ones():
     after = new.state_dict()
     assert after["params"] == before["params"] and after["n_updates"] == before["n_updates"] == 0
     assert after["algorithm"]["returns"].size == 0
+
+
+# ---------------------------------------------------------------------- benchmark instruments
+def test_the_ablation_variants_pin_what_they_name():
+    """The registered ablations differ from the teacher in what their names say only: the
+    earlier defaults (trained checkpoint, 0.5 uniform) stay buildable for their recorded rows."""
+    pytest.importorskip("benchmarks.rl_teacher_ablations")
+    import benchmarks.rl_teacher_ablations  # noqa: F401  (registers the variants)
+
+    kw = {"return_bounds": (0.0, 20.0), "success_threshold": 4.0}
+    base = baselines.make("rl-teacher-mastery", GATE, **kw)
+    got = {name: baselines.make(name, GATE, **kw) for name in (
+        "rl-teacher-mastery-trained", "rl-teacher-mastery-trained-checkpoint",
+        "rl-teacher-mastery-ratio-0.5", "rl-teacher-mastery-default-checkpoint")}
+    assert (base.return_map, base.random_task_ratio) == ("bounds", 0.25)
+    assert (got["rl-teacher-mastery-trained"].return_map, got["rl-teacher-mastery-trained"].random_task_ratio) == ("mastery", 0.5)
+    assert got["rl-teacher-mastery-trained-checkpoint"].random_task_ratio == 0.25
+    assert got["rl-teacher-mastery-trained-checkpoint"].return_map == "mastery"
+    for name in ("rl-teacher-mastery-ratio-0.5", "rl-teacher-mastery-default-checkpoint"):
+        assert (got[name].return_map, got[name].random_task_ratio) == ("bounds", 0.5)
+
+
+def test_the_validation_table_chooses_the_highest_mean_over_the_draws():
+    from benchmarks.rl_teacher_validation import table
+    from teacher_student_env.experiments.toy_runs import ToyConfig
+
+    configs = [("a", ToyConfig(n_dims=2, cubes_per_dim=5, episodes=100)),
+               ("b", ToyConfig(n_dims=2, cubes_per_dim=7, episodes=100))]
+    from dataclasses import asdict
+
+    def rec(v, cid, value):
+        c = dict(configs)[cid]
+        return {"variant": v, "config": asdict(c), "episode": c.episodes, "percent_mastered": value}
+
+    records = [rec("random", "a", 10), rec("random", "b", 10), rec("alp-gmm", "a", 30),
+               rec("alp-gmm", "b", 5), rec("x@0.1", "a", 50), rec("x@0.1", "b", 0),
+               rec("x@0.5", "a", 20), rec("x@0.5", "b", 40)]
+    text, chosen = table(records, configs)
+    assert chosen == "x@0.5"  # mean 30 against 25; random and alp-gmm are not candidates
+    assert "x@0.1: >= Random on 1/2, > ALP-GMM on 1/2" in text
