@@ -30,8 +30,8 @@ def trace(teacher: str, space: TransferSpace, seed: int) -> tuple[np.ndarray, fl
     states = np.empty(space.episodes, dtype=np.int8)
     for i in range(space.episodes):
         task = t.sample_task()
-        key = int(np.dot(toy.cube_index(laid.to_student(task)), toy._strides))
-        states[i] = 0 if key not in toy._unlocked else (2 if toy._counts.get(key, 0) > MASTERED_COUNT else 1)
+        cube = laid.to_student(task)[None]
+        states[i] = 0 if not toy.is_unlocked(cube)[0] else (2 if toy.counts(cube)[0] > MASTERED_COUNT else 1)
         t.update(task, laid.run_episode(task))
     return states, float(toy.percent_mastered())
 
