@@ -1,6 +1,6 @@
 """Observation ablations of ``rl-teacher-mastery`` (issue 30, item 6), as registered teachers.
 
-Importing this module registers three variants of :class:`baselines.rl_teacher.MasteryRLTeacher`
+Importing this module registers variants of :class:`baselines.rl_teacher.MasteryRLTeacher`
 that hide one part of what the policy observes, with the same checkpoint and arguments:
 
 ``rl-teacher-mastery-no-budget``
@@ -11,7 +11,13 @@ that hide one part of what the policy observes, with the same checkpoint and arg
 ``rl-teacher-mastery-last-4``
     only the newest 4 of the 16 (task, return) pairs are shown;
 
-and three that keep the observation and change the policy or its share of uniform tasks
+one that makes the share of uniform tasks follow the window:
+
+``rl-teacher-mastery-adaptive``
+    0.5 while under a quarter of the window's returns read as a cube being learned, else 0.2
+    (a candidate default, :class:`AdaptiveShare`);
+
+and four that keep the observation and change the policy or its share of uniform tasks
 (the teacher's defaults are the shipped default's policy behind the map, 25 % uniform tasks):
 
 ``rl-teacher-mastery-trained-checkpoint``
@@ -33,9 +39,9 @@ from __future__ import annotations
 import numpy as np
 
 from baselines.registry import register
-from baselines.rl_teacher import MasteryRLTeacher
+from baselines.rl_teacher import MASTERY_LEVEL, MasteryRLTeacher
 
-__all__ = ["ABLATIONS", "POLICY_VARIANTS", "HiddenBudget", "HiddenReturns", "LastFour"]
+__all__ = ["ABLATIONS", "POLICY_VARIANTS", "AdaptiveShare", "HiddenBudget", "HiddenReturns", "LastFour"]
 
 
 class HiddenBudget(MasteryRLTeacher):
@@ -80,8 +86,29 @@ class LastFour(MasteryRLTeacher):
         return out
 
 
+class AdaptiveShare(MasteryRLTeacher):
+    """A share of uniform tasks that follows the window: ``search_share`` (0.5) while fewer than
+    ``learning_fraction`` (a quarter) of the window's returns read as a cube being learned (in
+    (0, 0.765) after the map), else ``exploit_share`` (0.2). A candidate for the teacher's
+    default (issue 30: the fixed 0.25 loses rugged and disguised to Random), not yet validated
+    on the pool nor recorded on the point mass."""
+
+    name = "rl-teacher-mastery-adaptive"
+    search_share, exploit_share, learning_fraction = 0.5, 0.2, 0.25
+
+    def _sample_many(self, n: int) -> np.ndarray:
+        r = self._hist_returns
+        learning = float(((r > 0.0) & (r < MASTERY_LEVEL)).mean()) if r.size else 0.0
+        fixed = self.random_task_ratio
+        self.random_task_ratio = self.search_share if learning < self.learning_fraction else self.exploit_share
+        try:
+            return super()._sample_many(n)
+        finally:
+            self.random_task_ratio = fixed
+
+
 #: registry name -> class
-ABLATIONS = {cls.name: cls for cls in (HiddenBudget, HiddenReturns, LastFour)}
+ABLATIONS = {cls.name: cls for cls in (HiddenBudget, HiddenReturns, LastFour, AdaptiveShare)}
 
 for _name, _cls in ABLATIONS.items():
     register(_name, _cls, paper="issue 30 ablation (benchmarks/rl_teacher_ablations.py)",

@@ -249,3 +249,23 @@ def test_the_validation_table_chooses_the_highest_mean_over_the_draws():
     text, chosen = table(records, configs)
     assert chosen == "x@0.5"  # mean 30 against 25; random and alp-gmm are not candidates
     assert "x@0.1: >= Random on 1/2, > ALP-GMM on 1/2" in text
+
+
+def test_the_adaptive_share_searches_until_the_window_shows_learning():
+    pytest.importorskip("benchmarks.rl_teacher_ablations")
+    from benchmarks.rl_teacher_ablations import AdaptiveShare
+
+    seen = []
+
+    class Spy(AdaptiveShare):
+        def _to_task(self, action):
+            seen.append(self.random_task_ratio)
+            return super()._to_task(action)
+
+    t = Spy(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0, max_episodes=100)
+    t.sample_task()  # empty window: search
+    for _ in range(16):
+        t.update(t.sample_task(), 2.0)  # scaled 0.1, mapped below 0.765: being learned
+    t.sample_task()
+    assert seen[0] == 0.5 and seen[-1] == 0.2
+    assert t.random_task_ratio == 0.25  # the declared share is left as it was
