@@ -505,13 +505,19 @@ class RLTeacher(Teacher):
     def _sample(self) -> np.ndarray:
         return self._sample_many(1)[0]
 
+    def _uniform_share(self) -> float:
+        """Probability that the next task is uniform instead of the policy's: the declared
+        ``random_task_ratio`` (a subclass may derive it from the window)."""
+        return self.random_task_ratio
+
     def _sample_many(self, n: int) -> np.ndarray:
         """``n`` tasks from the current window (at most one policy forward). Draws only when
         needed, so that v1's and v2's streams are unchanged: for one task, the ratio's coin
         first (a uniform task then skips the forward); for several, the Gaussian noise of the
         policy's entries (none when deterministic), then the coins; then the uniform tasks."""
         d = self.task_space.shape[0]
-        if n == 1 and self.random_task_ratio > 0.0 and self.rng.random() < self.random_task_ratio:
+        ratio = self._uniform_share()
+        if n == 1 and ratio > 0.0 and self.rng.random() < ratio:
             return self._to_task(self.rng.uniform(-1.0, 1.0, (1, d)))
         loc, scale = self._dist_params()
         if self.deterministic:
@@ -522,8 +528,8 @@ class RLTeacher(Teacher):
         if self.policy.search_head:  # the policy's switch: z > 0 searches the whole box
             uniform = out[:, d] > 0.0
             out = out[:, :d]
-        if n > 1 and self.random_task_ratio > 0.0:
-            uniform |= self.rng.random(n) < self.random_task_ratio
+        if n > 1 and ratio > 0.0:
+            uniform |= self.rng.random(n) < ratio
         if uniform.any():
             out[uniform] = self.rng.uniform(-1.0, 1.0, (int(uniform.sum()), d))
         return self._to_task(out)
@@ -578,7 +584,7 @@ class RLTeacher(Teacher):
         loc, scale = self._dist_params()
         d = self.task_space.shape[0]
         out = {"kind": self.name, "mode": self._to_task(loc[:d]).tolist(),
-               "scale": scale[:d].tolist(), "random_task_ratio": self.random_task_ratio}
+               "scale": scale[:d].tolist(), "random_task_ratio": self._uniform_share()}
         if self.policy.search_head:  # probability that the next task is a uniform search
             out["search_prob"] = float(0.5 * (1.0 + math.erf(loc[d] / math.sqrt(2.0))))
         return out

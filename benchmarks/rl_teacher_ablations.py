@@ -96,15 +96,10 @@ class AdaptiveShare(MasteryRLTeacher):
     name = "rl-teacher-mastery-adaptive"
     search_share, exploit_share, learning_fraction = 0.5, 0.2, 0.25
 
-    def _sample_many(self, n: int) -> np.ndarray:
+    def _uniform_share(self) -> float:
         r = self._hist_returns
         learning = float(((r > 0.0) & (r < MASTERY_LEVEL)).mean()) if r.size else 0.0
-        fixed = self.random_task_ratio
-        self.random_task_ratio = self.search_share if learning < self.learning_fraction else self.exploit_share
-        try:
-            return super()._sample_many(n)
-        finally:
-            self.random_task_ratio = fixed
+        return self.search_share if learning < self.learning_fraction else self.exploit_share
 
 
 #: registry name -> class

@@ -60,16 +60,11 @@ def run(draws: int, seeds: Sequence[int], workers: int,
 
 def table(records: Sequence[dict[str, Any]], configs: Sequence[Any]) -> tuple[str, str]:
     """(markdown table, chosen variant)."""
-    from dataclasses import asdict
+    from benchmarks.rl_teacher import profile_medians
 
     names = list(dict.fromkeys(r["variant"] for r in records))
-    med: dict[tuple[str, str], float] = {}
-    for cid, c in configs:
-        key = asdict(c)
-        for v in names:
-            finals = [r["percent_mastered"] for r in records if r["variant"] == v
-                      and r["config"] == key and r["episode"] == c.episodes]
-            med[(cid, v)] = float(np.median(finals))
+    finals = profile_medians([{**r, "teacher": r["variant"]} for r in records], names, configs)
+    med = {(cid, v): float(np.median(finals[cid][v])) for cid, _ in configs for v in names}
     lines = ["| draw | episodes | " + " | ".join(names) + " |", "|---" * (len(names) + 2) + "|"]
     for cid, c in configs:
         lines.append(f"| {cid} | {c.episodes:,} | " + " | ".join(f"{med[(cid, v)]:.1f}" for v in names) + " |")

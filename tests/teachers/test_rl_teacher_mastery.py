@@ -241,7 +241,8 @@ def test_the_validation_table_chooses_the_highest_mean_over_the_draws():
 
     def rec(v, cid, value):
         c = dict(configs)[cid]
-        return {"variant": v, "config": asdict(c), "episode": c.episodes, "percent_mastered": value}
+        return {"variant": v, "config": asdict(c), "seed": 0, "episode": c.episodes,
+                "percent_mastered": value}
 
     records = [rec("random", "a", 10), rec("random", "b", 10), rec("alp-gmm", "a", 30),
                rec("alp-gmm", "b", 5), rec("x@0.1", "a", 50), rec("x@0.1", "b", 0),
@@ -258,9 +259,9 @@ def test_the_adaptive_share_searches_until_the_window_shows_learning():
     seen = []
 
     class Spy(AdaptiveShare):
-        def _to_task(self, action):
-            seen.append(self.random_task_ratio)
-            return super()._to_task(action)
+        def _uniform_share(self):
+            seen.append(super()._uniform_share())
+            return seen[-1]
 
     t = Spy(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0, max_episodes=100)
     t.sample_task()  # empty window: search
