@@ -46,6 +46,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
     ) from exc
 
 __all__ = [
+    "ADAPTIVE_SHARE",
     "DEFAULT_CHECKPOINT",
     "MASTERY_CHECKPOINT",
     "MASTERY_LEVEL",
@@ -95,6 +96,8 @@ SHIPPED_CHECKPOINTS: dict[str, Path] = {"default": DEFAULT_CHECKPOINT, "v1": V1_
 #: in a cube that already holds more than 75 of its 100 tasks): where :func:`mastery_returns`
 #: puts a success threshold.
 MASTERY_LEVEL = 0.765
+#: ``MasteryRLTeacher(random_task_ratio=ADAPTIVE_SHARE)``: the share of uniform tasks follows the window
+ADAPTIVE_SHARE = "adaptive"
 
 
 def mastery_returns(scaled: np.ndarray | float, threshold: float) -> np.ndarray:
@@ -602,10 +605,11 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
     toy's mastery, and its checkpoint (``checkpoint="mastery"``, :data:`MASTERY_CHECKPOINT`) was
     trained on returns mapped the same way (toy spaces, whose threshold is their mastery, and
     calibrated students with a declared threshold). That checkpoint is kept (``checkpoint=
-    "mastery"``), but the defaults are the shipped default's policy behind the map with 25 %
-    uniform tasks: on a validation pool of toy profile draws (seed 2019, used for nothing else)
-    it beat the trained ``"mastery"`` checkpoint and the trained share 0.5
-    (``benchmarks/rl_teacher_validation.py``).
+    "mastery"``), but the defaults are the shipped default's policy behind the map with a share
+    of uniform tasks that follows the window (``random_task_ratio="adaptive"``: 50 % while under
+    a quarter of the window reads as a task being learned, else 20 %): on a validation pool of
+    toy profile draws (seed 2019, used for nothing else) it beat the trained ``"mastery"``
+    checkpoint and every fixed share (0.1, 0.25, 0.5; ``benchmarks/rl_teacher_validation.py``).
 
     Parameters (beyond :class:`RLTeacher`'s)
     ----------------------------------------
@@ -624,23 +628,48 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
         trained without the map, runs behind it); ``"mastery"``: the checkpoint trained on
         mapped returns over profiles and calibrated students.
     random_task_ratio:
-        As for :class:`RLTeacher`; ``None`` here is :attr:`default_random_task_ratio` (0.25),
-        not the checkpoint's trained value.
+        As for :class:`RLTeacher` (a probability in [0, 1]), or ``"adaptive"``: the share follows
+        the window, ``search_share`` while fewer than ``learning_fraction`` of the window's
+        (mapped) returns read as a task being learned (in (0, 0.765)), else ``exploit_share``.
+        ``None`` here is :attr:`default_random_task_ratio` (``"adaptive"``), not the
+        checkpoint's trained value.
+    search_share:
+        Share of uniform tasks, in [0, 1], while the window shows little learning (0.5; only
+        with ``random_task_ratio="adaptive"``).
+    exploit_share:
+        Share of uniform tasks, in [0, 1], once it shows learning (0.2; only when adaptive).
+    learning_fraction:
+        Fraction of the window's returns, in [0, 1], that must read as "being learned" for the
+        teacher to switch from ``search_share`` to ``exploit_share`` (0.25; only when adaptive).
     """
 
     name = "rl-teacher-mastery"
     default_checkpoint: Path = DEFAULT_CHECKPOINT
     #: The share of uniform tasks when ``random_task_ratio`` is None (the checkpoints were
-    #: trained with 0.5): chosen on a validation pool of toy profile draws used for nothing
-    #: else (``benchmarks/rl_teacher_validation.py``; see ``benchmarks/RESULTS.md``).
-    default_random_task_ratio: float = 0.25
+    #: trained with 0.5): ``"adaptive"`` (search while the window shows little learning). A
+    #: fixed 0.25 was chosen first on a validation pool of toy profile draws used for nothing
+    #: else (``benchmarks/rl_teacher_validation.py``); the adaptive share beat it there and on
+    #: every recorded testbed (see ``benchmarks/RESULTS.md``).
+    default_random_task_ratio: float | str = ADAPTIVE_SHARE
 
     def __init__(self, task_space: spaces.Box, *, success_threshold: float | None = None,
                  success_threshold_unit: str = "undiscounted",
-                 random_task_ratio: float | None = None, **hyperparameters: Any) -> None:
+                 random_task_ratio: float | str | None = None, search_share: float = 0.5,
+                 exploit_share: float = 0.2, learning_fraction: float = 0.25,
+                 **hyperparameters: Any) -> None:
         if random_task_ratio is None:
             random_task_ratio = self.default_random_task_ratio
-        super().__init__(task_space, random_task_ratio=random_task_ratio, **hyperparameters)
+        adaptive = isinstance(random_task_ratio, str)
+        if adaptive and random_task_ratio != ADAPTIVE_SHARE:
+            raise ValueError(f"random_task_ratio must be a probability in [0, 1] or "
+                             f"{ADAPTIVE_SHARE!r}; got {random_task_ratio!r}")
+        self.search_share = check_float("search_share", search_share, 0.0, 1.0)
+        self.exploit_share = check_float("exploit_share", exploit_share, 0.0, 1.0)
+        self.learning_fraction = check_float("learning_fraction", learning_fraction, 0.0, 1.0)
+        super().__init__(task_space, random_task_ratio=0.0 if adaptive else random_task_ratio,
+                         **hyperparameters)
+        if adaptive:
+            self.random_task_ratio = ADAPTIVE_SHARE
         self.success_threshold_unit = check_unit("success_threshold_unit", success_threshold_unit)
         self.success_threshold = (None if success_threshold is None
                                   else check_float("success_threshold", success_threshold))
@@ -653,6 +682,15 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                     f"success_threshold={self.success_threshold:g} must lie strictly inside "
                     f"return_bounds={self.return_bounds} (scaled: {t:g}, not in (0, 1))")
             self._scaled_threshold = t
+
+    def _uniform_share(self) -> float:
+        """The declared share, or with ``"adaptive"`` the one the window asks for: the fraction
+        of its mapped returns in (0, 0.765) (a task being learned) against ``learning_fraction``."""
+        if self.random_task_ratio != ADAPTIVE_SHARE:
+            return self.random_task_ratio
+        r = self._hist_returns
+        learning = float(((r > 0.0) & (r < MASTERY_LEVEL)).mean()) if r.size else 0.0
+        return self.search_share if learning < self.learning_fraction else self.exploit_share
 
     def compared_units(self) -> dict[str, str]:
         """The returns are compared with the threshold: one unit (when a threshold is given)."""

@@ -11,23 +11,25 @@ that hide one part of what the policy observes, with the same checkpoint and arg
 ``rl-teacher-mastery-last-4``
     only the newest 4 of the 16 (task, return) pairs are shown;
 
-one that makes the share of uniform tasks follow the window:
-
-``rl-teacher-mastery-adaptive``
-    0.5 while under a quarter of the window's returns read as a cube being learned, else 0.2
-    (a candidate default, :class:`AdaptiveShare`);
-
-and four that keep the observation and change the policy or its share of uniform tasks
-(the teacher's defaults are the shipped default's policy behind the map, 25 % uniform tasks):
+and variants that keep the observation and change the policy or its share of uniform tasks
+(the teacher's defaults are the shipped default's policy behind the map, with a share that
+follows the window: 50 % uniform tasks while under a quarter of the window's returns read as a
+cube being learned, else 20 %, ``random_task_ratio="adaptive"``):
 
 ``rl-teacher-mastery-trained-checkpoint``
     the checkpoint trained on mapped returns over the profiles and calibrated students
-    (``checkpoint="mastery"``), at the same 25 %: what the calibrated training adds;
+    (``checkpoint="mastery"``), with the same adaptive share: what the calibrated training adds;
+``rl-teacher-mastery-fixed-0.25``
+    a fixed 25 % (the defaults of commit 27d5335, chosen on the validation pool): what the
+    adaptive share adds;
 ``rl-teacher-mastery-ratio-0.5``
-    the defaults with the share the checkpoints were trained with, 0.5;
+    a fixed 50 %, the share the checkpoints were trained with;
+``rl-teacher-mastery-adaptive``
+    the adaptive share named explicitly (the defaults since it was adopted; its rows recorded
+    under this name before that stay reproducible);
 ``rl-teacher-mastery-trained`` / ``rl-teacher-mastery-default-checkpoint``
-    the trained checkpoint / the default's, both at 0.5: the teacher's earlier defaults and
-    the earlier ablation (their rows in ``benchmarks/RESULTS.md`` stay reproducible).
+    the trained checkpoint / the default's, both at a fixed 0.5: the teacher's first defaults
+    and the earlier ablation (their rows in ``benchmarks/RESULTS.md`` stay reproducible).
 
 They are benchmark instruments, not teachers to use (so not in ``baselines``). Use them with
 ``tse bench ... --import benchmarks/rl_teacher_ablations.py`` or by importing the module, e.g.
@@ -39,9 +41,9 @@ from __future__ import annotations
 import numpy as np
 
 from baselines.registry import register
-from baselines.rl_teacher import MASTERY_LEVEL, MasteryRLTeacher
+from baselines.rl_teacher import ADAPTIVE_SHARE, MasteryRLTeacher
 
-__all__ = ["ABLATIONS", "POLICY_VARIANTS", "AdaptiveShare", "HiddenBudget", "HiddenReturns", "LastFour"]
+__all__ = ["ABLATIONS", "POLICY_VARIANTS", "HiddenBudget", "HiddenReturns", "LastFour"]
 
 
 class HiddenBudget(MasteryRLTeacher):
@@ -86,24 +88,8 @@ class LastFour(MasteryRLTeacher):
         return out
 
 
-class AdaptiveShare(MasteryRLTeacher):
-    """A share of uniform tasks that follows the window: ``search_share`` (0.5) while fewer than
-    ``learning_fraction`` (a quarter) of the window's returns read as a cube being learned (in
-    (0, 0.765) after the map), else ``exploit_share`` (0.2). A candidate for the teacher's
-    default (issue 30: the fixed 0.25 loses rugged and disguised to Random), not yet validated
-    on the pool nor recorded on the point mass."""
-
-    name = "rl-teacher-mastery-adaptive"
-    search_share, exploit_share, learning_fraction = 0.5, 0.2, 0.25
-
-    def _uniform_share(self) -> float:
-        r = self._hist_returns
-        learning = float(((r > 0.0) & (r < MASTERY_LEVEL)).mean()) if r.size else 0.0
-        return self.search_share if learning < self.learning_fraction else self.exploit_share
-
-
 #: registry name -> class
-ABLATIONS = {cls.name: cls for cls in (HiddenBudget, HiddenReturns, LastFour, AdaptiveShare)}
+ABLATIONS = {cls.name: cls for cls in (HiddenBudget, HiddenReturns, LastFour)}
 
 for _name, _cls in ABLATIONS.items():
     register(_name, _cls, paper="issue 30 ablation (benchmarks/rl_teacher_ablations.py)",
@@ -111,7 +97,9 @@ for _name, _cls in ABLATIONS.items():
 #: registry name -> keyword arguments of the policy variants
 POLICY_VARIANTS: dict[str, dict[str, object]] = {
     "rl-teacher-mastery-trained-checkpoint": {"checkpoint": "mastery"},
+    "rl-teacher-mastery-fixed-0.25": {"random_task_ratio": 0.25},
     "rl-teacher-mastery-ratio-0.5": {"random_task_ratio": 0.5},
+    "rl-teacher-mastery-adaptive": {"random_task_ratio": ADAPTIVE_SHARE},
     "rl-teacher-mastery-trained": {"checkpoint": "mastery", "random_task_ratio": 0.5},
     "rl-teacher-mastery-default-checkpoint": {"checkpoint": "default", "random_task_ratio": 0.5},
 }

@@ -29,17 +29,30 @@ import numpy as np
 
 #: Seed of the validation profile pool (training: 19; held-out report: 1019).
 VALIDATION_PROFILE_SEED = 2019
-#: The (checkpoint, random_task_ratio) pairs compared.
-VARIANTS: tuple[tuple[str, float], ...] = tuple(
-    (c, r) for c in ("mastery", "default") for r in (0.1, 0.25, 0.5))
+#: The (checkpoint, random_task_ratio) pairs compared: three fixed shares per checkpoint (the
+#: first run, which chose default@0.25), then the share that follows the window (added after).
+VARIANTS: tuple[tuple[str, float | str], ...] = tuple(
+    (c, r) for c in ("mastery", "default") for r in (0.1, 0.25, 0.5)) + (("default", "adaptive"),)
 
 
-def variant_name(checkpoint: str, ratio: float) -> str:
-    return f"{checkpoint}@{ratio:g}"
+def variant_name(checkpoint: str, ratio: float | str) -> str:
+    """``checkpoint@share``, e.g. ``default@0.25`` or ``default@adaptive``."""
+    return f"{checkpoint}@{ratio}" if isinstance(ratio, str) else f"{checkpoint}@{ratio:g}"
+
+
+def parse_variants(text: str) -> tuple[tuple[str, float | str], ...]:
+    """``"default@0.25,default@adaptive"`` -> the pairs, each one of :data:`VARIANTS`."""
+    known = {variant_name(c, r): (c, r) for c, r in VARIANTS}
+    out = []
+    for name in filter(None, (t.strip() for t in text.split(","))):
+        if name not in known:
+            raise SystemExit(f"--variants: unknown variant {name!r}; choose from {sorted(known)}")
+        out.append(known[name])
+    return tuple(out)
 
 
 def run(draws: int, seeds: Sequence[int], workers: int,
-        variants: Sequence[tuple[str, float]] = VARIANTS) -> tuple[list[dict[str, Any]], list[Any]]:
+        variants: Sequence[tuple[str, float | str]] = VARIANTS) -> tuple[list[dict[str, Any]], list[Any]]:
     """Records of every variant and of Random and ALP-GMM on the validation draws."""
     from benchmarks.rl_teacher import held_out_configs
     from benchmarks.toy_space import run_all
@@ -87,9 +100,12 @@ def main(argv: Sequence[str] | None = None) -> str:
     p.add_argument("--seeds", default="2000,2001")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--variants", default=None,
+                   help="comma-separated checkpoint@share names (default: all of VARIANTS)")
     args = p.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
-    records, configs = run(args.draws, seeds, args.workers)
+    variants = VARIANTS if args.variants is None else parse_variants(args.variants)
+    records, configs = run(args.draws, seeds, args.workers, variants)
     text, _ = table(records, configs)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)

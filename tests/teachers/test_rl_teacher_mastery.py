@@ -52,12 +52,11 @@ def test_the_teacher_sees_returns_mapped_by_the_declared_threshold():
 
 def test_without_a_threshold_it_is_the_rl_teacher_with_that_checkpoint():
     """``success_threshold=None``: the toy's scale, no remapping: the same tasks exactly as the
-    default rl-teacher playing the same share of uniform tasks (its own default, 0.25, is not
-    the checkpoint's 0.5)."""
+    default rl-teacher playing the same fixed share of uniform tasks (the checkpoint's is 0.5)."""
     student_a, student_b = ToyStudent(2, 6, seed=4), ToyStudent(2, 6, seed=4)
     a = RLTeacher(student_a.task_space, seed=9, max_episodes=500, random_task_ratio=0.25)
-    b = MasteryRLTeacher(student_b.task_space, seed=9, max_episodes=500)
-    assert b.random_task_ratio == 0.25 and RLTeacher(student_a.task_space).random_task_ratio == 0.5
+    b = MasteryRLTeacher(student_b.task_space, seed=9, max_episodes=500, random_task_ratio=0.25)
+    assert RLTeacher(student_a.task_space).random_task_ratio == 0.5
     for _ in range(60):
         ta, tb = a.sample_task(), b.sample_task()
         np.testing.assert_array_equal(ta, tb)
@@ -124,7 +123,7 @@ def test_the_spec_declares_its_knowledge_and_the_run_builder_passes_the_threshol
 def test_the_shipped_mastery_checkpoint_loads_and_restores_exactly():
     # the defaults: the default checkpoint (trained without the map) behind it
     default = baselines.make("rl-teacher-mastery", GATE, return_bounds=(0.0, 20.0), success_threshold=4.0)
-    assert default.return_map == "bounds" and default.random_task_ratio == 0.25
+    assert default.return_map == "bounds" and default.random_task_ratio == "adaptive"
     t = baselines.make("rl-teacher-mastery", GATE, seed=2, return_bounds=(0.0, 20.0),
                        success_threshold=4.0, max_episodes=2000, checkpoint="mastery")
     assert t.return_map == "mastery" and t.config["training"]["return_map"] == "mastery"
@@ -196,16 +195,17 @@ def test_training_with_the_map_writes_it_into_the_checkpoint(tmp_path):
 
 
 def test_a_state_of_other_defaults_is_refused_not_continued_under_new_ones():
-    """A state saved with the trained checkpoint's share of uniform tasks (0.5) does not load
-    into a teacher built with the defaults (0.25): it fails by name instead of silently
-    continuing under another policy."""
-    old = MasteryRLTeacher(GATE, seed=0, checkpoint="mastery", random_task_ratio=0.5,
-                           return_bounds=(0.0, 20.0), success_threshold=4.0)
-    old.update(old.sample_task(), 3.0)
+    """A state saved under earlier defaults (the trained checkpoint at 0.5; the fixed 0.25) does
+    not load into a teacher built with the defaults (the adaptive share): it fails by name
+    instead of silently continuing under another policy."""
     new = MasteryRLTeacher(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0)
     before = new.state_dict()
-    with pytest.raises(ValueError, match="random_task_ratio|checkpoint"):
-        new.load_state_dict(old.state_dict())
+    for kwargs in ({"checkpoint": "mastery", "random_task_ratio": 0.5}, {"random_task_ratio": 0.25}):
+        old = MasteryRLTeacher(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0,
+                               **kwargs)
+        old.update(old.sample_task(), 3.0)
+        with pytest.raises(ValueError, match="random_task_ratio|checkpoint"):
+            new.load_state_dict(old.state_dict())
     after = new.state_dict()
     assert after["params"] == before["params"] and after["n_updates"] == before["n_updates"] == 0
     assert after["algorithm"]["returns"].size == 0
@@ -214,7 +214,8 @@ def test_a_state_of_other_defaults_is_refused_not_continued_under_new_ones():
 # ---------------------------------------------------------------------- benchmark instruments
 def test_the_ablation_variants_pin_what_they_name():
     """The registered ablations differ from the teacher in what their names say only: the
-    earlier defaults (trained checkpoint, 0.5 uniform) stay buildable for their recorded rows."""
+    earlier defaults (trained checkpoint at 0.5 uniform; fixed 0.25) stay buildable for their
+    recorded rows."""
     pytest.importorskip("benchmarks.rl_teacher_ablations")
     import benchmarks.rl_teacher_ablations  # noqa: F401  (registers the variants)
 
@@ -222,10 +223,14 @@ def test_the_ablation_variants_pin_what_they_name():
     base = baselines.make("rl-teacher-mastery", GATE, **kw)
     got = {name: baselines.make(name, GATE, **kw) for name in (
         "rl-teacher-mastery-trained", "rl-teacher-mastery-trained-checkpoint",
-        "rl-teacher-mastery-ratio-0.5", "rl-teacher-mastery-default-checkpoint")}
-    assert (base.return_map, base.random_task_ratio) == ("bounds", 0.25)
+        "rl-teacher-mastery-ratio-0.5", "rl-teacher-mastery-default-checkpoint",
+        "rl-teacher-mastery-fixed-0.25", "rl-teacher-mastery-adaptive")}
+    assert (base.return_map, base.random_task_ratio) == ("bounds", "adaptive")
+    assert got["rl-teacher-mastery-adaptive"].get_params() == base.get_params()
+    assert (got["rl-teacher-mastery-fixed-0.25"].return_map,
+            got["rl-teacher-mastery-fixed-0.25"].random_task_ratio) == ("bounds", 0.25)
     assert (got["rl-teacher-mastery-trained"].return_map, got["rl-teacher-mastery-trained"].random_task_ratio) == ("mastery", 0.5)
-    assert got["rl-teacher-mastery-trained-checkpoint"].random_task_ratio == 0.25
+    assert got["rl-teacher-mastery-trained-checkpoint"].random_task_ratio == "adaptive"
     assert got["rl-teacher-mastery-trained-checkpoint"].return_map == "mastery"
     for name in ("rl-teacher-mastery-ratio-0.5", "rl-teacher-mastery-default-checkpoint"):
         assert (got[name].return_map, got[name].random_task_ratio) == ("bounds", 0.5)
@@ -253,20 +258,66 @@ def test_the_validation_table_chooses_the_highest_mean_over_the_draws():
 
 
 def test_the_adaptive_share_searches_until_the_window_shows_learning():
-    pytest.importorskip("benchmarks.rl_teacher_ablations")
-    from benchmarks.rl_teacher_ablations import AdaptiveShare
-
-    seen = []
-
-    class Spy(AdaptiveShare):
-        def _uniform_share(self):
-            seen.append(super()._uniform_share())
-            return seen[-1]
-
-    t = Spy(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0, max_episodes=100)
-    t.sample_task()  # empty window: search
+    """The default share (``"adaptive"``): ``search_share`` while under ``learning_fraction`` of
+    the window's mapped returns lie in (0, 0.765), ``exploit_share`` from then on; the snapshot
+    reports the share in force; a fixed share stays fixed."""
+    t = MasteryRLTeacher(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0,
+                         max_episodes=100)
+    assert t._uniform_share() == 0.5  # empty window: search
     for _ in range(16):
-        t.update(t.sample_task(), 2.0)  # scaled 0.1, mapped below 0.765: being learned
-    t.sample_task()
-    assert seen[0] == 0.5 and seen[-1] == 0.2
-    assert t.random_task_ratio == 0.25  # the declared share is left as it was
+        t.update(t.sample_task(), 10.0)  # above the threshold: mastered, not being learned
+    assert t._uniform_share() == 0.5 and t.snapshot()["random_task_ratio"] == 0.5
+    for i in range(4):
+        t.update(t.sample_task(), 2.0)  # scaled 0.1 -> mapped below 0.765: being learned
+        assert t._uniform_share() == (0.2 if i == 3 else 0.5)  # 4 of 16 = a quarter
+    assert t.snapshot()["random_task_ratio"] == 0.2
+    assert t.random_task_ratio == "adaptive"  # the declared share is left as it was
+    fixed = MasteryRLTeacher(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0,
+                             random_task_ratio=0.25, search_share=0.9)
+    for _ in range(16):
+        fixed.update(fixed.sample_task(), 2.0)
+    assert fixed._uniform_share() == 0.25
+
+
+def test_the_adaptive_share_changes_the_tasks_as_declared():
+    """The share in force is the one played: with search_share=1 every task of an empty or
+    unpromising window is uniform (no policy call), and with exploit_share=0 and a window that
+    shows learning none is (the same seed draws other tasks)."""
+    kw = {"return_bounds": (0.0, 20.0), "success_threshold": 4.0, "max_episodes": 100}
+    calls = []
+
+    class Spy(MasteryRLTeacher):
+        def _dist_params(self):
+            calls.append(1)
+            return super()._dist_params()
+
+    t = Spy(GATE, seed=1, search_share=1.0, exploit_share=0.0, **kw)
+    for _ in range(16):
+        t.update(t.sample_task(), 10.0)
+    assert calls == []  # all uniform while nothing reads as being learned
+    for _ in range(16):
+        t.update(t.sample_task(), 2.0)
+    assert len(calls) >= 12  # once learning shows, the policy proposes (exploit_share 0)
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"random_task_ratio": "sometimes"}, "random_task_ratio"),
+    ({"random_task_ratio": 1.5}, "random_task_ratio"),
+    ({"search_share": -0.1}, "search_share"),
+    ({"exploit_share": float("nan")}, "exploit_share"),
+    ({"learning_fraction": 2.0}, "learning_fraction"),
+])
+def test_bad_shares_are_refused_by_name(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        MasteryRLTeacher(GATE, return_bounds=(0.0, 20.0), success_threshold=4.0, **kwargs)
+
+
+def test_the_validation_variants_name_fixed_and_adaptive_shares():
+    from benchmarks.rl_teacher_validation import VARIANTS, parse_variants, variant_name
+
+    assert variant_name("default", 0.25) == "default@0.25"
+    assert variant_name("default", "adaptive") == "default@adaptive"
+    assert ("default", "adaptive") in VARIANTS
+    assert parse_variants("default@adaptive, mastery@0.5") == (("default", "adaptive"), ("mastery", 0.5))
+    with pytest.raises(SystemExit, match="default@0.3"):
+        parse_variants("default@0.3")
