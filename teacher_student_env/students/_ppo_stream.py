@@ -129,6 +129,12 @@ class EpisodeStream:
         self.actions: list[list[np.ndarray]] = [[] for _ in range(m)]
         self.rewards: list[list[float]] = [[] for _ in range(m)]
         self.finished: list[tuple[np.ndarray, float, int, bool]] = []
+        # each in-flight episode's raw observations (reset's, then every step's), rebuilt by
+        # the replay on load; each finished episode's (raw observations, rewards, terminated), in the
+        # order of ``finished``; the one last returned (for the student's per-step values)
+        self.obs_trace: list[list[np.ndarray]] = [[] for _ in range(m)]
+        self.finished_traces: list[tuple[np.ndarray, np.ndarray, bool] | None] = []
+        self.last_trace: tuple[np.ndarray, np.ndarray, np.ndarray, bool] | None = None
         self.updates_seen = -1
         self.needs_replay = False
 
@@ -163,9 +169,11 @@ class EpisodeStream:
                 ret_l = self.ret[learn]  # a copy (fancy indexing): written back below
                 scaled[learn] = student.norm.reward(r[learn], ret_l, ended[learn], True)
                 self.ret[learn] = ret_l
+            raw2 = np.asarray(o2, np.float32)
             for s in range(self.m):
                 self.actions[s].append(env_acts[s].copy())
                 self.rewards[s].append(float(r[s]))
+                self.obs_trace[s].append(raw2[s].copy())
                 if learn[s]:
                     self.prev[s] = student._store(self.obs[s], acts[s], float(scaled[s]), n2[s],
                                                   bool(te[s]), bool(tr[s]), int(self.prev[s]))
@@ -180,9 +188,14 @@ class EpisodeStream:
                 g = student.return_gamma
                 ret = float(sum(rews)) if g is None else float(sum(x * g**k for k, x in enumerate(rews)))
                 self.finished.append((self.tasks[s].copy(), ret, len(rews), bool(self.learn[s])))
+                self.finished_traces.append((np.stack(self.obs_trace[s]), np.asarray(rews, np.float64),
+                                             bool(te[s])))
                 self.active[s] = False
-                self.actions[s], self.rewards[s] = [], []
-        return self.finished.pop(0)
+                self.actions[s], self.rewards[s], self.obs_trace[s] = [], [], []
+        task, ret, length, learned = self.finished.pop(0)
+        trace = self.finished_traces.pop(0) if self.finished_traces else None
+        self.last_trace = None if trace is None else (task, *trace)
+        return task, ret, length, learned
 
     def _assign(self, student: Any, idle: np.ndarray, next_task: Callable[[], tuple[np.ndarray, bool]]) -> None:
         for s in np.flatnonzero(idle):
@@ -196,6 +209,7 @@ class EpisodeStream:
         for s in np.flatnonzero(idle):
             self.obs[s] = student.norm.obs(o[s:s + 1], update=bool(self.learn[s]))[0]
             self.raw_obs[s] = o[s]
+            self.obs_trace[s] = [o[s].copy()]
             self.prev[s] = -1
             self.ret[s] = 0.0
             self.active[s] = True
@@ -209,6 +223,10 @@ class EpisodeStream:
             "actions": [np.asarray(a, np.float64).tolist() for a in self.actions],
             "rewards": [list(r) for r in self.rewards],
             "finished": [[t.tolist(), r, n, lrn] for t, r, n, lrn in self.finished],
+            # the finished episodes' raw observations and rewards (the in-flight ones' are
+            # rebuilt by the replay): the per-step values of episodes not yet handed out
+            "finished_traces": [None if tr is None else [tr[0].astype(np.float64).tolist(), tr[1].tolist(), tr[2]]
+                                for tr in self.finished_traces],
             "updates_seen": self.updates_seen,
         }
 
@@ -227,6 +245,15 @@ class EpisodeStream:
         self.actions = [[np.asarray(x, np.float32).reshape(act_dim) for x in a] for a in s["actions"]]
         self.rewards = [[float(x) for x in r] for r in s["rewards"]]
         self.finished = [(np.asarray(t, np.float64), float(r), int(n), bool(lrn)) for t, r, n, lrn in s["finished"]]
+        # states saved before the traces were kept have none: those episodes report no values
+        traces = s.get("finished_traces") or [None] * len(self.finished)
+        if len(traces) != len(self.finished):
+            raise ValueError(f"the saved stream has {len(self.finished)} finished episodes and "
+                             f"{len(traces)} traces")
+        self.finished_traces = [None if tr is None else (np.asarray(tr[0], np.float32), np.asarray(tr[1], np.float64),
+                                                         bool(tr[2])) for tr in traces]
+        self.obs_trace = [[] for _ in range(self.m)]
+        self.last_trace = None
         self.updates_seen = int(s["updates_seen"])
         self.needs_replay = bool(self.active.any())
 
@@ -236,6 +263,8 @@ class EpisodeStream:
         seeds: list[int | None] = [int(x) if a else None for x, a in zip(self.seeds, act)]
         o, _ = self.venv.reset(seed=seeds, options={"task": self.tasks, "reset_mask": act})
         raw = np.asarray(o, np.float32).copy()
+        for s in np.flatnonzero(act):
+            self.obs_trace[s] = [raw[s].copy()]
         longest = max((len(self.actions[s]) for s in np.flatnonzero(act)), default=0)
         zero = np.zeros(self.venv.single_action_space.shape, self.venv.single_action_space.dtype)
         for k in range(longest):
@@ -245,6 +274,7 @@ class EpisodeStream:
                 if k < len(self.actions[s]):
                     o2, *_ = self.venv.envs[s].step(self.actions[s][k].astype(zero.dtype))
                     raw[s] = o2
+                    self.obs_trace[s].append(np.asarray(o2, np.float32).copy())
         for s in np.flatnonzero(act):
             if not np.array_equal(raw[s], self.raw_obs[s]):
                 raise ValueError(

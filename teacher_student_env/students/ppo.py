@@ -542,6 +542,11 @@ class PPOStudent:
         if learned:
             self.n_episodes += 1
         self.last_episode_length = length
+        trace = self._stream.last_trace
+        # the per-step values of this episode (last_episode_values): its raw observations
+        # normalised with the statistics now, as the critic after the episode sees them
+        self._trace = None if trace is None else (
+            trace[0].copy(), self.norm.obs(trace[1], False), trace[2], trace[3])
         return task, ret, length, learned
 
     # ------------------------------------------------------------------ evaluation and values
@@ -612,8 +617,10 @@ class PPOStudent:
     def last_episode_values(self) -> Any:
         """The last :meth:`run_episode`'s rewards and the critic's values at its states (an
         :class:`~teacher_student_env.student.EpisodeValues`, discounted with ``gamma``; one
-        batched forward now, with the critic after the episode); None before the first
-        episode and after :meth:`run_episodes` (a batch has no single last episode)."""
+        batched forward now, with the critic after the episode); after
+        :meth:`run_next_episode`, the episode it returned (its raw observations normalised with
+        the statistics now). None before the first episode and after :meth:`run_episodes` (a
+        batch has no single last episode)."""
         from ..student import EpisodeValues
 
         trace = self._trace

@@ -314,3 +314,54 @@ def test_evaluation_only_tasks_in_the_stream_are_played_without_learning():
     learned_steps = sum(o[2] for o in out if o[3])
     assert s.total_steps == learned_steps + in_flight_learning  # nothing stored from the others
     assert s.norm.state() != before
+
+
+def test_each_streamed_episode_reports_its_own_per_step_values_and_resumes_exactly():
+    """After run_next_episode, last_episode_values() is the episode just handed back (its task,
+    its raw rewards summing to its return, the critic's values at its observations normalised
+    with the statistics now), also for episodes in flight or finished at a checkpoint: a
+    restored student reports the same values as the original (the teacher's PLR scores match)."""
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
+
+    s = PPOStudent(PointMassGateEnv, seed=0, num_envs=3, **TINY, **NORM)
+    rng = np.random.default_rng(2)
+
+    def nxt():
+        return rng.uniform([-4, 0.5], [4, 8]), True
+
+    for _ in range(5):
+        task, ret, length, _ = s.run_next_episode(nxt)
+        ep = s.last_episode_values()
+        np.testing.assert_array_equal(ep.task, task)
+        assert ep.rewards.shape == (length,) and ep.values.shape == (length,)
+        assert ep.rewards.sum() == pytest.approx(ret)
+    raw = s._stream.last_trace[1]
+    np.testing.assert_allclose(ep.values, s._values(s.norm.obs(raw, False))[:-1], rtol=1e-6)
+    state = _roundtrip(s.state_dict())
+    saved_rng = rng.bit_generator.state
+    b = PPOStudent(PointMassGateEnv, seed=7, num_envs=3, **TINY, **NORM)
+    b.load_state_dict(state)
+    rb = np.random.default_rng()
+    rb.bit_generator.state = saved_rng
+    for _ in range(6):
+        ta = s.run_next_episode(nxt)
+        tb = b.run_next_episode(lambda: (rb.uniform([-4, 0.5], [4, 8]), True))
+        assert ta[1:] == tb[1:]
+        ea, eb = s.last_episode_values(), b.last_episode_values()
+        np.testing.assert_array_equal(ea.rewards, eb.rewards)
+        np.testing.assert_array_equal(ea.values, eb.values)
+        assert ea.bootstrap == eb.bootstrap
+
+
+def test_robust_plr_scores_streamed_episodes_with_their_values(tmp_path):
+    """Robust PLR (per-step positive value loss) on a num_envs stream: every score comes from
+    the episode's own per-step values (it failed loudly before they were kept)."""
+    from teacher_student_env.run import RunSpec, train
+
+    sp = {"env": "point-mass-gate", "student": "ppo", "teacher": "robust-plr", "num_envs": 3,
+          "total_steps": 1500, "eval_every": 750, "test_set": "target:2",
+          "teacher_params": {"buffer_size": 4},  # replays (trained episodes) start early
+          "student_params": {**TINY, "return_gamma": 0.95, **NORM}}
+    train(RunSpec(**sp), tmp_path / "a", progress=False)
+    eps = [json.loads(x) for x in (tmp_path / "a" / "episodes.jsonl").read_text().splitlines()]
+    assert len(eps) >= 15 and any(e["eval_only"] for e in eps) and not all(e["eval_only"] for e in eps)
