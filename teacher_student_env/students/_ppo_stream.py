@@ -178,7 +178,7 @@ class EpisodeStream:
                     self.prev[s] = student._store(self.obs[s], acts[s], float(scaled[s]), n2[s],
                                                   bool(te[s]), bool(tr[s]), int(self.prev[s]))
             self.obs = n2
-            self.raw_obs = np.asarray(o2, np.float32).copy()
+            self.raw_obs = raw2.copy()
             if student._n >= student.n_steps:
                 student._update()
                 self.prev[:] = -1
@@ -193,7 +193,7 @@ class EpisodeStream:
                 self.active[s] = False
                 self.actions[s], self.rewards[s], self.obs_trace[s] = [], [], []
         task, ret, length, learned = self.finished.pop(0)
-        trace = self.finished_traces.pop(0) if self.finished_traces else None
+        trace = self.finished_traces.pop(0)  # kept beside ``finished``, one per episode
         self.last_trace = None if trace is None else (task, *trace)
         return task, ret, length, learned
 

@@ -31,6 +31,16 @@ def _roundtrip(state):
     return torch.load(buf, weights_only=True)
 
 
+def _restored(student, env, rng):
+    """A student of ``env`` restored from ``student``'s state (through JSON) and a generator
+    that continues ``rng``'s stream: the pair that must replay exactly what the originals do."""
+    b = PPOStudent(env, seed=student.seed + 5, num_envs=student.num_envs, **TINY, **NORM)
+    b.load_state_dict(_roundtrip(student.state_dict()))
+    rb = np.random.default_rng()
+    rb.bit_generator.state = rng.bit_generator.state
+    return b, rb
+
+
 def _tasks(seed, low, high):
     rng = np.random.default_rng(seed)
 
@@ -129,12 +139,7 @@ def test_the_stream_hands_back_each_task_with_its_own_return_and_resumes_exactly
     assert all(tuple(o[0]) in keys for o in first)
     assert len({tuple(o[0]) for o in first}) == 4 and len(issued) == 3 + 3
     assert s.n_updates >= 1  # rollouts were trained on with episodes in flight
-    state = _roundtrip(s.state_dict())
-    saved_rng = rng.bit_generator.state
-    b = PPOStudent(STUMP, seed=5, num_envs=3, **TINY, **NORM)
-    b.load_state_dict(state)
-    rb = np.random.default_rng()
-    rb.bit_generator.state = saved_rng
+    b, rb = _restored(s, STUMP, rng)
     ra = [s.run_next_episode(nxt)[1:] for _ in range(4)]
     rbb = [b.run_next_episode(lambda: (rb.uniform([0, 0], [3, 6]), True))[1:] for _ in range(4)]
     assert ra == rbb
@@ -337,12 +342,7 @@ def test_each_streamed_episode_reports_its_own_per_step_values_and_resumes_exact
         assert ep.rewards.sum() == pytest.approx(ret)
     raw = s._stream.last_trace[1]
     np.testing.assert_allclose(ep.values, s._values(s.norm.obs(raw, False))[:-1], rtol=1e-6)
-    state = _roundtrip(s.state_dict())
-    saved_rng = rng.bit_generator.state
-    b = PPOStudent(PointMassGateEnv, seed=7, num_envs=3, **TINY, **NORM)
-    b.load_state_dict(state)
-    rb = np.random.default_rng()
-    rb.bit_generator.state = saved_rng
+    b, rb = _restored(s, PointMassGateEnv, rng)
     for _ in range(6):
         ta = s.run_next_episode(nxt)
         tb = b.run_next_episode(lambda: (rb.uniform([-4, 0.5], [4, 8]), True))
