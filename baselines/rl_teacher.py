@@ -48,6 +48,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 __all__ = [
     "ADAPTIVE_SHARE",
     "DEFAULT_CHECKPOINT",
+    "FLOOR_BIN",
     "MASTERY_CHECKPOINT",
     "MASTERY_LEVEL",
     "RETURN_FEATURES",
@@ -63,6 +64,7 @@ __all__ = [
     "WindowValue",
     "add_search_head",
     "amplified_returns",
+    "floored_mastery_returns",
     "load_checkpoint",
     "mastery_returns",
     "parse_observation",
@@ -98,6 +100,24 @@ SHIPPED_CHECKPOINTS: dict[str, Path] = {"default": DEFAULT_CHECKPOINT, "v1": V1_
 MASTERY_LEVEL = 0.765
 #: ``MasteryRLTeacher(random_task_ratio=ADAPTIVE_SHARE)``: the share of uniform tasks follows the window
 ADAPTIVE_SHARE = "adaptive"
+
+
+#: Bin width, in scaled returns, of the failed returns' counts behind the failure floor.
+FLOOR_BIN = 1e-3
+
+
+def floored_mastery_returns(scaled: np.ndarray | float, threshold: float, floor: float) -> np.ndarray:
+    """As :func:`mastery_returns`, but below ``threshold`` the map starts at ``floor`` (scaled,
+    in [0, threshold)): ``[floor, threshold] -> [0, 0.765]``, anything below ``floor`` -> 0;
+    above the threshold unchanged. With ``floor == 0`` it is :func:`mastery_returns` clipped
+    at 0. Same shape as ``scaled``."""
+    u = np.asarray(scaled, dtype=np.float64)
+    t, f = float(threshold), float(floor)
+    if not 0.0 <= f < t:
+        raise ValueError(f"the failure floor must lie in [0, threshold={t:g}); got {f!r}")
+    above = mastery_returns(np.maximum(u, t), t)
+    below = MASTERY_LEVEL * np.maximum(u - f, 0.0) / (t - f)
+    return np.where(u < t, below, above)
 
 
 def mastery_returns(scaled: np.ndarray | float, threshold: float) -> np.ndarray:
@@ -641,6 +661,15 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
     learning_fraction:
         Fraction of the window's returns, in [0, 1], that must read as "being learned" for the
         teacher to switch from ``search_share`` to ``exploit_share`` (0.25; only when adaptive).
+    failure_quantile:
+        ``None`` (default): below the threshold the map is linear from the lower end of
+        ``return_bounds`` (a scaled 0). A probability in (0, 1): the map starts at a *failure
+        floor* instead, this quantile of the (scaled) failed returns received so far (those
+        below the threshold, counted in bins of :data:`FLOOR_BIN`, clipped at the scaled 0):
+        ``[floor, threshold] -> [0, 0.765]``, and a failure below the floor reads exactly 0,
+        as an unlearned toy cube does. It tells a failure that shows nothing learned (a student
+        that stays away from the goal) from one that nearly succeeds, whatever
+        ``return_bounds`` declares. The window is re-read under the current floor.
     """
 
     name = "rl-teacher-mastery"
@@ -656,7 +685,7 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                  success_threshold_unit: str = "undiscounted",
                  random_task_ratio: float | str | None = None, search_share: float = 0.5,
                  exploit_share: float = 0.2, learning_fraction: float = 0.25,
-                 **hyperparameters: Any) -> None:
+                 failure_quantile: float | None = None, **hyperparameters: Any) -> None:
         if random_task_ratio is None:
             random_task_ratio = self.default_random_task_ratio
         adaptive = isinstance(random_task_ratio, str)
@@ -682,6 +711,29 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                     f"success_threshold={self.success_threshold:g} must lie strictly inside "
                     f"return_bounds={self.return_bounds} (scaled: {t:g}, not in (0, 1))")
             self._scaled_threshold = t
+        if failure_quantile is not None:
+            failure_quantile = check_float("failure_quantile", failure_quantile, 0.0, 1.0)
+            if not 0.0 < failure_quantile < 1.0:
+                raise ValueError(f"failure_quantile must be None or a probability in (0, 1); "
+                                 f"got {failure_quantile!r}")
+        self.failure_quantile = failure_quantile
+        #: with a floor: the window's returns before the map (scaled), and the failed returns'
+        #: counts per bin of FLOOR_BIN over [0, threshold)
+        self._hist_scaled = np.zeros(0)
+        self._failure_counts = np.zeros(self._n_floor_bins(), dtype=np.int64)
+
+    def _n_floor_bins(self) -> int:
+        return 0 if self.failure_quantile is None else math.ceil(self._scaled_threshold / FLOOR_BIN)
+
+    def failure_floor(self) -> float:
+        """The failure floor now, as a scaled return in [0, threshold): the lower edge of the
+        bin holding the ``failure_quantile`` of the failed returns so far (0 before the first
+        failure; 0 too without a ``failure_quantile``)."""
+        total = int(self._failure_counts.sum())
+        if self.failure_quantile is None or total == 0:
+            return 0.0
+        k = int(np.searchsorted(np.cumsum(self._failure_counts), self.failure_quantile * total))
+        return k * FLOOR_BIN
 
     def _uniform_share(self) -> float:
         """The declared share, or with ``"adaptive"`` the one the window asks for: the fraction
@@ -701,13 +753,71 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
 
     def _mapped(self, scaled: np.ndarray) -> np.ndarray:
         self.check_units_once()
-        return mastery_returns(scaled, self._scaled_threshold)
+        return self._map(scaled)
+
+    def _map(self, scaled: np.ndarray) -> np.ndarray:
+        if self.failure_quantile is None:
+            return mastery_returns(scaled, self._scaled_threshold)
+        return floored_mastery_returns(scaled, self._scaled_threshold, self.failure_floor())
 
     def _update(self, task: np.ndarray, episodic_return: float) -> None:
-        super()._update(task, float(self._mapped(np.array(episodic_return))))
+        if self.failure_quantile is None:
+            super()._update(task, float(self._mapped(np.array(episodic_return))))
+        else:
+            self._update_many(task[None], np.array([episodic_return]))
 
     def _update_many(self, tasks: np.ndarray, returns: np.ndarray) -> None:
-        super()._update_many(tasks, self._mapped(returns))
+        if self.failure_quantile is None:
+            super()._update_many(tasks, self._mapped(returns))
+            return
+        # the floor after these returns, then the whole window re-read under it (the same as
+        # one update at a time: each re-reads the window, the last under this floor)
+        failed = returns[returns < self._scaled_threshold]
+        bins = np.clip((failed / FLOOR_BIN).astype(np.int64), 0, self._failure_counts.size - 1)
+        self._failure_counts += np.bincount(bins, minlength=self._failure_counts.size)
+        self._hist_scaled = np.concatenate([self._hist_scaled, returns])[-self.window :]
+        super()._update_many(tasks, returns)
+        self._hist_returns = self._mapped(self._hist_scaled)
+
+    def _get_state(self) -> dict[str, Any]:
+        state = super()._get_state()
+        if self.failure_quantile is not None:
+            state.update(scaled_returns=self._hist_scaled.copy(),
+                         failure_counts=self._failure_counts.copy())
+        return state
+
+    def _set_state(self, state: dict[str, Any]) -> None:
+        if self.failure_quantile is None:
+            super()._set_state(state)
+            return
+        extra = {"scaled_returns", "failure_counts"}
+        if not extra <= set(state):
+            raise ValueError(f"algorithm state keys must be ['failure_counts', 'returns', "
+                             f"'scaled_returns', 'tasks'] (failure_quantile is set); got {sorted(state)}")
+        scaled = np.asarray(state["scaled_returns"], dtype=np.float64)
+        counts = np.asarray(state["failure_counts"])
+        if counts.shape != self._failure_counts.shape or counts.dtype.kind not in "iu" or np.any(counts < 0):
+            raise ValueError(f"failure_counts must be {self._failure_counts.size} counts >= 0")
+        base = {k: v for k, v in state.items() if k not in extra}
+        super()._set_state(base)
+        if scaled.shape != self._hist_returns.shape or not np.all(np.isfinite(scaled)):
+            raise ValueError("scaled_returns must be finite and as long as the window's returns")
+        self._hist_scaled, self._failure_counts = scaled, counts.astype(np.int64)
+        if not np.allclose(self._map(scaled), self._hist_returns, rtol=0.0, atol=1e-12):
+            raise ValueError("the window's returns are not its scaled returns under the failure floor")
+
+    def snapshot(self) -> dict[str, Any]:
+        out = super().snapshot()
+        if self.failure_quantile is not None:
+            out["failure_floor"] = self.failure_floor()
+        return out
+
+    @classmethod
+    def _upgrade_state(cls, state: dict[str, Any]) -> dict[str, Any]:
+        params = state.get("params")
+        if isinstance(params, dict) and "failure_quantile" not in params:  # saved before it existed
+            state = {**state, "params": {**params, "failure_quantile": None}}
+        return super()._upgrade_state(state)
 
 
 def _deprecated_variant(checkpoint: str):

@@ -27,6 +27,11 @@ cube being learned, else 20 %, ``random_task_ratio="adaptive"``):
 ``rl-teacher-mastery-adaptive``
     the adaptive share named explicitly (the defaults since it was adopted; its rows recorded
     under this name before that stay reproducible);
+``rl-teacher-mastery-floor-0.25`` / ``rl-teacher-mastery-floor-0.5``
+    the adaptive share with a failure floor (``failure_quantile`` 0.25 / 0.5): below the
+    success threshold the map starts at that quantile of the failed returns so far, so a
+    failure that shows nothing learned reads 0 (candidates after the point-mass runs, whose
+    failed returns are bimodal: about 0.5-0.9 and 3-3.8 discounted, threshold 4);
 ``rl-teacher-mastery-trained`` / ``rl-teacher-mastery-default-checkpoint``
     the trained checkpoint / the default's, both at a fixed 0.5: the teacher's first defaults
     and the earlier ablation (their rows in ``benchmarks/RESULTS.md`` stay reproducible).
@@ -100,6 +105,8 @@ POLICY_VARIANTS: dict[str, dict[str, object]] = {
     "rl-teacher-mastery-fixed-0.25": {"random_task_ratio": 0.25},
     "rl-teacher-mastery-ratio-0.5": {"random_task_ratio": 0.5},
     "rl-teacher-mastery-adaptive": {"random_task_ratio": ADAPTIVE_SHARE},
+    "rl-teacher-mastery-floor-0.25": {"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.25},
+    "rl-teacher-mastery-floor-0.5": {"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.5},
     "rl-teacher-mastery-trained": {"checkpoint": "mastery", "random_task_ratio": 0.5},
     "rl-teacher-mastery-default-checkpoint": {"checkpoint": "default", "random_task_ratio": 0.5},
 }

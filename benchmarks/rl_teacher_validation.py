@@ -31,18 +31,31 @@ import numpy as np
 VALIDATION_PROFILE_SEED = 2019
 #: The (checkpoint, random_task_ratio) pairs compared: three fixed shares per checkpoint (the
 #: first run, which chose default@0.25), then the share that follows the window (added after).
-VARIANTS: tuple[tuple[str, float | str], ...] = tuple(
-    (c, r) for c in ("mastery", "default") for r in (0.1, 0.25, 0.5)) + (("default", "adaptive"),)
+#: Then (after the point-mass runs) the adaptive share with a failure floor: a third entry,
+#: ``failure_quantile``, named ``default@adaptive+floor-q``.
+VARIANTS: tuple[tuple, ...] = tuple(
+    (c, r) for c in ("mastery", "default") for r in (0.1, 0.25, 0.5)) + (
+    ("default", "adaptive"), ("default", "adaptive", 0.25), ("default", "adaptive", 0.5))
 
 
-def variant_name(checkpoint: str, ratio: float | str) -> str:
-    """``checkpoint@share``, e.g. ``default@0.25`` or ``default@adaptive``."""
-    return f"{checkpoint}@{ratio}" if isinstance(ratio, str) else f"{checkpoint}@{ratio:g}"
+def variant_name(checkpoint: str, ratio: float | str, failure_quantile: float | None = None) -> str:
+    """``checkpoint@share``, e.g. ``default@0.25`` or ``default@adaptive``; with a failure
+    floor ``default@adaptive+floor-0.5``."""
+    name = f"{checkpoint}@{ratio}" if isinstance(ratio, str) else f"{checkpoint}@{ratio:g}"
+    return name if failure_quantile is None else f"{name}+floor-{failure_quantile:g}"
 
 
-def parse_variants(text: str) -> tuple[tuple[str, float | str], ...]:
+def variant_kwargs(variant: tuple) -> dict[str, Any]:
+    """The teacher's keyword arguments of a :data:`VARIANTS` entry."""
+    kw: dict[str, Any] = {"checkpoint": variant[0], "random_task_ratio": variant[1]}
+    if len(variant) > 2:
+        kw["failure_quantile"] = variant[2]
+    return kw
+
+
+def parse_variants(text: str) -> tuple[tuple, ...]:
     """``"default@0.25,default@adaptive"`` -> the pairs, each one of :data:`VARIANTS`."""
-    known = {variant_name(c, r): (c, r) for c, r in VARIANTS}
+    known = {variant_name(*v): v for v in VARIANTS}
     out = []
     for name in filter(None, (t.strip() for t in text.split(","))):
         if name not in known:
@@ -52,7 +65,7 @@ def parse_variants(text: str) -> tuple[tuple[str, float | str], ...]:
 
 
 def run(draws: int, seeds: Sequence[int], workers: int,
-        variants: Sequence[tuple[str, float | str]] = VARIANTS) -> tuple[list[dict[str, Any]], list[Any]]:
+        variants: Sequence[tuple] = VARIANTS) -> tuple[list[dict[str, Any]], list[Any]]:
     """Records of every variant and of Random and ALP-GMM on the validation draws."""
     from benchmarks.rl_teacher import held_out_configs
     from benchmarks.toy_space import run_all
@@ -63,11 +76,11 @@ def run(draws: int, seeds: Sequence[int], workers: int,
         for r in run_all(["random", "alp-gmm"], seeds, [c], workers=workers,
                          record_every=c.episodes):
             records.append({**r, "variant": r["teacher"]})
-        for ckpt, ratio in variants:
-            kw = {"rl-teacher-mastery": {"checkpoint": ckpt, "random_task_ratio": ratio}}
+        for v in variants:
+            kw = {"rl-teacher-mastery": variant_kwargs(v)}
             for r in run_all(["rl-teacher-mastery"], seeds, [c], workers=workers,
                              record_every=c.episodes, per_teacher_kwargs=kw):
-                records.append({**r, "variant": variant_name(ckpt, ratio)})
+                records.append({**r, "variant": variant_name(*v)})
     return records, configs
 
 

@@ -17,6 +17,7 @@ from baselines.rl_teacher import (
     MASTERY_LEVEL,
     MasteryRLTeacher,
     RLTeacher,
+    floored_mastery_returns,
     mastery_returns,
 )
 from baselines.rl_teacher_config import RLTeacherTrainingConfig, StudentFamily
@@ -317,7 +318,112 @@ def test_the_validation_variants_name_fixed_and_adaptive_shares():
 
     assert variant_name("default", 0.25) == "default@0.25"
     assert variant_name("default", "adaptive") == "default@adaptive"
-    assert ("default", "adaptive") in VARIANTS
+    assert variant_name("default", "adaptive", 0.5) == "default@adaptive+floor-0.5"
+    assert ("default", "adaptive") in VARIANTS and ("default", "adaptive", 0.5) in VARIANTS
+    assert parse_variants("default@adaptive+floor-0.25") == (("default", "adaptive", 0.25),)
     assert parse_variants("default@adaptive, mastery@0.5") == (("default", "adaptive"), ("mastery", 0.5))
     with pytest.raises(SystemExit, match="default@0.3"):
         parse_variants("default@0.3")
+
+
+# ---------------------------------------------------------------------- the failure floor
+FLOOR_KW = {"return_bounds": (0.0, 20.0), "success_threshold": 4.0, "max_episodes": 200}
+
+
+def test_the_floored_map_reads_failures_below_the_floor_as_nothing_learned():
+    u = np.array([-0.1, 0.0, 0.03, 0.05, 0.1, 0.2, 0.6, 1.0])
+    m = floored_mastery_returns(u, 0.2, 0.05)
+    np.testing.assert_allclose(m[:4], 0.0)  # below the floor and at it: 0
+    np.testing.assert_allclose(m[4], MASTERY_LEVEL * 0.05 / 0.15)  # linear from the floor
+    np.testing.assert_allclose(m[5:], mastery_returns(u[5:], 0.2))  # above: unchanged
+    np.testing.assert_allclose(floored_mastery_returns(u, 0.2, 0.0), np.maximum(mastery_returns(u, 0.2), 0))
+    for bad in (-0.01, 0.2, 0.3):
+        with pytest.raises(ValueError, match="failure floor"):
+            floored_mastery_returns(u, 0.2, bad)
+
+
+def test_the_failure_floor_is_the_quantile_of_the_failed_returns_and_rereads_the_window():
+    """Failures at 0.6 (nothing learned) and 3.6 (nearly there; threshold 4): with the median as
+    the floor, 0.6 reads 0, 3.6 reads as a task being learned, a success as before; without a
+    floor 0.6 reads as being learned too. The window is re-read when the floor moves."""
+    plain = MasteryRLTeacher(GATE, seed=0, **FLOOR_KW)
+    t = MasteryRLTeacher(GATE, seed=0, failure_quantile=0.5, **FLOOR_KW)
+    assert t.failure_floor() == 0.0
+    t.update(t.sample_task(), 3.6)  # one failure: the floor is its bin's lower edge
+    assert t.failure_floor() == pytest.approx(0.18)
+    for ret in (0.6, 0.6, 0.6, 10.0):
+        t.update(t.sample_task(), ret)
+        plain.update(plain.sample_task(), ret)
+    assert t.failure_floor() == pytest.approx(0.03)  # 3 of 4 failures at 0.6 (scaled 0.03)
+    got = t.state_dict()["algorithm"]["returns"]
+    # the first 3.6 read 0 when it came (the floor was its own bin), now re-read under 0.03
+    np.testing.assert_allclose(got, [MASTERY_LEVEL * (0.18 - 0.03) / (0.2 - 0.03), 0, 0, 0,
+                                     mastery_returns(0.5, 0.2)])
+    assert np.all(plain.state_dict()["algorithm"]["returns"][:3] > 0)  # no floor: "learning"
+    assert t.snapshot()["failure_floor"] == pytest.approx(0.03)
+    # the adaptive share reads the floored window: one of five being learned (< a quarter)
+    assert t._uniform_share() == 0.5 and plain._uniform_share() == 0.2
+
+
+def test_a_floored_batch_is_the_same_as_one_update_at_a_time_and_restores_exactly():
+    rng = np.random.default_rng(3)
+    a = MasteryRLTeacher(GATE, seed=5, failure_quantile=0.25, **FLOOR_KW)
+    b = MasteryRLTeacher(GATE, seed=5, failure_quantile=0.25, **FLOOR_KW)
+    for _ in range(6):
+        tasks = a.sample_tasks(7)
+        b.sample_tasks(7)
+        rets = rng.choice([0.5, 0.7, 2.0, 3.7, 9.0], size=7)
+        a.update_many(tasks, rets)
+        for x, r in zip(tasks, rets):
+            b.update(x, float(r))
+    sa, sb = a.state_dict(), b.state_dict()
+    for key in ("returns", "scaled_returns", "failure_counts"):
+        np.testing.assert_allclose(sa["algorithm"][key], sb["algorithm"][key], rtol=0, atol=1e-12)
+    c = MasteryRLTeacher(GATE, seed=99, failure_quantile=0.25, **FLOOR_KW)
+    c.load_state_dict(json.loads(json.dumps(sa, default=lambda v: v.tolist())))
+    for _ in range(20):
+        x, y = a.sample_task(), c.sample_task()
+        np.testing.assert_array_equal(x, y)
+        r = float(rng.choice([0.5, 3.7, 9.0]))
+        a.update(x, r)
+        c.update(y, r)
+    assert a.failure_floor() == c.failure_floor()
+
+
+def test_bad_floors_and_corrupt_floor_states_are_refused_by_name():
+    for bad in (0.0, 1.0, -0.2, float("nan")):
+        with pytest.raises(ValueError, match="failure_quantile"):
+            MasteryRLTeacher(GATE, failure_quantile=bad, **FLOOR_KW)
+    t = MasteryRLTeacher(GATE, seed=0, failure_quantile=0.5, **FLOOR_KW)
+    for ret in (0.6, 3.6, 10.0):
+        t.update(t.sample_task(), ret)
+    good = t.state_dict()
+    fresh = MasteryRLTeacher(GATE, seed=0, failure_quantile=0.5, **FLOOR_KW)
+    for key, value, match in (
+            ("failure_counts", -good["algorithm"]["failure_counts"], "failure_counts"),
+            ("failure_counts", good["algorithm"]["failure_counts"][:5], "failure_counts"),
+            ("scaled_returns", good["algorithm"]["scaled_returns"] + 0.01, "failure floor"),
+            ("scaled_returns", good["algorithm"]["scaled_returns"][:1], "scaled_returns")):
+        bad = {**good, "algorithm": {**good["algorithm"], key: value}}
+        with pytest.raises(ValueError, match=match):
+            fresh.load_state_dict(bad)
+        assert fresh.n_updates == 0 and fresh.state_dict()["algorithm"]["returns"].size == 0
+    missing = {**good, "algorithm": {k: v for k, v in good["algorithm"].items() if k != "failure_counts"}}
+    with pytest.raises(ValueError, match="failure_counts"):
+        fresh.load_state_dict(missing)
+    # a floored state does not continue in a teacher without the floor, nor the reverse
+    plain = MasteryRLTeacher(GATE, seed=0, **FLOOR_KW)
+    with pytest.raises(ValueError, match="failure_quantile"):
+        plain.load_state_dict(good)
+    with pytest.raises(ValueError, match="failure_quantile"):
+        fresh.load_state_dict(plain.state_dict())
+
+
+def test_a_state_saved_before_the_floor_existed_loads_as_one_without_it():
+    t = MasteryRLTeacher(GATE, seed=0, **FLOOR_KW)
+    t.update(t.sample_task(), 3.0)
+    old = t.state_dict()
+    old = {**old, "params": {k: v for k, v in old["params"].items() if k != "failure_quantile"}}
+    u = MasteryRLTeacher(GATE, seed=0, **FLOOR_KW)
+    u.load_state_dict(old)
+    np.testing.assert_array_equal(u.sample_task(), t.sample_task())
