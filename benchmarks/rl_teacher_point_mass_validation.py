@@ -60,10 +60,10 @@ def main(argv: Sequence[str] | None = None) -> str:
     args = p.parse_args(argv)
     if args.first_seed < 5:
         raise SystemExit("--first-seed must be >= 5: seeds 0-4 are the record's")
-    from teacher_student_env.experiments.bench import bench
+    from teacher_student_env.experiments.bench import run_experiment
 
     teachers = [t.strip() for t in args.teachers.split(",") if t.strip()]
-    bench(shifted_experiment(args.first_seed), args.out, teachers=teachers, seeds=args.seeds,
+    run_experiment(shifted_experiment(args.first_seed), args.out, teachers=teachers, seeds=args.seeds,
           workers=args.workers, imports=["benchmarks.rl_teacher_ablations"])
     lines = ["| teacher | " + " | ".join(f"seed {args.first_seed + s}" for s in range(args.seeds))
              + " | mean ± s.e. |", "|---" * (args.seeds + 2) + "|"]

@@ -427,3 +427,13 @@ def test_a_state_saved_before_the_floor_existed_loads_as_one_without_it():
     u = MasteryRLTeacher(GATE, seed=0, **FLOOR_KW)
     u.load_state_dict(old)
     np.testing.assert_array_equal(u.sample_task(), t.sample_task())
+
+
+def test_the_point_mass_validation_runs_other_seeds_than_the_record():
+    from benchmarks.rl_teacher_point_mass_validation import main, shifted_experiment
+
+    runs = shifted_experiment(10).expand(1.0, teachers=["rl-teacher-mastery"], seeds=5)
+    assert [r.seed for r in runs] == [10, 11, 12, 13, 14]
+    assert runs[0].run_id == "gate/rl-teacher-mastery/seed_10"
+    with pytest.raises(SystemExit, match="record"):
+        main(["--teachers", "rl-teacher-mastery", "--first-seed", "3", "--out", "unused"])
