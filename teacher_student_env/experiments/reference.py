@@ -52,6 +52,7 @@ import hashlib
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 from collections.abc import Iterable, Sequence
@@ -87,7 +88,9 @@ REFERENCE_SUFFIX = "@ref"
 _REFERENCE_DIR = Path(__file__).resolve().parent / "reference"
 #: payload keys a record keeps (snapshots and timings of the teacher are left out)
 _KEPT = ("x_name", "x", "y", "final", "metric", "curves", "episodes", "env_steps", "test_map",
-         "mastered_cubes", "wall_s")
+         "mastered_cubes", "mean_return", "wall_s")
+#: what ``--commit`` accepts: a git commit id (7-40 hex digits), ``-dirty`` allowed
+_COMMIT_RE = re.compile(r"[0-9a-f]{7,40}(-dirty)?")
 _LIBRARIES = ("numpy", "scipy", "scikit-learn", "torch", "torchrl", "tensordict", "gymnasium",
               "pettingzoo", "Box2D", "pymunk")
 
@@ -136,16 +139,22 @@ def _version(dist: str) -> str | None:
         return None
 
 
-def provenance(*, experiment_file: str | os.PathLike | None, scale: float, command: str) -> dict[str, Any]:
+def provenance(*, experiment_file: str | os.PathLike | None, scale: float, command: str,
+               commit: str | None = None) -> dict[str, Any]:
     """Where a record comes from: package version and git commit, the library versions, the
-    experiment file and its SHA-256, the scale, the command, the date (UTC) and the machine."""
+    experiment file and its SHA-256, the scale, the command, the date (UTC) and the machine.
+    ``commit``: the commit of the code that made the runs, when that was another checkout
+    than this package's (a detached worktree of a fixed commit); default: this package's."""
+    if commit is not None and not (isinstance(commit, str) and _COMMIT_RE.fullmatch(commit)):
+        raise ValueError(f"commit must be a git commit id (7-40 lowercase hex digits, optionally "
+                         f"'-dirty'); got {commit!r}")
     file_sha = None
     if experiment_file is not None and Path(experiment_file).is_file():
         file_sha = hashlib.sha256(Path(experiment_file).read_bytes()).hexdigest()
     return {
         "package": "teacher-student-env",
         "version": _version("teacher-student-env"),
-        "commit": _git_commit(Path(__file__).resolve().parent),
+        "commit": commit if commit is not None else _git_commit(Path(__file__).resolve().parent),
         "libraries": {name: _version(name) for name in _LIBRARIES},
         "python": platform.python_version(),
         "experiment_file": None if experiment_file is None else Path(experiment_file).name,
@@ -159,22 +168,37 @@ def provenance(*, experiment_file: str | os.PathLike | None, scale: float, comma
 
 
 # --------------------------------------------------------------------------------- records
-def record_from_results(root: str | os.PathLike, *, command: str) -> dict[str, Any]:
+def record_from_results(root: str | os.PathLike, *, command: str,
+                        teachers: Sequence[str] | None = None,
+                        commit: str | None = None) -> dict[str, Any]:
     """A record of every valid finished run of the results directory ``root``.
 
     Refuses (ValueError) a directory with runs left out (unfinished or corrupt): a record holds
     a whole study or nothing. The runs a ``tse bench --compare`` wrote beside the user's
     (teachers labelled ``<name>@ref``) are copies of a record, not runs of this directory, and
-    are left out.
+    are left out. ``teachers``: only these teachers' runs (a part of a study made at another
+    commit, to add with :func:`add_to_record`); ValueError naming one the directory lacks.
+    ``commit``: the commit of the code that made the runs (see :func:`provenance`).
     """
     from .analysis import load_results
 
     rs = load_results(root)
-    if rs.invalid:
-        listed = "; ".join(f"{r}: {why}" for r, why in rs.invalid[:5])
-        raise ValueError(f"{root}: {len(rs.invalid)} runs are unfinished or corrupt ({listed}); "
+    invalid = rs.invalid
+    if teachers is not None:
+        teachers = list(teachers)
+        have = {r.spec.teacher for r in rs.runs} | {run_id.split("/")[1] for run_id, _ in invalid
+                                                     if run_id.count("/") >= 2}
+        unknown = sorted(set(teachers) - have)
+        if unknown:
+            raise ValueError(f"{root} holds no runs of teachers {unknown}; it has {sorted(have)}")
+        invalid = [(run_id, why) for run_id, why in invalid
+                   if run_id.count("/") < 2 or run_id.split("/")[1] in teachers]
+    if invalid:
+        listed = "; ".join(f"{r}: {why}" for r, why in invalid[:5])
+        raise ValueError(f"{root}: {len(invalid)} runs are unfinished or corrupt ({listed}); "
                          "finish them (tse bench resumes) before writing a record")
-    own = [r for r in rs.runs if not r.spec.teacher.endswith(REFERENCE_SUFFIX)]
+    own = [r for r in rs.runs if not r.spec.teacher.endswith(REFERENCE_SUFFIX)
+           and (teachers is None or r.spec.teacher in teachers)]
     if not own:
         raise ValueError(f"{root}: no finished runs" + (
             f" other than the {len(rs.runs)} '<teacher>{REFERENCE_SUFFIX}' copies of a record"
@@ -189,7 +213,7 @@ def record_from_results(root: str | os.PathLike, *, command: str) -> dict[str, A
         "experiment": exp.get("name", Path(root).name),
         "fingerprint": experiment_fingerprint(r["spec"] for r in runs),
         "provenance": provenance(experiment_file=exp.get("source"), scale=exp.get("scale", 1.0),
-                                 command=command),
+                                 command=command, commit=commit),
         "runs": runs,
     }
 
@@ -572,6 +596,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     w.add_argument("--command", required=True, help="the tse bench command that made DIR")
     w.add_argument("--add-to", help="add DIR's teachers to this record (name or path) instead")
     w.add_argument("--replace", action="store_true", help="with --add-to: replace teachers it holds")
+    w.add_argument("--teachers", help="comma-separated: record only these teachers of DIR")
+    w.add_argument("--commit", help="the git commit of the code that made DIR, when it was another "
+                                    "checkout (a detached worktree); default: this package's")
     d = sub.add_parser("diff", help="rows that moved between two records")
     d.add_argument("old")
     d.add_argument("new")
@@ -589,7 +616,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.cmd == "write":
-            rec = record_from_results(args.dir, command=args.command)
+            rec = record_from_results(args.dir, command=args.command, commit=args.commit,
+                                      teachers=args.teachers.split(",") if args.teachers else None)
             if args.add_to:
                 base = load_record(args.add_to)
                 rec = add_to_record(base, rec, replace=args.replace)

@@ -188,6 +188,36 @@ def test_a_study_finished_in_parts_keeps_each_parts_provenance(small_record, tmp
         load_record(write_record(bad, tmp_path / "bad.json.gz"))
 
 
+def test_a_part_is_written_per_teacher_with_the_commit_that_made_it(small_record, tmp_path):
+    """``write DIR --teachers a --commit C`` (the part of a study made by another checkout)
+    records only those teachers, under C; --add-to then gives the whole study with both
+    commits. A bad commit id or an unknown teacher is refused by name."""
+    from teacher_student_env.experiments.reference import main as ref_main
+    from teacher_student_env.experiments.reference import provenance_of
+
+    record, path = small_record
+    out = path.parent / "runs"
+    first = tmp_path / "first.json.gz"
+    assert ref_main(["write", str(out), "--command", "tse bench skill_profiles", "--teachers",
+                     "random", "--commit", "a" * 40, "--out", str(first)]) == 0
+    rec = load_record(first)
+    assert {r["spec"]["teacher"] for r in rec["runs"]} == {"random"}
+    assert rec["provenance"]["commit"] == "a" * 40 and rec["fingerprint"] == record["fingerprint"]
+    whole = tmp_path / "whole.json.gz"
+    assert ref_main(["write", str(out), "--command", "tse bench skill_profiles", "--teachers",
+                     "alp-gmm", "--commit", "b" * 7 + "-dirty", "--add-to", str(first),
+                     "--out", str(whole)]) == 0
+    merged = load_record(whole)
+    assert merged["runs"] == record["runs"]
+    assert provenance_of(merged, "random")["commit"] == "a" * 40
+    assert provenance_of(merged, "alp-gmm")["commit"] == "bbbbbbb-dirty"
+    with pytest.raises(ValueError, match="commit must be a git commit id"):
+        record_from_results(out, command="t", commit="HEAD")
+    with pytest.raises(ValueError, match=r"no runs of teachers \['nobody'\]"):
+        record_from_results(out, command="t", teachers=["random", "nobody"])
+    assert "mean_return" not in record["runs"][0]["payload"]  # toy runs have none; kept when present
+
+
 def test_one_command_regenerates_a_record_and_says_which_rows_moved(tmp_path):
     from bench_helpers import tiny_toy_experiment
 
