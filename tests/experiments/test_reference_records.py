@@ -28,10 +28,10 @@ POINT_MASS_TOL = 1e-6
 
 
 def test_records_ship():
-    assert {"skill_profiles", "toy_teachers", "point_mass_gate"} <= set(shipped_records())
+    assert {"skill_profiles", "toy_teachers", "point_mass_gate", "stump_tracks_ppo"} <= set(shipped_records())
 
 
-@pytest.mark.parametrize("name", ["skill_profiles", "toy_teachers"])
+@pytest.mark.parametrize("name", ["skill_profiles", "toy_teachers", "stump_tracks_ppo"])
 def test_record_holds_the_whole_study(name):
     """Every teacher the experiment file lists, on every config and seed, at full budget."""
     from baselines.registry import BUILTIN_TEACHERS, TeacherRegistry
@@ -97,6 +97,24 @@ def test_point_mass_prefix_reproduces_the_record(tmp_path):
     n = len(payload["y"])
     assert n == 2 and payload["x"] == want["x"][:n]
     np.testing.assert_allclose(payload["y"], want["y"][:n], rtol=0, atol=POINT_MASS_TOL)
+
+
+@pytest.mark.slow
+def test_stump_tracks_step_zero_evaluation_reproduces_the_record(tmp_path):
+    """Random's seed-0 run of the Stump Tracks record, re-run for one PPO rollout (2,048 steps of
+    16 walker envs, about 15 s): its step-0 evaluation (the initial policy on the paper's 50
+    test tracks, paper fidelity) is the recorded one. It checks the walker envs, the test set,
+    the student's initialisation and the evaluation, not the training."""
+    runs = [r for r in load_record("stump_tracks_ppo")["runs"]
+            if r["spec"]["teacher"] == "random" and r["spec"]["seed"] == 0]
+    assert runs, "the Stump Tracks record has no Random seed-0 run"
+    spec = BenchRun.from_dict(runs[0]["spec"])
+    spec = dataclasses.replace(spec, budget=dict(spec.budget, total_steps=2048))
+    payload, _ = run(spec, RunDir(tmp_path, spec))
+    want = runs[0]["payload"]
+    assert payload["x"][0] == want["x"][0] == 0
+    np.testing.assert_allclose(payload["mean_return"][0], want["mean_return"][0], rtol=0,
+                               atol=POINT_MASS_TOL)
 
 
 def test_leaderboard_is_current():
