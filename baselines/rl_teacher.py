@@ -630,9 +630,6 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
     a quarter of the window reads as a task being learned, else 20 %): on a validation pool of
     toy profile draws (seed 2019, used for nothing else) it beat the trained ``"mastery"``
     checkpoint and every fixed share (0.1, 0.25, 0.5; ``benchmarks/rl_teacher_validation.py``).
-    Below the threshold the map starts at a failure floor (``failure_quantile=0.5``, the median
-    of the failed returns so far), chosen by a rule declared before its runs (not below the
-    adaptive share on that pool, above it on the point-mass gate at seeds 10-14).
 
     Parameters (beyond :class:`RLTeacher`'s)
     ----------------------------------------
@@ -665,15 +662,14 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
         Fraction of the window's returns, in [0, 1], that must read as "being learned" for the
         teacher to switch from ``search_share`` to ``exploit_share`` (0.25; only when adaptive).
     failure_quantile:
-        A probability in (0, 1) (default 0.5, the median): below the threshold the map starts
-        at a *failure floor*, this quantile of the (scaled) failed returns received so far
-        (those below the threshold, counted in bins of :data:`FLOOR_BIN`, clipped at the scaled
-        0): ``[floor, threshold] -> [0, 0.765]``, and a failure below the floor reads exactly 0,
+        ``None`` (default): below the threshold the map is linear from the lower end of
+        ``return_bounds`` (a scaled 0). A probability in (0, 1): the map starts at a *failure
+        floor* instead, this quantile of the (scaled) failed returns received so far (those
+        below the threshold, counted in bins of :data:`FLOOR_BIN`, clipped at the scaled 0):
+        ``[floor, threshold] -> [0, 0.765]``, and a failure below the floor reads exactly 0,
         as an unlearned toy cube does. It tells a failure that shows nothing learned (a student
         that stays away from the goal) from one that nearly succeeds, whatever
-        ``return_bounds`` declares; the window is re-read under the current floor. ``None``:
-        no floor, the map is linear from the lower end of ``return_bounds`` (a scaled 0), the
-        defaults before session 13 (``rl-teacher-mastery-adaptive`` in the ablations).
+        ``return_bounds`` declares. The window is re-read under the current floor.
     """
 
     name = "rl-teacher-mastery"
@@ -689,7 +685,7 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                  success_threshold_unit: str = "undiscounted",
                  random_task_ratio: float | str | None = None, search_share: float = 0.5,
                  exploit_share: float = 0.2, learning_fraction: float = 0.25,
-                 failure_quantile: float | None = 0.5, **hyperparameters: Any) -> None:
+                 failure_quantile: float | None = None, **hyperparameters: Any) -> None:
         if random_task_ratio is None:
             random_task_ratio = self.default_random_task_ratio
         adaptive = isinstance(random_task_ratio, str)
