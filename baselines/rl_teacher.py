@@ -712,10 +712,8 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                     f"return_bounds={self.return_bounds} (scaled: {t:g}, not in (0, 1))")
             self._scaled_threshold = t
         if failure_quantile is not None:
-            failure_quantile = check_float("failure_quantile", failure_quantile, 0.0, 1.0)
-            if not 0.0 < failure_quantile < 1.0:
-                raise ValueError(f"failure_quantile must be None or a probability in (0, 1); "
-                                 f"got {failure_quantile!r}")
+            failure_quantile = check_float("failure_quantile", failure_quantile, 0.0, 1.0,
+                                           lo_open=True, hi_open=True)
         self.failure_quantile = failure_quantile
         #: with a floor: the window's returns before the map (scaled), and the failed returns'
         #: counts per bin of FLOOR_BIN over [0, threshold)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -43,11 +42,10 @@ def shifted_experiment(first_seed: int):
 
 def finals(out: Path, teacher: str) -> dict[int, float]:
     """seed -> final discounted test return of ``teacher``'s finished runs under ``out``."""
-    got = {}
-    for res in sorted((out / "runs" / "gate" / teacher).glob("seed_*/result.json")):
-        data = json.loads(res.read_text())
-        got[int(res.parent.name.split("_")[1])] = float(data["payload"]["final"])
-    return got
+    from teacher_student_env.experiments.analysis import load_results
+
+    return {r.spec.seed: float(r.payload["final"]) for r in load_results(out).runs
+            if r.spec.teacher == teacher}
 
 
 def main(argv: Sequence[str] | None = None) -> str:
@@ -75,9 +73,9 @@ def main(argv: Sequence[str] | None = None) -> str:
         se = v.std(ddof=1) / np.sqrt(v.size) if v.size > 1 else float("nan")
         lines.append(f"| {t} | " + " | ".join(f"{x:.2f}" for x in v) + f" | {v.mean():.2f} ± {se:.2f} |")
     if len(teachers) >= 2 and all(values[t].size > 1 for t in teachers[:2]):
-        from scipy.stats import ttest_ind
+        from teacher_student_env.experiments.analysis import welch_p
 
-        p_value = ttest_ind(values[teachers[1]], values[teachers[0]], equal_var=False).pvalue
+        p_value = welch_p(values[teachers[1]], values[teachers[0]])
         lines.append(f"\nWelch p ({teachers[1]} vs {teachers[0]}): {p_value:.2f}")
     text = "\n".join(lines)
     (args.out / "table.md").write_text(text + "\n")

@@ -184,15 +184,13 @@ def record_from_results(root: str | os.PathLike, *, command: str,
 
     rs = load_results(root)
     invalid = rs.invalid
-    if teachers is not None:
+    if teachers is not None:  # an invalid run's id is "<config>/<teacher>/seed_<k>"
         teachers = list(teachers)
-        have = {r.spec.teacher for r in rs.runs} | {run_id.split("/")[1] for run_id, _ in invalid
-                                                     if run_id.count("/") >= 2}
+        have = {r.spec.teacher for r in rs.runs} | {run_id.split("/")[1] for run_id, _ in invalid}
         unknown = sorted(set(teachers) - have)
         if unknown:
             raise ValueError(f"{root} holds no runs of teachers {unknown}; it has {sorted(have)}")
-        invalid = [(run_id, why) for run_id, why in invalid
-                   if run_id.count("/") < 2 or run_id.split("/")[1] in teachers]
+        invalid = [(run_id, why) for run_id, why in invalid if run_id.split("/")[1] in teachers]
     if invalid:
         listed = "; ".join(f"{r}: {why}" for r, why in invalid[:5])
         raise ValueError(f"{root}: {len(invalid)} runs are unfinished or corrupt ({listed}); "
