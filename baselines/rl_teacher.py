@@ -100,6 +100,11 @@ SHIPPED_CHECKPOINTS: dict[str, Path] = {"default": DEFAULT_CHECKPOINT, "v1": V1_
 MASTERY_LEVEL = 0.765
 #: ``MasteryRLTeacher(random_task_ratio=ADAPTIVE_SHARE)``: the share of uniform tasks follows the window
 ADAPTIVE_SHARE = "adaptive"
+#: ``MasteryRLTeacher(failure_quantile=AUTO_FLOOR)``: a failure floor at the median failure
+#: (:data:`AUTO_FLOOR_QUANTILE`) when a success threshold is given, none on the toy's own scale
+AUTO_FLOOR = "auto"
+#: The quantile of the failed returns that :data:`AUTO_FLOOR` puts the floor at, with a threshold.
+AUTO_FLOOR_QUANTILE = 0.5
 
 
 #: Bin width, in scaled returns, of the failed returns' counts behind the failure floor.
@@ -670,6 +675,12 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
         as an unlearned toy cube does. It tells a failure that shows nothing learned (a student
         that stays away from the goal) from one that nearly succeeds, whatever
         ``return_bounds`` declares. The window is re-read under the current floor.
+        ``"auto"``: :data:`AUTO_FLOOR_QUANTILE` (the median) when a ``success_threshold`` is
+        given, no floor without one. On the toy's own scale an unlearned cube already reads 0,
+        and a floor there cuts noisy returns of cubes being learned (the skill profile
+        ``noisy``); the floor is for returns mapped from declared bounds, where a failure that
+        shows nothing learned lies anywhere above the lower bound. The teacher keeps the
+        resolved value (``get_params`` shows 0.5 or None).
     """
 
     name = "rl-teacher-mastery"
@@ -685,7 +696,7 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                  success_threshold_unit: str = "undiscounted",
                  random_task_ratio: float | str | None = None, search_share: float = 0.5,
                  exploit_share: float = 0.2, learning_fraction: float = 0.25,
-                 failure_quantile: float | None = None, **hyperparameters: Any) -> None:
+                 failure_quantile: float | str | None = None, **hyperparameters: Any) -> None:
         if random_task_ratio is None:
             random_task_ratio = self.default_random_task_ratio
         adaptive = isinstance(random_task_ratio, str)
@@ -711,7 +722,12 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                     f"success_threshold={self.success_threshold:g} must lie strictly inside "
                     f"return_bounds={self.return_bounds} (scaled: {t:g}, not in (0, 1))")
             self._scaled_threshold = t
-        if failure_quantile is not None:
+        if isinstance(failure_quantile, str):
+            if failure_quantile != AUTO_FLOOR:
+                raise ValueError(f"failure_quantile must be a probability in (0, 1), None or "
+                                 f"{AUTO_FLOOR!r}; got {failure_quantile!r}")
+            failure_quantile = None if self.success_threshold is None else AUTO_FLOOR_QUANTILE
+        elif failure_quantile is not None:
             failure_quantile = check_float("failure_quantile", failure_quantile, 0.0, 1.0,
                                            lo_open=True, hi_open=True)
         self.failure_quantile = failure_quantile

@@ -419,6 +419,33 @@ def test_bad_floors_and_corrupt_floor_states_are_refused_by_name():
         fresh.load_state_dict(plain.state_dict())
 
 
+def test_the_auto_floor_is_the_median_with_a_threshold_and_none_on_the_toys_scale():
+    """``failure_quantile="auto"``: the median failure as the floor when a success threshold is
+    given; on the toy's own scale (no threshold) no floor, so the toy runs are those of a
+    teacher built without one (same params, same tasks, same window)."""
+    t = MasteryRLTeacher(GATE, seed=0, failure_quantile="auto", **FLOOR_KW)
+    assert t.failure_quantile == 0.5 and t.get_params()["failure_quantile"] == 0.5
+    median = MasteryRLTeacher(GATE, seed=0, failure_quantile=0.5, **FLOOR_KW)
+    toy_kw = {"return_bounds": (0.0, 1.0), "max_episodes": 200}
+    auto = MasteryRLTeacher(GATE, seed=3, failure_quantile="auto", **toy_kw)
+    none = MasteryRLTeacher(GATE, seed=3, failure_quantile=None, **toy_kw)
+    assert auto.failure_quantile is None and auto.get_params() == none.get_params()
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        r = float(rng.choice([0.05, 0.3, 0.6, 0.9]))
+        for a, b, ret in ((t, median, 20 * r), (auto, none, r)):  # the gate's scale, the toy's
+            x, y = a.sample_task(), b.sample_task()
+            np.testing.assert_array_equal(x, y)
+            a.update(x, ret)
+            b.update(y, ret)
+    np.testing.assert_array_equal(t.state_dict()["algorithm"]["returns"],
+                                  median.state_dict()["algorithm"]["returns"])
+    # the floor is at work on the threshold's pair: the 1.0 failures (scaled 0.05) read 0
+    assert np.any(t.state_dict()["algorithm"]["returns"] == 0.0)
+    with pytest.raises(ValueError, match="failure_quantile.*'auto'"):
+        MasteryRLTeacher(GATE, failure_quantile="median", **FLOOR_KW)
+
+
 def test_a_state_saved_before_the_floor_existed_loads_as_one_without_it():
     t = MasteryRLTeacher(GATE, seed=0, **FLOOR_KW)
     t.update(t.sample_task(), 3.0)
