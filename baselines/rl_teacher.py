@@ -635,6 +635,9 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
     a quarter of the window reads as a task being learned, else 20 %): on a validation pool of
     toy profile draws (seed 2019, used for nothing else) it beat the trained ``"mastery"``
     checkpoint and every fixed share (0.1, 0.25, 0.5; ``benchmarks/rl_teacher_validation.py``).
+    Where a threshold is given, the map starts at a failure floor below it (``failure_quantile=
+    "auto"``: the median of the failed returns so far), adopted by a rule declared before its
+    walker runs (``benchmarks/RESULTS.md``, session 14); on the toy's own scale there is none.
 
     Parameters (beyond :class:`RLTeacher`'s)
     ----------------------------------------
@@ -667,20 +670,20 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
         Fraction of the window's returns, in [0, 1], that must read as "being learned" for the
         teacher to switch from ``search_share`` to ``exploit_share`` (0.25; only when adaptive).
     failure_quantile:
-        ``None`` (default): below the threshold the map is linear from the lower end of
-        ``return_bounds`` (a scaled 0). A probability in (0, 1): the map starts at a *failure
-        floor* instead, this quantile of the (scaled) failed returns received so far (those
-        below the threshold, counted in bins of :data:`FLOOR_BIN`, clipped at the scaled 0):
-        ``[floor, threshold] -> [0, 0.765]``, and a failure below the floor reads exactly 0,
-        as an unlearned toy cube does. It tells a failure that shows nothing learned (a student
-        that stays away from the goal) from one that nearly succeeds, whatever
-        ``return_bounds`` declares. The window is re-read under the current floor.
-        ``"auto"``: :data:`AUTO_FLOOR_QUANTILE` (the median) when a ``success_threshold`` is
-        given, no floor without one. On the toy's own scale an unlearned cube already reads 0,
-        and a floor there cuts noisy returns of cubes being learned (the skill profile
-        ``noisy``); the floor is for returns mapped from declared bounds, where a failure that
-        shows nothing learned lies anywhere above the lower bound. The teacher keeps the
-        resolved value (``get_params`` shows 0.5 or None).
+        ``"auto"`` (default): :data:`AUTO_FLOOR_QUANTILE` (0.5, the median) when a
+        ``success_threshold`` is given, no floor without one. A probability q in (0, 1): below
+        the threshold the map starts at a *failure floor*, the q-quantile of the (scaled) failed
+        returns received so far (those below the threshold, counted in bins of
+        :data:`FLOOR_BIN`, clipped at the scaled 0): ``[floor, threshold] -> [0, 0.765]``, and a
+        failure below the floor reads exactly 0, as an unlearned toy cube does. It tells a
+        failure that shows nothing learned (a walker that falls at once, a mass that stays away
+        from the gate) from one that nearly succeeds, whatever ``return_bounds`` declares; the
+        window is re-read under the current floor. ``None``: no floor, the map is linear from
+        the lower end of ``return_bounds`` (a scaled 0), the defaults before session 14
+        (``rl-teacher-mastery-adaptive`` in the ablations). Why not on the toy's own scale:
+        there an unlearned cube already reads 0, and a floor only cuts the noisy returns of
+        cubes being learned (the skill profile ``noisy`` fell from 76 to 0 with one). The
+        teacher keeps the resolved value (``get_params`` shows 0.5 or None).
     """
 
     name = "rl-teacher-mastery"
@@ -696,7 +699,7 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                  success_threshold_unit: str = "undiscounted",
                  random_task_ratio: float | str | None = None, search_share: float = 0.5,
                  exploit_share: float = 0.2, learning_fraction: float = 0.25,
-                 failure_quantile: float | str | None = None, **hyperparameters: Any) -> None:
+                 failure_quantile: float | str | None = AUTO_FLOOR, **hyperparameters: Any) -> None:
         if random_task_ratio is None:
             random_task_ratio = self.default_random_task_ratio
         adaptive = isinstance(random_task_ratio, str)
