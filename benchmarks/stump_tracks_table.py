@@ -1,13 +1,17 @@
 """The table and curves of a (possibly unfinished) Stump Tracks study, from its results directory.
 
     python -m benchmarks.stump_tracks_table /work/study/st-ppo [--config default] [--figure out.png]
+        [--also /work/study/st-mine ...]
 
 Reads every finished run (``runs/<config>/<teacher>/seed_<k>/result.json`` present) and its
 evaluations (``train/evals.jsonl``: the returns on the test set at each evaluation) and prints,
 per teacher, the final % of test tasks mastered (return > 230) and mean test return (mean ±
 s.e. over seeds, each seed, Welch's t-test against Random), then the mean curves. With
 ``--figure``, a PNG of both curves (mean ± 2 s.e.). Unfinished runs are left out (the bench
-resumes them); ``tse plot DIR`` gives the full report once the study is done.
+resumes them); ``tse plot DIR`` gives the full report once the study is done. ``--also DIR``
+(repeatable) adds the teachers of another results directory of the same experiment in the same
+conditions (its ``experiment.json`` equal but for the teacher list, run count and file path), e.g. a teacher run later
+beside the study; a teacher in two directories is refused.
 """
 
 from __future__ import annotations
@@ -32,6 +36,33 @@ def curves(root: Path, config: str) -> dict[str, list[list[tuple[int, float, flo
             out.setdefault(tdir.name, []).append(
                 [(int(r["step"]), statistics.mean(r["returns"]),
                   100.0 * sum(x > MASTERED for x in r["returns"]) / len(r["returns"])) for r in rows])
+    return out
+
+
+def conditions(root: Path) -> dict:
+    """A results directory's experiment (``experiment.json``) without what names its runs
+    rather than their conditions: the teacher list, the run count, the experiment file's path."""
+    path = root / "experiment.json"
+    if not path.exists():
+        raise SystemExit(f"{root} is not a tse bench results directory (no experiment.json)")
+    exp = json.loads(path.read_text())
+    for key in ("teachers", "n_runs", "source"):
+        exp.pop(key, None)
+    return exp
+
+
+def merged_curves(roots: list[Path], config: str) -> dict[str, list[list[tuple[int, float, float]]]]:
+    """:func:`curves` of several results directories of one experiment in the same conditions."""
+    base = conditions(roots[0])
+    out: dict[str, list[list[tuple[int, float, float]]]] = {}
+    for root in roots:
+        if conditions(root) != base:
+            raise SystemExit(f"{root} ran other conditions than {roots[0]} (experiment.json differs "
+                             "beyond its teachers)")
+        for teacher, cs in curves(root, config).items():
+            if teacher in out:
+                raise SystemExit(f"teacher {teacher!r} is in more than one results directory")
+            out[teacher] = cs
     return out
 
 
@@ -89,15 +120,18 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("results", type=Path)
     p.add_argument("--config", default="default")
     p.add_argument("--figure", type=Path, default=None)
+    p.add_argument("--also", type=Path, action="append", default=[],
+                   help="another results directory of the same experiment and conditions")
     args = p.parse_args(argv)
-    data = curves(args.results, args.config)
+    data = merged_curves([args.results, *args.also], args.config)
     print(table(data))
     for t, cs in data.items():
         n = min(len(c) for c in cs)
         print(t, "% mastered:", [round(statistics.mean(c[i][2] for c in cs), 1) for i in range(n)])
         print(t, "mean return:", [round(statistics.mean(c[i][1] for c in cs), 1) for i in range(n)])
     if args.figure is not None:
-        figure(data, args.figure, f"{args.results.name}: mean ± 2 s.e. over seeds")
+        name = conditions(args.results).get("name", args.results.name)
+        figure(data, args.figure, f"{name}: mean ± 2 s.e. over seeds")
         print(f"wrote {args.figure}")
 
 

@@ -4,7 +4,7 @@ For each seed of one teacher in a ``tse bench stump_tracks_ppo`` results directo
 run's training episodes (``train/episodes.jsonl``) and prints, per quarter of the run's
 episodes, the median stump height and spacing of the proposed tasks (metres, the task
 space's two dimensions), the median training return and how many training returns reached the
-success threshold (230, undiscounted), then the final % of the test tracks mastered:
+success threshold (above 230, undiscounted, as the test set counts a track mastered), then the final % of the test tracks mastered:
 
     python -m benchmarks.stump_tracks_trace study/st-floor --teacher rl-teacher-mastery-floor-0.5
 """
@@ -23,7 +23,7 @@ SUCCESS_RETURN = 230.0
 
 def quarters(episodes: list[dict], parts: int = 4) -> list[dict[str, float]]:
     """Per consecutive part of the episodes (in order): median height, median spacing, median
-    return and the count of returns >= :data:`SUCCESS_RETURN`. Evaluation-only episodes are
+    return and the count of returns above :data:`SUCCESS_RETURN`. Evaluation-only episodes are
     left out (they train nothing)."""
     rows = [e for e in episodes if not e.get("eval_only", False)]
     if not rows:
@@ -34,7 +34,7 @@ def quarters(episodes: list[dict], parts: int = 4) -> list[dict[str, float]]:
     for idx in np.array_split(np.arange(len(rows)), parts):
         out.append({"height": float(np.median(tasks[idx, 0])), "spacing": float(np.median(tasks[idx, 1])),
                     "return": float(np.median(returns[idx])),
-                    "successes": int((returns[idx] >= SUCCESS_RETURN).sum())})
+                    "successes": int((returns[idx] > SUCCESS_RETURN).sum())})
     return out
 
 
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> None:
     seeds = sorted(root.glob("seed_*"), key=lambda d: int(d.name.split("_")[1]))
     if not seeds:
         raise SystemExit(f"no runs of {a.teacher!r} under {root}")
-    print(f"{a.teacher}: per quarter, median height / spacing (m), median return, returns >= 230")
+    print(f"{a.teacher}: per quarter, median height / spacing (m), median return, returns > 230")
     for d in seeds:
         with (d / "train" / "episodes.jsonl").open() as f:
             eps = [json.loads(line) for line in f if line.strip()]
