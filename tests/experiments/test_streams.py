@@ -102,3 +102,24 @@ def test_discounted_training_returns_take_the_discounted_evaluations(study, tmp_
     s = stream_from_run(run)
     assert s.return_unit == "discounted(gamma=0.95)"
     np.testing.assert_allclose(s.eval_returns, np.float32([e["discounted_returns"] for e in lines]))
+
+
+def test_the_walker_studys_streams_are_the_records_runs():
+    """``benchmarks/data/stump_tracks_ppo_streams.npz``: the 40 runs of the Stump Tracks PPO
+    study (8 teachers x 5 seeds, 2M steps), whose record ships in the package. Each stream's
+    mean evaluation return is the record's, at every evaluation, and its steps reach the budget."""
+    from pathlib import Path
+
+    from teacher_student_env.experiments.reference import load_record
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "data" / "stump_tracks_ppo_streams.npz"
+    streams, provenance = load_streams(path)
+    record = {(r["spec"]["teacher"], r["spec"]["seed"]): r["payload"]
+              for r in load_record("stump_tracks_ppo")["runs"]}
+    assert sorted((s.teacher, s.seed) for s in streams) == sorted(record)
+    assert len(streams) == 40 and provenance["commit"].startswith("a51e3e2")
+    for s in streams:
+        want = record[(s.teacher, s.seed)]
+        np.testing.assert_allclose(s.eval_returns.mean(axis=1), want["mean_return"], rtol=0, atol=1e-4)
+        assert s.eval_steps.tolist() == want["x"] and s.steps[-1] >= 2_000_000
+        assert s.return_unit == "undiscounted" and s.probe_tasks.shape == (50, 2)
