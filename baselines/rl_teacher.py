@@ -100,11 +100,6 @@ SHIPPED_CHECKPOINTS: dict[str, Path] = {"default": DEFAULT_CHECKPOINT, "v1": V1_
 MASTERY_LEVEL = 0.765
 #: ``MasteryRLTeacher(random_task_ratio=ADAPTIVE_SHARE)``: the share of uniform tasks follows the window
 ADAPTIVE_SHARE = "adaptive"
-#: ``MasteryRLTeacher(failure_quantile=AUTO_FLOOR)``: a failure floor at the median failure
-#: (:data:`AUTO_FLOOR_QUANTILE`) when a success threshold is given, none on the toy's own scale
-AUTO_FLOOR = "auto"
-#: The quantile of the failed returns that :data:`AUTO_FLOOR` puts the floor at, with a threshold.
-AUTO_FLOOR_QUANTILE = 0.5
 
 
 #: Bin width, in scaled returns, of the failed returns' counts behind the failure floor.
@@ -635,9 +630,6 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
     a quarter of the window reads as a task being learned, else 20 %): on a validation pool of
     toy profile draws (seed 2019, used for nothing else) it beat the trained ``"mastery"``
     checkpoint and every fixed share (0.1, 0.25, 0.5; ``benchmarks/rl_teacher_validation.py``).
-    Where a threshold is given, the map starts at a failure floor below it (``failure_quantile=
-    "auto"``: the median of the failed returns so far), adopted by a rule declared before its
-    walker runs (``benchmarks/RESULTS.md``, session 14); on the toy's own scale there is none.
 
     Parameters (beyond :class:`RLTeacher`'s)
     ----------------------------------------
@@ -670,20 +662,14 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
         Fraction of the window's returns, in [0, 1], that must read as "being learned" for the
         teacher to switch from ``search_share`` to ``exploit_share`` (0.25; only when adaptive).
     failure_quantile:
-        ``"auto"`` (default): :data:`AUTO_FLOOR_QUANTILE` (0.5, the median) when a
-        ``success_threshold`` is given, no floor without one. A probability q in (0, 1): below
-        the threshold the map starts at a *failure floor*, the q-quantile of the (scaled) failed
-        returns received so far (those below the threshold, counted in bins of
-        :data:`FLOOR_BIN`, clipped at the scaled 0): ``[floor, threshold] -> [0, 0.765]``, and a
-        failure below the floor reads exactly 0, as an unlearned toy cube does. It tells a
-        failure that shows nothing learned (a walker that falls at once, a mass that stays away
-        from the gate) from one that nearly succeeds, whatever ``return_bounds`` declares; the
-        window is re-read under the current floor. ``None``: no floor, the map is linear from
-        the lower end of ``return_bounds`` (a scaled 0), the defaults before session 14
-        (``rl-teacher-mastery-adaptive`` in the ablations). Why not on the toy's own scale:
-        there an unlearned cube already reads 0, and a floor only cuts the noisy returns of
-        cubes being learned (the skill profile ``noisy`` fell from 76 to 0 with one). The
-        teacher keeps the resolved value (``get_params`` shows 0.5 or None).
+        ``None`` (default): below the threshold the map is linear from the lower end of
+        ``return_bounds`` (a scaled 0). A probability in (0, 1): the map starts at a *failure
+        floor* instead, this quantile of the (scaled) failed returns received so far (those
+        below the threshold, counted in bins of :data:`FLOOR_BIN`, clipped at the scaled 0):
+        ``[floor, threshold] -> [0, 0.765]``, and a failure below the floor reads exactly 0,
+        as an unlearned toy cube does. It tells a failure that shows nothing learned (a student
+        that stays away from the goal) from one that nearly succeeds, whatever
+        ``return_bounds`` declares. The window is re-read under the current floor.
     """
 
     name = "rl-teacher-mastery"
@@ -699,7 +685,7 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                  success_threshold_unit: str = "undiscounted",
                  random_task_ratio: float | str | None = None, search_share: float = 0.5,
                  exploit_share: float = 0.2, learning_fraction: float = 0.25,
-                 failure_quantile: float | str | None = AUTO_FLOOR, **hyperparameters: Any) -> None:
+                 failure_quantile: float | None = None, **hyperparameters: Any) -> None:
         if random_task_ratio is None:
             random_task_ratio = self.default_random_task_ratio
         adaptive = isinstance(random_task_ratio, str)
@@ -725,12 +711,7 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                     f"success_threshold={self.success_threshold:g} must lie strictly inside "
                     f"return_bounds={self.return_bounds} (scaled: {t:g}, not in (0, 1))")
             self._scaled_threshold = t
-        if isinstance(failure_quantile, str):
-            if failure_quantile != AUTO_FLOOR:
-                raise ValueError(f"failure_quantile must be a probability in (0, 1), None or "
-                                 f"{AUTO_FLOOR!r}; got {failure_quantile!r}")
-            failure_quantile = None if self.success_threshold is None else AUTO_FLOOR_QUANTILE
-        elif failure_quantile is not None:
+        if failure_quantile is not None:
             failure_quantile = check_float("failure_quantile", failure_quantile, 0.0, 1.0,
                                            lo_open=True, hi_open=True)
         self.failure_quantile = failure_quantile

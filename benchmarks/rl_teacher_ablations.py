@@ -11,34 +11,30 @@ that hide one part of what the policy observes, with the same checkpoint and arg
 ``rl-teacher-mastery-last-4``
     only the newest 4 of the 16 (task, return) pairs are shown;
 
-and variants that keep the observation and change the policy, its share of uniform tasks or
-its failure floor (the teacher's defaults are the shipped default's policy behind the map, with
-a share that follows the window: 50 % uniform tasks while under a quarter of the window's
-returns read as a cube being learned, else 20 %, ``random_task_ratio="adaptive"``; and, where a
-success threshold is given, a failure floor at the median of the failed returns,
-``failure_quantile="auto"``):
+and variants that keep the observation and change the policy or its share of uniform tasks
+(the teacher's defaults are the shipped default's policy behind the map, with a share that
+follows the window: 50 % uniform tasks while under a quarter of the window's returns read as a
+cube being learned, else 20 %, ``random_task_ratio="adaptive"``):
 
 ``rl-teacher-mastery-trained-checkpoint``
     the checkpoint trained on mapped returns over the profiles and calibrated students
-    (``checkpoint="mastery"``), with the same share and floor: what the calibrated training adds;
-``rl-teacher-mastery-no-floor``
-    no failure floor (``failure_quantile=None``): what the floor adds;
-``rl-teacher-mastery-adaptive``
-    the defaults of commits f0064c0-51759fd: the adaptive share without a floor (its rows
-    recorded under this name stay reproducible; the same teacher as ``-no-floor``);
+    (``checkpoint="mastery"``), with the same adaptive share: what the calibrated training adds;
 ``rl-teacher-mastery-fixed-0.25``
-    a fixed 25 % without a floor (the defaults of commit 27d5335, chosen on the validation pool);
+    a fixed 25 % (the defaults of commit 27d5335, chosen on the validation pool): what the
+    adaptive share adds;
 ``rl-teacher-mastery-ratio-0.5``
-    a fixed 50 % without a floor, the share the checkpoints were trained with;
+    a fixed 50 %, the share the checkpoints were trained with;
+``rl-teacher-mastery-adaptive``
+    the adaptive share named explicitly (the defaults since it was adopted; its rows recorded
+    under this name before that stay reproducible);
 ``rl-teacher-mastery-floor-0.25`` / ``rl-teacher-mastery-floor-0.5``
-    the adaptive share with a failure floor at the quantile 0.25 / 0.5 of the failed returns,
-    on every scale, the toy's included (the candidates of session 13, after the point-mass runs
-    whose failed returns are bimodal: about 0.5-0.9 and 3-3.8 discounted, threshold 4; with a
-    threshold ``-floor-0.5`` is the defaults, on the toy it is not);
+    the adaptive share with a failure floor (``failure_quantile`` 0.25 / 0.5): below the
+    success threshold the map starts at that quantile of the failed returns so far, so a
+    failure that shows nothing learned reads 0 (candidates after the point-mass runs, whose
+    failed returns are bimodal: about 0.5-0.9 and 3-3.8 discounted, threshold 4);
 ``rl-teacher-mastery-trained`` / ``rl-teacher-mastery-default-checkpoint``
-    the trained checkpoint / the default's, both at a fixed 0.5 without a floor: the teacher's
-    first defaults and the earlier ablation (their rows in ``benchmarks/RESULTS.md`` stay
-    reproducible).
+    the trained checkpoint / the default's, both at a fixed 0.5: the teacher's first defaults
+    and the earlier ablation (their rows in ``benchmarks/RESULTS.md`` stay reproducible).
 
 They are benchmark instruments, not teachers to use (so not in ``baselines``). Use them with
 ``tse bench ... --import benchmarks/rl_teacher_ablations.py`` or by importing the module, e.g.
@@ -106,16 +102,13 @@ for _name, _cls in ABLATIONS.items():
 #: registry name -> keyword arguments of the policy variants
 POLICY_VARIANTS: dict[str, dict[str, object]] = {
     "rl-teacher-mastery-trained-checkpoint": {"checkpoint": "mastery"},
-    "rl-teacher-mastery-fixed-0.25": {"random_task_ratio": 0.25, "failure_quantile": None},
-    "rl-teacher-mastery-ratio-0.5": {"random_task_ratio": 0.5, "failure_quantile": None},
-    "rl-teacher-mastery-adaptive": {"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": None},
-    "rl-teacher-mastery-no-floor": {"failure_quantile": None},
+    "rl-teacher-mastery-fixed-0.25": {"random_task_ratio": 0.25},
+    "rl-teacher-mastery-ratio-0.5": {"random_task_ratio": 0.5},
+    "rl-teacher-mastery-adaptive": {"random_task_ratio": ADAPTIVE_SHARE},
     "rl-teacher-mastery-floor-0.25": {"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.25},
     "rl-teacher-mastery-floor-0.5": {"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.5},
-    "rl-teacher-mastery-trained": {"checkpoint": "mastery", "random_task_ratio": 0.5,
-                                   "failure_quantile": None},
-    "rl-teacher-mastery-default-checkpoint": {"checkpoint": "default", "random_task_ratio": 0.5,
-                                              "failure_quantile": None},
+    "rl-teacher-mastery-trained": {"checkpoint": "mastery", "random_task_ratio": 0.5},
+    "rl-teacher-mastery-default-checkpoint": {"checkpoint": "default", "random_task_ratio": 0.5},
 }
 for _name, _kwargs in POLICY_VARIANTS.items():
     register(_name, MasteryRLTeacher, kwargs=_kwargs,

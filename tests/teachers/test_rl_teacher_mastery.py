@@ -43,17 +43,12 @@ def test_the_map_puts_the_threshold_at_the_toys_mastery_and_keeps_the_ends():
 
 def test_the_teacher_sees_returns_mapped_by_the_declared_threshold():
     t = MasteryRLTeacher(GATE, seed=0, checkpoint="default", return_bounds=(0.0, 20.0),
-                         success_threshold=4.0, failure_quantile=None)
-    default = MasteryRLTeacher(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0)
+                         success_threshold=4.0)
     for ret in (0.5, 4.0, 12.0):
         t.update(t.sample_task(), ret)
-        default.update(default.sample_task(), ret)
-    # without a floor: 0.5 / 20 = 0.025 -> 0.0956; the threshold -> 0.765; a wide gate's 12 -> 0.8825
+    # 0.5 / 20 = 0.025 -> 0.0956; the threshold -> 0.765; a wide gate's 12 -> 0.8825
     np.testing.assert_allclose(t.state_dict()["algorithm"]["returns"],
                                [0.025 * MASTERY_LEVEL / 0.2, MASTERY_LEVEL, 0.8825])
-    # the defaults' floor (the median failure, here the only one) reads that failure as 0
-    assert default.failure_quantile == 0.5
-    np.testing.assert_allclose(default.state_dict()["algorithm"]["returns"], [0.0, MASTERY_LEVEL, 0.8825])
 
 
 def test_without_a_threshold_it_is_the_rl_teacher_with_that_checkpoint():
@@ -206,12 +201,11 @@ def test_a_state_of_other_defaults_is_refused_not_continued_under_new_ones():
     instead of silently continuing under another policy."""
     new = MasteryRLTeacher(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0)
     before = new.state_dict()
-    for kwargs in ({"checkpoint": "mastery", "random_task_ratio": 0.5}, {"random_task_ratio": 0.25},
-                   {"failure_quantile": None}):
+    for kwargs in ({"checkpoint": "mastery", "random_task_ratio": 0.5}, {"random_task_ratio": 0.25}):
         old = MasteryRLTeacher(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0,
                                **kwargs)
         old.update(old.sample_task(), 3.0)
-        with pytest.raises(ValueError, match="random_task_ratio|checkpoint|failure_quantile"):
+        with pytest.raises(ValueError, match="random_task_ratio|checkpoint"):
             new.load_state_dict(old.state_dict())
     after = new.state_dict()
     assert after["params"] == before["params"] and after["n_updates"] == before["n_updates"] == 0
@@ -232,16 +226,8 @@ def test_the_ablation_variants_pin_what_they_name():
         "rl-teacher-mastery-trained", "rl-teacher-mastery-trained-checkpoint",
         "rl-teacher-mastery-ratio-0.5", "rl-teacher-mastery-default-checkpoint",
         "rl-teacher-mastery-fixed-0.25", "rl-teacher-mastery-adaptive")}
-    got.update({name: baselines.make(name, GATE, **kw) for name in (
-        "rl-teacher-mastery-floor-0.5", "rl-teacher-mastery-no-floor")})
-    assert (base.return_map, base.random_task_ratio, base.failure_quantile) == ("bounds", "adaptive", 0.5)
-    assert got["rl-teacher-mastery-floor-0.5"].get_params() == base.get_params()
-    assert got["rl-teacher-mastery-adaptive"].get_params() == {**base.get_params(), "failure_quantile": None}
-    assert got["rl-teacher-mastery-no-floor"].get_params() == got["rl-teacher-mastery-adaptive"].get_params()
-    for name in ("rl-teacher-mastery-fixed-0.25", "rl-teacher-mastery-trained", "rl-teacher-mastery-ratio-0.5",
-                 "rl-teacher-mastery-default-checkpoint"):  # earlier defaults: no floor existed
-        assert got[name].failure_quantile is None
-    assert got["rl-teacher-mastery-trained-checkpoint"].failure_quantile == 0.5
+    assert (base.return_map, base.random_task_ratio) == ("bounds", "adaptive")
+    assert got["rl-teacher-mastery-adaptive"].get_params() == base.get_params()
     assert (got["rl-teacher-mastery-fixed-0.25"].return_map,
             got["rl-teacher-mastery-fixed-0.25"].random_task_ratio) == ("bounds", 0.25)
     assert (got["rl-teacher-mastery-trained"].return_map, got["rl-teacher-mastery-trained"].random_task_ratio) == ("mastery", 0.5)
@@ -277,7 +263,7 @@ def test_the_adaptive_share_searches_until_the_window_shows_learning():
     the window's mapped returns lie in (0, 0.765), ``exploit_share`` from then on; the snapshot
     reports the share in force; a fixed share stays fixed."""
     t = MasteryRLTeacher(GATE, seed=0, return_bounds=(0.0, 20.0), success_threshold=4.0,
-                         max_episodes=100, failure_quantile=None)  # the share on the plain map
+                         max_episodes=100)
     assert t._uniform_share() == 0.5  # empty window: search
     for _ in range(16):
         t.update(t.sample_task(), 10.0)  # above the threshold: mastered, not being learned
@@ -298,8 +284,7 @@ def test_the_adaptive_share_changes_the_tasks_as_declared():
     """The share in force is the one played: with search_share=1 every task of an empty or
     unpromising window is uniform (no policy call), and with exploit_share=0 and a window that
     shows learning none is (the same seed draws other tasks)."""
-    kw = {"return_bounds": (0.0, 20.0), "success_threshold": 4.0, "max_episodes": 100,
-          "failure_quantile": None}
+    kw = {"return_bounds": (0.0, 20.0), "success_threshold": 4.0, "max_episodes": 100}
     calls = []
 
     class Spy(MasteryRLTeacher):
@@ -361,7 +346,7 @@ def test_the_failure_floor_is_the_quantile_of_the_failed_returns_and_rereads_the
     """Failures at 0.6 (nothing learned) and 3.6 (nearly there; threshold 4): with the median as
     the floor, 0.6 reads 0, 3.6 reads as a task being learned, a success as before; without a
     floor 0.6 reads as being learned too. The window is re-read when the floor moves."""
-    plain = MasteryRLTeacher(GATE, seed=0, failure_quantile=None, **FLOOR_KW)
+    plain = MasteryRLTeacher(GATE, seed=0, **FLOOR_KW)
     t = MasteryRLTeacher(GATE, seed=0, failure_quantile=0.5, **FLOOR_KW)
     assert t.failure_floor() == 0.0
     t.update(t.sample_task(), 3.6)  # one failure: the floor is its bin's lower edge
@@ -427,52 +412,21 @@ def test_bad_floors_and_corrupt_floor_states_are_refused_by_name():
     with pytest.raises(ValueError, match="failure_counts"):
         fresh.load_state_dict(missing)
     # a floored state does not continue in a teacher without the floor, nor the reverse
-    plain = MasteryRLTeacher(GATE, seed=0, failure_quantile=None, **FLOOR_KW)
+    plain = MasteryRLTeacher(GATE, seed=0, **FLOOR_KW)
     with pytest.raises(ValueError, match="failure_quantile"):
         plain.load_state_dict(good)
     with pytest.raises(ValueError, match="failure_quantile"):
         fresh.load_state_dict(plain.state_dict())
 
 
-def test_the_auto_floor_is_the_median_with_a_threshold_and_none_on_the_toys_scale():
-    """``failure_quantile="auto"``: the median failure as the floor when a success threshold is
-    given; on the toy's own scale (no threshold) no floor, so the toy runs are those of a
-    teacher built without one (same params, same tasks, same window)."""
-    t = MasteryRLTeacher(GATE, seed=0, failure_quantile="auto", **FLOOR_KW)
-    assert t.failure_quantile == 0.5 and t.get_params()["failure_quantile"] == 0.5
-    median = MasteryRLTeacher(GATE, seed=0, failure_quantile=0.5, **FLOOR_KW)
-    toy_kw = {"return_bounds": (0.0, 1.0), "max_episodes": 200}
-    auto = MasteryRLTeacher(GATE, seed=3, failure_quantile="auto", **toy_kw)
-    none = MasteryRLTeacher(GATE, seed=3, failure_quantile=None, **toy_kw)
-    assert auto.failure_quantile is None and auto.get_params() == none.get_params()
-    rng = np.random.default_rng(0)
-    for _ in range(40):
-        r = float(rng.choice([0.05, 0.3, 0.6, 0.9]))
-        for a, b, ret in ((t, median, 20 * r), (auto, none, r)):  # the gate's scale, the toy's
-            x, y = a.sample_task(), b.sample_task()
-            np.testing.assert_array_equal(x, y)
-            a.update(x, ret)
-            b.update(y, ret)
-    np.testing.assert_array_equal(t.state_dict()["algorithm"]["returns"],
-                                  median.state_dict()["algorithm"]["returns"])
-    # the floor is at work on the threshold's pair: the 1.0 failures (scaled 0.05) read 0
-    assert np.any(t.state_dict()["algorithm"]["returns"] == 0.0)
-    with pytest.raises(ValueError, match="failure_quantile.*'auto'"):
-        MasteryRLTeacher(GATE, failure_quantile="median", **FLOOR_KW)
-
-
 def test_a_state_saved_before_the_floor_existed_loads_as_one_without_it():
-    """A state of the earlier defaults (no ``failure_quantile`` in its params) continues in a
-    teacher built without a floor, and is refused by the defaults (which have one)."""
-    t = MasteryRLTeacher(GATE, seed=0, failure_quantile=None, **FLOOR_KW)
+    t = MasteryRLTeacher(GATE, seed=0, **FLOOR_KW)
     t.update(t.sample_task(), 3.0)
     old = t.state_dict()
     old = {**old, "params": {k: v for k, v in old["params"].items() if k != "failure_quantile"}}
-    u = MasteryRLTeacher(GATE, seed=0, failure_quantile=None, **FLOOR_KW)
+    u = MasteryRLTeacher(GATE, seed=0, **FLOOR_KW)
     u.load_state_dict(old)
     np.testing.assert_array_equal(u.sample_task(), t.sample_task())
-    with pytest.raises(ValueError, match="failure_quantile"):
-        MasteryRLTeacher(GATE, seed=0, **FLOOR_KW).load_state_dict(old)
 
 
 def test_the_point_mass_validation_runs_other_seeds_than_the_record():
