@@ -33,7 +33,9 @@ def test_records_ship():
 
 @pytest.mark.parametrize("name", ["skill_profiles", "toy_teachers", "stump_tracks_ppo"])
 def test_record_holds_the_whole_study(name):
-    """Every teacher the experiment file lists, on every config and seed, at full budget."""
+    """Every teacher the experiment file lists, on every config and seed, at full budget; rows
+    added later (a teacher run beside the study, ``reference write --add-to``) are built-in
+    teachers on the same configs and seeds."""
     from baselines.registry import BUILTIN_TEACHERS, TeacherRegistry
 
     record = load_record(name)
@@ -44,7 +46,10 @@ def test_record_holds_the_whole_study(name):
     teachers = [t for n in exp.teachers for t in (builtin if n == "registry" else [n])]
     want = {(s.config_id, s.teacher, s.seed) for s in exp.expand(teachers=teachers)}
     have = {(r["spec"]["config_id"], r["spec"]["teacher"], r["spec"]["seed"]) for r in record["runs"]}
-    assert have == want
+    assert want <= have
+    cells = {(c, s) for c, _, s in want}
+    for c, t, s in have - want:
+        assert (c, s) in cells and t in builtin, (c, t, s)
 
 
 def test_skill_profiles_record_holds_every_registered_teacher():

@@ -116,7 +116,8 @@ def test_the_walker_studys_streams_are_the_records_runs():
     streams, provenance = load_streams(path)
     record = {(r["spec"]["teacher"], r["spec"]["seed"]): r["payload"]
               for r in load_record("stump_tracks_ppo")["runs"]}
-    assert sorted((s.teacher, s.seed) for s in streams) == sorted(record)
+    study = {"alp-gmm", "covar-gmm", "currot", "oracle", "random", "riac", "robust-plr", "spdl"}
+    assert sorted((s.teacher, s.seed) for s in streams) == sorted(k for k in record if k[0] in study)
     assert len(streams) == 40 and provenance["commit"].startswith("a51e3e2")
     for s in streams:
         want = record[(s.teacher, s.seed)]
