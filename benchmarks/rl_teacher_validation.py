@@ -15,6 +15,12 @@ mean of those medians, and the draws where it is at least Random's and above ALP
 median; the chosen variant is the one with the highest mean.
 
     OMP_NUM_THREADS=1 python -m benchmarks.rl_teacher_validation --workers 2 --out runs/rlt-validation
+
+``--noise SIGMA`` runs the pool's noisy twin: the same draws, each with Gaussian noise of that
+standard deviation on its [0, 1] returns (as the skill profile ``noisy``, 0.2), named
+``validation-i+noise``. The pool itself has no noisy draw, which is how the failure floor of
+session 13 passed it and then lost ``noisy``; a candidate that reads returns differently should
+be run on both.
 """
 
 from __future__ import annotations
@@ -64,13 +70,34 @@ def parse_variants(text: str) -> tuple[tuple, ...]:
     return tuple(out)
 
 
-def run(draws: int, seeds: Sequence[int], workers: int,
-        variants: Sequence[tuple] = VARIANTS) -> tuple[list[dict[str, Any]], list[Any]]:
-    """Records of every variant and of Random and ALP-GMM on the validation draws."""
+def validation_configs(draws: int, noise: float = 0.0) -> list[tuple[str, Any]]:
+    """The pool's first ``draws`` draws; with ``noise`` > 0 their noisy twins (each profile's
+    ``noise`` set to it, the name suffixed ``+noise``)."""
+    import dataclasses
+
     from benchmarks.rl_teacher import held_out_configs
-    from benchmarks.toy_space import run_all
+    from teacher_student_env.toy.profiles import SkillProfile
 
     configs = held_out_configs(draws, VALIDATION_PROFILE_SEED, "validation")
+    if not noise:
+        return configs
+    if not (np.isfinite(noise) and noise > 0.0):
+        raise SystemExit(f"--noise must be a standard deviation > 0; got {noise!r}")
+    out = []
+    for cid, c in configs:
+        prof = SkillProfile.coerce(c.profile)
+        noisy = dataclasses.replace(prof, name=f"{prof.name}+noise", noise=float(noise))
+        out.append((f"{cid}+noise", dataclasses.replace(c, profile=noisy.to_dict())))
+    return out
+
+
+def run(draws: int, seeds: Sequence[int], workers: int,
+        variants: Sequence[tuple] = VARIANTS, noise: float = 0.0) -> tuple[list[dict[str, Any]], list[Any]]:
+    """Records of every variant and of Random and ALP-GMM on the validation draws (their noisy
+    twins with ``noise`` > 0)."""
+    from benchmarks.toy_space import run_all
+
+    configs = validation_configs(draws, noise)
     records: list[dict[str, Any]] = []
     for _, c in configs:
         for r in run_all(["random", "alp-gmm"], seeds, [c], workers=workers,
@@ -115,10 +142,12 @@ def main(argv: Sequence[str] | None = None) -> str:
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--variants", default=None,
                    help="comma-separated checkpoint@share names (default: all of VARIANTS)")
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="run the pool's noisy twin: this noise (std) on every draw's returns")
     args = p.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
     variants = VARIANTS if args.variants is None else parse_variants(args.variants)
-    records, configs = run(args.draws, seeds, args.workers, variants)
+    records, configs = run(args.draws, seeds, args.workers, variants, args.noise)
     text, _ = table(records, configs)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)

@@ -437,3 +437,20 @@ def test_the_point_mass_validation_runs_other_seeds_than_the_record():
     assert runs[0].run_id == "gate/rl-teacher-mastery/seed_10"
     with pytest.raises(SystemExit, match="record"):
         main(["--teachers", "rl-teacher-mastery", "--first-seed", "3", "--out", "unused"])
+
+
+def test_the_validation_pools_noisy_twin_is_the_same_draws_with_noise():
+    from benchmarks.rl_teacher_validation import validation_configs
+    from teacher_student_env.toy.profiles import SkillProfile
+
+    plain, noisy = validation_configs(4), validation_configs(4, 0.2)
+    assert [c + "+noise" for c, _ in plain] == [c for c, _ in noisy]
+    for (_, a), (_, b) in zip(plain, noisy):
+        pa, pb = SkillProfile.coerce(a.profile), SkillProfile.coerce(b.profile)
+        assert pa.noise == 0.0 and pb.noise == 0.2  # the pool has no noise of its own
+        assert {**pa.to_dict(), "name": "", "noise": 0.0} == {**pb.to_dict(), "name": "", "noise": 0.0}
+        assert (a.n_dims, a.cubes_per_dim, a.irrelevant_dims, a.episodes) == (
+            b.n_dims, b.cubes_per_dim, b.irrelevant_dims, b.episodes)
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(SystemExit, match="--noise"):
+            validation_configs(2, bad)
