@@ -147,12 +147,13 @@ def run(args: argparse.Namespace) -> int:
                               configs=args.configs, evals=args.evals)
         check_comparable(record, compared)  # before any work: a mixed comparison is refused
     if args.dry_run:
-        from teacher_student_env.experiments.bench import plan
+        from teacher_student_env.experiments.bench import check_teachers, plan
         from teacher_student_env.experiments.runner import import_user_modules
 
         import_user_modules(args.imports)
         specs = exp.expand(args.scale, teachers=args.teachers, seeds=args.seeds,
                            configs=args.configs, evals=args.evals)
+        check_teachers({s.teacher for s in specs})  # refused as the run itself would refuse it
         from teacher_student_env.experiments.cost import estimate, format_estimate
 
         groups = plan(specs, out)

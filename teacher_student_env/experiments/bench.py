@@ -214,7 +214,7 @@ def run_experiment(
     from .runner import import_user_modules
 
     import_user_modules(imports)
-    _check_teachers({s.teacher for s in specs})
+    check_teachers({s.teacher for s in specs})
     write_experiment_doc(out, exp, scale, specs)
     groups = plan(specs, out)
     todo = groups["partial"] + groups["corrupt"] + groups["missing"]
@@ -289,7 +289,7 @@ def _record_rate(experiment: str, out: Path, spec: BenchRun | None) -> None:
         record_run(experiment, spec.teacher, units(spec)[0], float(cpu))
 
 
-def _check_teachers(names: set[str]) -> None:
+def check_teachers(names: set[str]) -> None:
     """Fail early, naming the registered teachers, when a name is unknown."""
     import baselines
 

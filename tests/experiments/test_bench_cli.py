@@ -40,6 +40,10 @@ def test_bench_errors_are_one_line_with_status_2(tmp_path, capsys):
     path = _experiment_file(tmp_path)
     assert main(["bench", str(path), "--out", str(tmp_path / "o"), "--teachers", "nobody"]) == 2
     assert "unknown teacher" in capsys.readouterr().err
+    # a dry run is refused the same way, not listed as runs to do
+    assert main(["bench", str(path), "--out", str(tmp_path / "o"), "--teachers", "nobody", "--dry-run"]) == 2
+    captured = capsys.readouterr()
+    assert "unknown teacher(s) ['nobody']" in captured.err and "missing" not in captured.out
     assert main(["bench", str(path), "--out", str(tmp_path / "o"), "--scale", "2"]) == 2
     assert main(["plot", str(tmp_path / "empty")]) == 2
 
