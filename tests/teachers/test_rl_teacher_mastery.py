@@ -454,3 +454,17 @@ def test_the_validation_pools_noisy_twin_is_the_same_draws_with_noise():
     for bad in (-0.1, float("nan")):
         with pytest.raises(SystemExit, match="--noise"):
             validation_configs(2, bad)
+
+
+def test_otsu_separation_tells_two_modes_from_one():
+    from benchmarks.rl_teacher_failure_modes import failed_scaled, otsu_separation
+
+    rng = np.random.default_rng(0)
+    two = np.concatenate([rng.normal(0.03, 0.005, 3000), rng.normal(0.17, 0.01, 1000)])
+    eta, cut = otsu_separation(two)
+    assert eta > 0.9  # the cut separates the modes
+    assert (two[:3000] <= cut).mean() > 0.99 and (two[3000:] > cut).all()
+    eta_one, _ = otsu_separation(rng.normal(0.2, 0.05, 20000))
+    assert abs(eta_one - 2 / np.pi) < 0.02  # one Gaussian: 2/pi
+    assert otsu_separation(np.full(10, 0.3))[0] == 0.0
+    np.testing.assert_allclose(failed_scaled([0.0, 2.0, 5.0, 20.0], (0.0, 20.0), 4.0), [0.0, 0.1])
