@@ -32,6 +32,12 @@ cube being learned, else 20 %, ``random_task_ratio="adaptive"``):
     success threshold the map starts at that quantile of the failed returns so far, so a
     failure that shows nothing learned reads 0 (candidates after the point-mass runs, whose
     failed returns are bimodal: about 0.5-0.9 and 3-3.8 discounted, threshold 4);
+``rl-teacher-mastery-initial-floor``
+    the adaptive share with a failure floor at the median of the student's *first*
+    :attr:`InitialFloor.initial_failures` (100) failed returns, frozen after: what an untrained
+    student gets reads 0 and stays the reference (a candidate of session 14; on a noisy toy the
+    first failures are locked cubes around 0, so the floor stays near 0, where the running
+    median of ``-floor-0.5`` climbs with the cubes being learned);
 ``rl-teacher-mastery-trained`` / ``rl-teacher-mastery-default-checkpoint``
     the trained checkpoint / the default's, both at a fixed 0.5: the teacher's first defaults
     and the earlier ablation (their rows in ``benchmarks/RESULTS.md`` stay reproducible).
@@ -46,9 +52,9 @@ from __future__ import annotations
 import numpy as np
 
 from baselines.registry import register
-from baselines.rl_teacher import ADAPTIVE_SHARE, MasteryRLTeacher
+from baselines.rl_teacher import ADAPTIVE_SHARE, FLOOR_BIN, MasteryRLTeacher, RLTeacher
 
-__all__ = ["ABLATIONS", "POLICY_VARIANTS", "HiddenBudget", "HiddenReturns", "LastFour"]
+__all__ = ["ABLATIONS", "POLICY_VARIANTS", "HiddenBudget", "HiddenReturns", "InitialFloor", "LastFour"]
 
 
 class HiddenBudget(MasteryRLTeacher):
@@ -93,6 +99,28 @@ class LastFour(MasteryRLTeacher):
         return out
 
 
+class InitialFloor(MasteryRLTeacher):
+    """The failure floor counted over the first :attr:`initial_failures` failed returns only
+    (registered with ``failure_quantile=0.5``): later failures still read through it but no
+    longer move it. The counts stay the state's ``failure_counts`` (so a restore continues
+    exactly): counting stops once they hold ``initial_failures``."""
+
+    name = "rl-teacher-mastery-initial-floor"
+    initial_failures = 100
+
+    def _update_many(self, tasks: np.ndarray, returns: np.ndarray) -> None:
+        if self.failure_quantile is None:
+            super()._update_many(tasks, returns)
+            return
+        room = max(self.initial_failures - int(self._failure_counts.sum()), 0)
+        failed = returns[returns < self._scaled_threshold][:room]
+        bins = np.clip((failed / FLOOR_BIN).astype(np.int64), 0, self._failure_counts.size - 1)
+        self._failure_counts += np.bincount(bins, minlength=self._failure_counts.size)
+        self._hist_scaled = np.concatenate([self._hist_scaled, returns])[-self.window :]
+        RLTeacher._update_many(self, tasks, returns)
+        self._hist_returns = self._mapped(self._hist_scaled)
+
+
 #: registry name -> class
 ABLATIONS = {cls.name: cls for cls in (HiddenBudget, HiddenReturns, LastFour)}
 
@@ -110,6 +138,9 @@ POLICY_VARIANTS: dict[str, dict[str, object]] = {
     "rl-teacher-mastery-trained": {"checkpoint": "mastery", "random_task_ratio": 0.5},
     "rl-teacher-mastery-default-checkpoint": {"checkpoint": "default", "random_task_ratio": 0.5},
 }
+register(InitialFloor.name, InitialFloor, kwargs={"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.5},
+         paper="issue 30 candidate (benchmarks/rl_teacher_ablations.py)",
+         knowledge=("success_threshold",), extra="torch", overwrite=True)
 for _name, _kwargs in POLICY_VARIANTS.items():
     register(_name, MasteryRLTeacher, kwargs=_kwargs,
              paper="issue 30 ablation (benchmarks/rl_teacher_ablations.py)",

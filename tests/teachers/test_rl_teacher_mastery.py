@@ -468,3 +468,27 @@ def test_otsu_separation_tells_two_modes_from_one():
     assert abs(eta_one - 2 / np.pi) < 0.02  # one Gaussian: 2/pi
     assert otsu_separation(np.full(10, 0.3))[0] == 0.0
     np.testing.assert_allclose(failed_scaled([0.0, 2.0, 5.0, 20.0], (0.0, 20.0), 4.0), [0.0, 0.1])
+
+
+def test_the_initial_floor_counts_the_first_failures_only_and_restores_exactly():
+    pytest.importorskip("benchmarks.rl_teacher_ablations")
+    from benchmarks.rl_teacher_ablations import InitialFloor
+
+    kw = {"return_bounds": (0.0, 20.0), "success_threshold": 4.0, "max_episodes": 400}
+    t = baselines.make("rl-teacher-mastery-initial-floor", GATE, seed=1, **kw)
+    assert isinstance(t, InitialFloor) and t.failure_quantile == 0.5
+    for _ in range(InitialFloor.initial_failures):
+        t.update(t.sample_task(), 0.6)  # the untrained student's failures
+    floor = t.failure_floor()
+    assert floor == pytest.approx(0.03)
+    for _ in range(200):
+        t.update(t.sample_task(), 3.6)  # later, nearly passing: counted no more
+    assert t.failure_floor() == floor and int(t._failure_counts.sum()) == InitialFloor.initial_failures
+    assert t.state_dict()["algorithm"]["returns"][-1] > 0.0  # 3.6 reads as being learned
+    u = baselines.make("rl-teacher-mastery-initial-floor", GATE, seed=9, **kw)
+    u.load_state_dict(json.loads(json.dumps(t.state_dict(), default=lambda v: v.tolist())))
+    for _ in range(10):
+        x, y = t.sample_task(), u.sample_task()
+        np.testing.assert_array_equal(x, y)
+        t.update(x, 0.6)
+        u.update(y, 0.6)
