@@ -106,17 +106,19 @@ ADAPTIVE_SHARE = "adaptive"
 FLOOR_BIN = 1e-3
 
 
-def floored_mastery_returns(scaled: np.ndarray | float, threshold: float, floor: float) -> np.ndarray:
+def floored_mastery_returns(scaled: np.ndarray | float, threshold: float, floor: float,
+                            clip: bool = True) -> np.ndarray:
     """As :func:`mastery_returns`, but below ``threshold`` the map starts at ``floor`` (scaled,
-    in [0, threshold)): ``[floor, threshold] -> [0, 0.765]``, anything below ``floor`` -> 0;
-    above the threshold unchanged. With ``floor == 0`` it is :func:`mastery_returns` clipped
-    at 0. Same shape as ``scaled``."""
+    in [0, threshold)): ``[floor, threshold] -> [0, 0.765]``; anything below ``floor`` -> 0
+    with ``clip``, else the same line continued (negative); above the threshold unchanged.
+    With ``floor == 0`` it is :func:`mastery_returns` (clipped at 0 with ``clip``). Same shape
+    as ``scaled``."""
     u = np.asarray(scaled, dtype=np.float64)
     t, f = float(threshold), float(floor)
     if not 0.0 <= f < t:
         raise ValueError(f"the failure floor must lie in [0, threshold={t:g}); got {f!r}")
     above = mastery_returns(np.maximum(u, t), t)
-    below = MASTERY_LEVEL * np.maximum(u - f, 0.0) / (t - f)
+    below = MASTERY_LEVEL * ((np.maximum(u - f, 0.0) if clip else u - f) / (t - f))
     return np.where(u < t, below, above)
 
 
@@ -670,6 +672,13 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
         as an unlearned toy cube does. It tells a failure that shows nothing learned (a student
         that stays away from the goal) from one that nearly succeeds, whatever
         ``return_bounds`` declares. The window is re-read under the current floor.
+    clip_below_floor:
+        With a floor: ``True`` (default, as the floor was first tried) reads every failure
+        below it as exactly 0; ``False`` continues the map's line below it, so such a failure
+        reads negative, as a locked toy cube's noisy return does without a floor. On the skill
+        profile ``noisy`` the clip is what breaks the teacher (76 % mastered without a floor, 0
+        with the clipped one, 80 unclipped, seed 0): the locked cubes' negative returns, which
+        the policy moves away from, all read 0.
     """
 
     name = "rl-teacher-mastery"
@@ -685,7 +694,8 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                  success_threshold_unit: str = "undiscounted",
                  random_task_ratio: float | str | None = None, search_share: float = 0.5,
                  exploit_share: float = 0.2, learning_fraction: float = 0.25,
-                 failure_quantile: float | None = None, **hyperparameters: Any) -> None:
+                 failure_quantile: float | None = None, clip_below_floor: bool = True,
+                 **hyperparameters: Any) -> None:
         if random_task_ratio is None:
             random_task_ratio = self.default_random_task_ratio
         adaptive = isinstance(random_task_ratio, str)
@@ -715,6 +725,12 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
             failure_quantile = check_float("failure_quantile", failure_quantile, 0.0, 1.0,
                                            lo_open=True, hi_open=True)
         self.failure_quantile = failure_quantile
+        if not isinstance(clip_below_floor, (bool, np.bool_)):
+            raise TypeError(f"clip_below_floor must be a bool; got {clip_below_floor!r}")
+        self.clip_below_floor = bool(clip_below_floor)
+        if not self.clip_below_floor and failure_quantile is None:
+            raise ValueError("clip_below_floor=False needs a failure floor (failure_quantile in (0, 1)); "
+                             "without one there is nothing to read below")
         #: with a floor: the window's returns before the map (scaled), and the failed returns'
         #: counts per bin of FLOOR_BIN over [0, threshold)
         self._hist_scaled = np.zeros(0)
@@ -756,7 +772,8 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
     def _map(self, scaled: np.ndarray) -> np.ndarray:
         if self.failure_quantile is None:
             return mastery_returns(scaled, self._scaled_threshold)
-        return floored_mastery_returns(scaled, self._scaled_threshold, self.failure_floor())
+        return floored_mastery_returns(scaled, self._scaled_threshold, self.failure_floor(),
+                                       clip=self.clip_below_floor)
 
     def _update(self, task: np.ndarray, episodic_return: float) -> None:
         if self.failure_quantile is None:
@@ -814,7 +831,10 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
     def _upgrade_state(cls, state: dict[str, Any]) -> dict[str, Any]:
         params = state.get("params")
         if isinstance(params, dict) and "failure_quantile" not in params:  # saved before it existed
-            state = {**state, "params": {**params, "failure_quantile": None}}
+            params = {**params, "failure_quantile": None}
+            state = {**state, "params": params}
+        if isinstance(params, dict) and "clip_below_floor" not in params:  # saved before it existed
+            state = {**state, "params": {**params, "clip_below_floor": True}}
         return super()._upgrade_state(state)
 
 

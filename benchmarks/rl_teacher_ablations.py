@@ -32,6 +32,10 @@ cube being learned, else 20 %, ``random_task_ratio="adaptive"``):
     success threshold the map starts at that quantile of the failed returns so far, so a
     failure that shows nothing learned reads 0 (candidates after the point-mass runs, whose
     failed returns are bimodal: about 0.5-0.9 and 3-3.8 discounted, threshold 4);
+``rl-teacher-mastery-floor-0.5-linear``
+    ``-floor-0.5`` without the clip (``clip_below_floor=False``): a failure below the floor
+    reads negative, on the line through the floor and the threshold (session 14: the clip, not
+    the floor, is what broke ``noisy``);
 ``rl-teacher-mastery-initial-floor``
     the adaptive share with a failure floor at the median of the student's *first*
     :attr:`InitialFloor.initial_failures` (100) failed returns, frozen after: what an untrained
@@ -135,6 +139,8 @@ POLICY_VARIANTS: dict[str, dict[str, object]] = {
     "rl-teacher-mastery-adaptive": {"random_task_ratio": ADAPTIVE_SHARE},
     "rl-teacher-mastery-floor-0.25": {"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.25},
     "rl-teacher-mastery-floor-0.5": {"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.5},
+    "rl-teacher-mastery-floor-0.5-linear": {"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.5,
+                                            "clip_below_floor": False},
     "rl-teacher-mastery-trained": {"checkpoint": "mastery", "random_task_ratio": 0.5},
     "rl-teacher-mastery-default-checkpoint": {"checkpoint": "default", "random_task_ratio": 0.5},
 }

@@ -38,17 +38,22 @@ VALIDATION_PROFILE_SEED = 2019
 #: The (checkpoint, random_task_ratio) pairs compared: three fixed shares per checkpoint (the
 #: first run, which chose default@0.25), then the share that follows the window (added after).
 #: Then (after the point-mass runs) the adaptive share with a failure floor: a third entry,
-#: ``failure_quantile``, named ``default@adaptive+floor-q``.
+#: ``failure_quantile``, named ``default@adaptive+floor-q``; then (session 14) the floor without
+#: its clip, a fourth entry ``clip_below_floor=False``, named ``...+floor-q-linear``.
 VARIANTS: tuple[tuple, ...] = tuple(
     (c, r) for c in ("mastery", "default") for r in (0.1, 0.25, 0.5)) + (
-    ("default", "adaptive"), ("default", "adaptive", 0.25), ("default", "adaptive", 0.5))
+    ("default", "adaptive"), ("default", "adaptive", 0.25), ("default", "adaptive", 0.5),
+    ("default", "adaptive", 0.5, False))
 
 
-def variant_name(checkpoint: str, ratio: float | str, failure_quantile: float | None = None) -> str:
+def variant_name(checkpoint: str, ratio: float | str, failure_quantile: float | None = None,
+                 clip_below_floor: bool = True) -> str:
     """``checkpoint@share``, e.g. ``default@0.25`` or ``default@adaptive``; with a failure
-    floor ``default@adaptive+floor-0.5``."""
+    floor ``default@adaptive+floor-0.5``, ``...-linear`` without its clip."""
     name = f"{checkpoint}@{ratio}" if isinstance(ratio, str) else f"{checkpoint}@{ratio:g}"
-    return name if failure_quantile is None else f"{name}+floor-{failure_quantile:g}"
+    if failure_quantile is None:
+        return name
+    return f"{name}+floor-{failure_quantile:g}" + ("" if clip_below_floor else "-linear")
 
 
 def variant_kwargs(variant: tuple) -> dict[str, Any]:
@@ -56,6 +61,8 @@ def variant_kwargs(variant: tuple) -> dict[str, Any]:
     kw: dict[str, Any] = {"checkpoint": variant[0], "random_task_ratio": variant[1]}
     if len(variant) > 2:
         kw["failure_quantile"] = variant[2]
+    if len(variant) > 3:
+        kw["clip_below_floor"] = variant[3]
     return kw
 
 

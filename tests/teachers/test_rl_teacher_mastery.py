@@ -492,3 +492,34 @@ def test_the_initial_floor_counts_the_first_failures_only_and_restores_exactly()
         np.testing.assert_array_equal(x, y)
         t.update(x, 0.6)
         u.update(y, 0.6)
+
+
+def test_without_the_clip_a_failure_below_the_floor_reads_negative():
+    """``clip_below_floor=False``: the floored map's line continues below the floor (a failure
+    there reads negative, as a locked noisy toy cube's return does); at and above the floor the
+    two maps agree. It needs a floor, and states saved before it existed load as clipped."""
+    u = np.array([-0.1, 0.0, 0.03, 0.05, 0.1, 0.2, 0.6])
+    clipped = floored_mastery_returns(u, 0.2, 0.05)
+    line = floored_mastery_returns(u, 0.2, 0.05, clip=False)
+    np.testing.assert_allclose(line[:3], MASTERY_LEVEL * (u[:3] - 0.05) / 0.15)
+    assert np.all(line[:3] < 0) and np.all(clipped[:3] == 0)
+    np.testing.assert_array_equal(line[3:], clipped[3:])
+    t = MasteryRLTeacher(GATE, seed=0, failure_quantile=0.5, clip_below_floor=False, **FLOOR_KW)
+    c = MasteryRLTeacher(GATE, seed=0, failure_quantile=0.5, **FLOOR_KW)
+    for ret in (0.6, 3.6, 0.2, 0.6):  # the median failure (0.6) is the floor
+        for te in (t, c):
+            te.update(te.sample_task(), ret)
+    got, want = t.state_dict()["algorithm"]["returns"], c.state_dict()["algorithm"]["returns"]
+    assert got[2] < 0 and want[2] == 0  # the 0.2 below the floor
+    np.testing.assert_allclose(got[[0, 1, 3]], want[[0, 1, 3]])
+    with pytest.raises(ValueError, match="clip_below_floor=False needs a failure floor"):
+        MasteryRLTeacher(GATE, clip_below_floor=False, **FLOOR_KW)
+    with pytest.raises(TypeError, match="clip_below_floor"):
+        MasteryRLTeacher(GATE, failure_quantile=0.5, clip_below_floor="no", **FLOOR_KW)
+    old = c.state_dict()
+    old = {**old, "params": {k: v for k, v in old["params"].items() if k != "clip_below_floor"}}
+    fresh = MasteryRLTeacher(GATE, seed=0, failure_quantile=0.5, **FLOOR_KW)
+    fresh.load_state_dict(old)  # a clipped floor's state, from before the option
+    with pytest.raises(ValueError, match="clip_below_floor"):
+        MasteryRLTeacher(GATE, seed=0, failure_quantile=0.5, clip_below_floor=False,
+                         **FLOOR_KW).load_state_dict(old)
