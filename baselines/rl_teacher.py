@@ -787,12 +787,15 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
             return
         # the floor after these returns, then the whole window re-read under it (the same as
         # one update at a time: each re-reads the window, the last under this floor)
-        failed = returns[returns < self._scaled_threshold]
-        bins = np.clip((failed / FLOOR_BIN).astype(np.int64), 0, self._failure_counts.size - 1)
-        self._failure_counts += np.bincount(bins, minlength=self._failure_counts.size)
+        self._count_failures(returns[returns < self._scaled_threshold])
         self._hist_scaled = np.concatenate([self._hist_scaled, returns])[-self.window :]
         super()._update_many(tasks, returns)
         self._hist_returns = self._mapped(self._hist_scaled)
+
+    def _count_failures(self, failed: np.ndarray) -> None:
+        """Add failed (scaled) returns, in order, to the floor's counts per bin of FLOOR_BIN."""
+        bins = np.clip((failed / FLOOR_BIN).astype(np.int64), 0, self._failure_counts.size - 1)
+        self._failure_counts += np.bincount(bins, minlength=self._failure_counts.size)
 
     def _get_state(self) -> dict[str, Any]:
         state = super()._get_state()

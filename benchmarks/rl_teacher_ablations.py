@@ -39,9 +39,9 @@ cube being learned, else 20 %, ``random_task_ratio="adaptive"``):
 ``rl-teacher-mastery-initial-floor``
     the adaptive share with a failure floor at the median of the student's *first*
     :attr:`InitialFloor.initial_failures` (100) failed returns, frozen after: what an untrained
-    student gets reads 0 and stays the reference (a candidate of session 14; on a noisy toy the
-    first failures are locked cubes around 0, so the floor stays near 0, where the running
-    median of ``-floor-0.5`` climbs with the cubes being learned);
+    student gets reads 0 and stays the reference (a candidate of session 14, clipped as
+    ``-floor-0.5``; it lost ``noisy`` as that one does, since the clip, not the floor's level,
+    is what breaks it);
 ``rl-teacher-mastery-trained`` / ``rl-teacher-mastery-default-checkpoint``
     the trained checkpoint / the default's, both at a fixed 0.5: the teacher's first defaults
     and the earlier ablation (their rows in ``benchmarks/RESULTS.md`` stay reproducible).
@@ -56,7 +56,7 @@ from __future__ import annotations
 import numpy as np
 
 from baselines.registry import register
-from baselines.rl_teacher import ADAPTIVE_SHARE, FLOOR_BIN, MasteryRLTeacher, RLTeacher
+from baselines.rl_teacher import ADAPTIVE_SHARE, MasteryRLTeacher
 
 __all__ = ["ABLATIONS", "POLICY_VARIANTS", "HiddenBudget", "HiddenReturns", "InitialFloor", "LastFour"]
 
@@ -112,17 +112,9 @@ class InitialFloor(MasteryRLTeacher):
     name = "rl-teacher-mastery-initial-floor"
     initial_failures = 100
 
-    def _update_many(self, tasks: np.ndarray, returns: np.ndarray) -> None:
-        if self.failure_quantile is None:
-            super()._update_many(tasks, returns)
-            return
+    def _count_failures(self, failed: np.ndarray) -> None:
         room = max(self.initial_failures - int(self._failure_counts.sum()), 0)
-        failed = returns[returns < self._scaled_threshold][:room]
-        bins = np.clip((failed / FLOOR_BIN).astype(np.int64), 0, self._failure_counts.size - 1)
-        self._failure_counts += np.bincount(bins, minlength=self._failure_counts.size)
-        self._hist_scaled = np.concatenate([self._hist_scaled, returns])[-self.window :]
-        RLTeacher._update_many(self, tasks, returns)
-        self._hist_returns = self._mapped(self._hist_scaled)
+        super()._count_failures(failed[:room])
 
 
 #: registry name -> class
