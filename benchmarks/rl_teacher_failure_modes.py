@@ -16,11 +16,12 @@ and toy skill profiles played here by ``rl-teacher-mastery`` (5,000 episodes, 2-
 from __future__ import annotations
 
 import argparse
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
+from teacher_student_env.run import read_jsonl
 
 
 def otsu_separation(x: np.ndarray, bins: int = 1000) -> tuple[float, float]:
@@ -56,7 +57,7 @@ def failed_scaled(returns: Sequence[float], bounds: tuple[float, float], thresho
 def _runs(root: Path, teacher: str) -> list[tuple[str, list[float]]]:
     out = []
     for d in sorted((root / "runs").glob(f"*/{teacher}/seed_*")):
-        eps = [json.loads(line) for line in (d / "train" / "episodes.jsonl").read_text().splitlines() if line]
+        eps = read_jsonl(d / "train" / "episodes.jsonl")
         out.append((d.name, [e["return"] for e in eps if not e.get("eval_only", False)]))
     if not out:
         raise SystemExit(f"no runs of {teacher!r} under {root}/runs")

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from teacher_student_env.run import read_jsonl
+
 #: The walkers' success threshold (undiscounted episodic return), as the study's test set uses.
 SUCCESS_RETURN = 230.0
 
@@ -50,9 +52,7 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"no runs of {a.teacher!r} under {root}")
     print(f"{a.teacher}: per quarter, median height / spacing (m), median return, returns > 230")
     for d in seeds:
-        with (d / "train" / "episodes.jsonl").open() as f:
-            eps = [json.loads(line) for line in f if line.strip()]
-        qs = quarters(eps)
+        qs = quarters(read_jsonl(d / "train" / "episodes.jsonl"))
         final = json.loads((d / "result.json").read_text())["payload"]["final"] \
             if (d / "result.json").exists() else float("nan")
         cells = " | ".join(f"{q['height']:.1f}/{q['spacing']:.1f} {q['return']:.0f} ({q['successes']})" for q in qs)
