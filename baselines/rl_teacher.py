@@ -535,6 +535,11 @@ class RLTeacher(Teacher):
         ``random_task_ratio`` (a subclass may derive it from the window)."""
         return self.random_task_ratio
 
+    def _search_tasks(self, k: int) -> np.ndarray:
+        """``k`` search tasks (the uniform share's), normalised to [-1, 1] per dimension,
+        shape ``(k, d)``: uniform over the box (a subclass may search elsewhere)."""
+        return self.rng.uniform(-1.0, 1.0, (k, self.task_space.shape[0]))
+
     def _sample_many(self, n: int) -> np.ndarray:
         """``n`` tasks from the current window (at most one policy forward). Draws only when
         needed, so that v1's and v2's streams are unchanged: for one task, the ratio's coin
@@ -543,7 +548,7 @@ class RLTeacher(Teacher):
         d = self.task_space.shape[0]
         ratio = self._uniform_share()
         if n == 1 and ratio > 0.0 and self.rng.random() < ratio:
-            return self._to_task(self.rng.uniform(-1.0, 1.0, (1, d)))
+            return self._to_task(self._search_tasks(1))
         loc, scale = self._dist_params()
         if self.deterministic:
             out = np.repeat(loc[None], n, axis=0)
@@ -556,7 +561,7 @@ class RLTeacher(Teacher):
         if n > 1 and ratio > 0.0:
             uniform |= self.rng.random(n) < ratio
         if uniform.any():
-            out[uniform] = self.rng.uniform(-1.0, 1.0, (int(uniform.sum()), d))
+            out[uniform] = self._search_tasks(int(uniform.sum()))
         return self._to_task(out)
 
     # ------------------------------------------------------------------ learning (history only)

@@ -57,8 +57,11 @@ import numpy as np
 
 from baselines.registry import register
 from baselines.rl_teacher import ADAPTIVE_SHARE, MasteryRLTeacher
+from teacher_student_env.checks import check_float
+from teacher_student_env.distributions import as_distribution
+from teacher_student_env.spaces import normalise_task
 
-__all__ = ["ABLATIONS", "POLICY_VARIANTS", "HiddenBudget", "HiddenReturns", "InitialFloor", "LastFour"]
+__all__ = ["ABLATIONS", "POLICY_VARIANTS", "HiddenBudget", "HiddenReturns", "InitialFloor", "LastFour", "TargetSearch"]
 
 
 class HiddenBudget(MasteryRLTeacher):
@@ -117,6 +120,31 @@ class InitialFloor(MasteryRLTeacher):
         super()._count_failures(failed[:room])
 
 
+class TargetSearch(MasteryRLTeacher):
+    """The adaptive share's search tasks drawn from the env's ``target_distribution`` (the
+    tasks the student is tested on) with probability ``target_share``, else uniform as the
+    defaults (session 15, a probe on the point mass: its target is narrow gates at x = +-3,
+    which uniform search almost never proposes)."""
+
+    name = "rl-teacher-mastery-target-search"
+
+    def __init__(self, task_space, *, target_distribution=None, target_share: float = 1.0, **kwargs) -> None:
+        super().__init__(task_space, **kwargs)
+        if target_distribution is None:
+            raise ValueError(f"{self.name} needs target_distribution (the env's declared knowledge)")
+        self._target = as_distribution(target_distribution, self.task_space, "target_distribution")
+        self.target_distribution = self._target.to_dict()
+        self.target_share = check_float("target_share", target_share, 0.0, 1.0)
+
+    def _search_tasks(self, k: int) -> np.ndarray:
+        out = super()._search_tasks(k)
+        from_target = self.rng.random(k) < self.target_share
+        if from_target.any():
+            tasks = self._target.sample(int(from_target.sum()), self.rng)
+            out[from_target] = normalise_task(tasks, self.task_space)
+        return out
+
+
 #: registry name -> class
 ABLATIONS = {cls.name: cls for cls in (HiddenBudget, HiddenReturns, LastFour)}
 
@@ -139,6 +167,10 @@ POLICY_VARIANTS: dict[str, dict[str, object]] = {
 register(InitialFloor.name, InitialFloor, kwargs={"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.5},
          paper="issue 30 candidate (benchmarks/rl_teacher_ablations.py)",
          knowledge=("success_threshold",), extra="torch", overwrite=True)
+for _name, _share in ((TargetSearch.name, 1.0), ("rl-teacher-mastery-target-half-search", 0.5)):
+    register(_name, TargetSearch, kwargs={"target_share": _share},
+             paper="issue 30 probe (benchmarks/rl_teacher_ablations.py)",
+             knowledge=("success_threshold", "target_distribution"), extra="torch", overwrite=True)
 for _name, _kwargs in POLICY_VARIANTS.items():
     register(_name, MasteryRLTeacher, kwargs=_kwargs,
              paper="issue 30 ablation (benchmarks/rl_teacher_ablations.py)",
