@@ -523,3 +523,32 @@ def test_without_the_clip_a_failure_below_the_floor_reads_negative():
     with pytest.raises(ValueError, match="clip_below_floor"):
         MasteryRLTeacher(GATE, seed=0, failure_quantile=0.5, clip_below_floor=False,
                          **FLOOR_KW).load_state_dict(old)
+
+
+def test_the_target_search_probe_draws_its_search_tasks_from_the_target_and_restores_exactly():
+    """``rl-teacher-mastery-target-search``: the search share's tasks come from the declared
+    target (the point mass's narrow gates at x = +-3), the policy's are unchanged; the half
+    variant draws about half of them there, the defaults almost none; a restored state continues
+    exactly; without a target it is refused by name."""
+    pytest.importorskip("benchmarks.rl_teacher_ablations")
+    from benchmarks.rl_teacher_ablations import TargetSearch
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
+
+    target = PointMassGateEnv.target_distribution(GATE).to_dict()
+    kw = {**FLOOR_KW, "target_distribution": target}
+    full = baselines.make("rl-teacher-mastery-target-search", GATE, seed=3, **kw)
+    half = baselines.make("rl-teacher-mastery-target-half-search", GATE, seed=3, **kw)
+    plain = baselines.make("rl-teacher-mastery", GATE, seed=3, **FLOOR_KW)
+    assert isinstance(full, TargetSearch) and (full.target_share, half.target_share) == (1.0, 0.5)
+    near = {}
+    for name, t in (("full", full), ("half", half), ("plain", plain)):
+        x = np.array([t.sample_task() for _ in range(1000)])  # empty window: a 50 % search share
+        near[name] = float(np.mean((np.abs(np.abs(x[:, 0]) - 3.0) < 0.1) & (x[:, 1] < 0.6)))
+    assert 0.4 < near["full"] < 0.6 and 0.15 < near["half"] < 0.35 and near["plain"] < 0.02
+    for _ in range(30):
+        full.update(full.sample_task(), 0.6)
+    again = baselines.make("rl-teacher-mastery-target-search", GATE, seed=8, **kw)
+    again.load_state_dict(json.loads(json.dumps(full.state_dict(), default=lambda v: v.tolist())))
+    np.testing.assert_array_equal(full.sample_tasks(64), again.sample_tasks(64))
+    with pytest.raises(ValueError, match="target_distribution"):
+        baselines.make("rl-teacher-mastery-target-search", GATE, seed=0, **FLOOR_KW)
