@@ -67,13 +67,22 @@ def variant_kwargs(variant: tuple) -> dict[str, Any]:
 
 
 def parse_variants(text: str) -> tuple[tuple, ...]:
-    """``"default@0.25,default@adaptive"`` -> the pairs, each one of :data:`VARIANTS`."""
+    """``"default@0.25,default@adaptive"`` -> the pairs, each one of :data:`VARIANTS`; a
+    registered ``rl-teacher-mastery-*`` name of :mod:`benchmarks.rl_teacher_ablations` (e.g.
+    ``rl-teacher-mastery-target-search``) runs that teacher as registered: ``("registered", name)``."""
+    import benchmarks.rl_teacher_ablations  # noqa: F401  (registers the ablations)
+    from baselines.registry import default_registry
+
     known = {variant_name(*v): v for v in VARIANTS}
     out = []
     for name in filter(None, (t.strip() for t in text.split(","))):
-        if name not in known:
-            raise SystemExit(f"--variants: unknown variant {name!r}; choose from {sorted(known)}")
-        out.append(known[name])
+        if name in known:
+            out.append(known[name])
+        elif name.startswith("rl-teacher-mastery-") and name in default_registry:
+            out.append(("registered", name))
+        else:
+            raise SystemExit(f"--variants: unknown variant {name!r}; choose from {sorted(known)} "
+                             "or a registered rl-teacher-mastery-* ablation")
     return tuple(out)
 
 
@@ -111,6 +120,10 @@ def run(draws: int, seeds: Sequence[int], workers: int,
                          record_every=c.episodes):
             records.append({**r, "variant": r["teacher"]})
         for v in variants:
+            if v[0] == "registered":  # an ablation's name, run as registered
+                for r in run_all([v[1]], seeds, [c], workers=workers, record_every=c.episodes):
+                    records.append({**r, "variant": v[1]})
+                continue
             kw = {"rl-teacher-mastery": variant_kwargs(v)}
             for r in run_all(["rl-teacher-mastery"], seeds, [c], workers=workers,
                              record_every=c.episodes, per_teacher_kwargs=kw):

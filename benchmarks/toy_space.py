@@ -55,6 +55,8 @@ def _pin_threads() -> None:
 
 def _job(args: tuple) -> list[dict[str, Any]]:
     name, seed, config, kwargs = args
+    if name.startswith("rl-teacher-mastery-"):  # the ablations register in each spawned worker
+        import benchmarks.rl_teacher_ablations  # noqa: F401
     return run_one(name, seed, config, **kwargs)
 
 

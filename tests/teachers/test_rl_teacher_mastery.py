@@ -324,6 +324,10 @@ def test_the_validation_variants_name_fixed_and_adaptive_shares():
     assert parse_variants("default@adaptive, mastery@0.5") == (("default", "adaptive"), ("mastery", 0.5))
     with pytest.raises(SystemExit, match="default@0.3"):
         parse_variants("default@0.3")
+    # an ablation runs as registered; an unknown rl-teacher-mastery-* name is refused by name
+    assert parse_variants("rl-teacher-mastery-target-search") == (("registered", "rl-teacher-mastery-target-search"),)
+    with pytest.raises(SystemExit, match="rl-teacher-mastery-nope"):
+        parse_variants("rl-teacher-mastery-nope")
 
 
 # ---------------------------------------------------------------------- the failure floor
