@@ -173,8 +173,8 @@ BUILTIN_TEACHERS: tuple[TeacherSpec, ...] = (
     TeacherSpec("rl-teacher-v2", "baselines.rl_teacher:RLTeacher", kwargs={"checkpoint": "v2"},
                 paper="this library: the second shipped checkpoint", extra="torch"),
     TeacherSpec("rl-teacher-mastery", "baselines.rl_teacher:MasteryRLTeacher",
-                paper="this library: the default policy told the success threshold (mapped returns), a share of uniform tasks that follows the window",
-                knowledge=("success_threshold",), extra="torch"),
+                paper="this library: the default policy told the success threshold (mapped returns), a search share that follows the window, half of it from the target",
+                knowledge=("success_threshold", "target_distribution"), extra="torch"),
 )
 
 

@@ -33,6 +33,8 @@ from gymnasium import spaces
 from baselines._value_fn import UnitsMixin
 from baselines.rl_teacher_config import RETURN_MAPS
 from teacher_student_env.checks import check_float, renamed_argument
+from teacher_student_env.distributions import as_distribution
+from teacher_student_env.knowledge import is_uniform_target
 from teacher_student_env.spaces import denormalise_task, normalise_task
 from teacher_student_env.teacher import MAX_ABS_RETURN, Teacher
 from teacher_student_env.units import check_unit
@@ -637,6 +639,8 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
     a quarter of the window reads as a task being learned, else 20 %): on a validation pool of
     toy profile draws (seed 2019, used for nothing else) it beat the trained ``"mastery"``
     checkpoint and every fixed share (0.1, 0.25, 0.5; ``benchmarks/rl_teacher_validation.py``).
+    Told the env's ``target_distribution``, half of those search tasks come from it
+    (``target_search_share``): the policy then follows the test tasks the student is learning.
 
     Parameters (beyond :class:`RLTeacher`'s)
     ----------------------------------------
@@ -684,6 +688,20 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
         profile ``noisy`` the clip is what breaks the teacher (76 % mastered without a floor, 0
         with the clipped one, 80 unclipped, seed 0): the locked cubes' negative returns, which
         the policy moves away from, all read 0.
+    target_distribution:
+        The env's declared ``target_distribution`` (the tasks the student is tested on; a task
+        distribution or its dict, :mod:`teacher_student_env.distributions`), read only by the
+        search share (below). ``None``, or the declaration that the goal is the whole box
+        (:func:`teacher_student_env.knowledge.uniform_target`, the Gaussian with the uniform's
+        moments that the toy and the walkers declare for SPDL and CURROT): every search task is
+        uniform over the box, drawn exactly as without a target.
+    target_search_share:
+        Probability, in [0, 1], that a search task (one of the uniform share's) is drawn from
+        ``target_distribution`` instead of uniformly (0.5; only with a target). The searched
+        target tasks enter the window like any other, so the policy follows the ones that read
+        as being learned. On the point mass with a gate (narrow gates at x = +-3) it lifts the
+        final return from 2.86 to 6.03 at seeds 10-14; drawing every search task there (1.0)
+        leaves three seeds of five on gates the student never passes (see ``benchmarks/RESULTS.md``).
     """
 
     name = "rl-teacher-mastery"
@@ -700,6 +718,7 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
                  random_task_ratio: float | str | None = None, search_share: float = 0.5,
                  exploit_share: float = 0.2, learning_fraction: float = 0.25,
                  failure_quantile: float | None = None, clip_below_floor: bool = True,
+                 target_distribution: Any = None, target_search_share: float = 0.5,
                  **hyperparameters: Any) -> None:
         if random_task_ratio is None:
             random_task_ratio = self.default_random_task_ratio
@@ -736,6 +755,12 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
         if not self.clip_below_floor and failure_quantile is None:
             raise ValueError("clip_below_floor=False needs a failure floor (failure_quantile in (0, 1)); "
                              "without one there is nothing to read below")
+        self.target_search_share = check_float("target_search_share", target_search_share, 0.0, 1.0)
+        target = (None if target_distribution is None
+                  else as_distribution(target_distribution, self.task_space, "target_distribution"))
+        self.target_distribution = None if target is None else target.to_dict()
+        # a target declared as the whole box (the toy's, the walkers') is searched uniformly
+        self._target = None if target is None or is_uniform_target(target, self.task_space) else target
         #: with a floor: the window's returns before the map (scaled), and the failed returns'
         #: counts per bin of FLOOR_BIN over [0, threshold)
         self._hist_scaled = np.zeros(0)
@@ -753,6 +778,19 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
             return 0.0
         k = int(np.searchsorted(np.cumsum(self._failure_counts), self.failure_quantile * total))
         return k * FLOOR_BIN
+
+    def _search_tasks(self, k: int) -> np.ndarray:
+        """``k`` search tasks, normalised, shape ``(k, d)``: uniform ones, of which each is
+        replaced with probability ``target_search_share`` by a draw from the target (with a
+        target and a share > 0; else uniform only, drawn as before the option existed)."""
+        out = super()._search_tasks(k)
+        if self._target is None or self.target_search_share == 0.0:
+            return out
+        from_target = self.rng.random(k) < self.target_search_share
+        if from_target.any():
+            out[from_target] = normalise_task(self._target.sample(int(from_target.sum()), self.rng),
+                                              self.task_space)
+        return out
 
     def _uniform_share(self) -> float:
         """The declared share, or with ``"adaptive"`` the one the window asks for: the fraction
@@ -842,7 +880,11 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
             params = {**params, "failure_quantile": None}
             state = {**state, "params": params}
         if isinstance(params, dict) and "clip_below_floor" not in params:  # saved before it existed
-            state = {**state, "params": {**params, "clip_below_floor": True}}
+            params = {**params, "clip_below_floor": True}
+            state = {**state, "params": params}
+        if isinstance(params, dict) and "target_search_share" not in params:  # saved before it existed:
+            # every search task was uniform, whatever the env declared
+            state = {**state, "params": {**params, "target_distribution": None, "target_search_share": 0.0}}
         return super()._upgrade_state(state)
 
 

@@ -11,10 +11,14 @@ that hide one part of what the policy observes, with the same checkpoint and arg
 ``rl-teacher-mastery-last-4``
     only the newest 4 of the 16 (task, return) pairs are shown;
 
-and variants that keep the observation and change the policy or its share of uniform tasks
-(the teacher's defaults are the shipped default's policy behind the map, with a share that
-follows the window: 50 % uniform tasks while under a quarter of the window's returns read as a
-cube being learned, else 20 %, ``random_task_ratio="adaptive"``):
+and variants that keep the observation and change the policy or its share of search tasks
+(the teacher's defaults are the shipped default's policy behind the map, with a search share
+that follows the window: 50 % while under a quarter of the window's returns read as a cube
+being learned, else 20 %, ``random_task_ratio="adaptive"``; since session 15 half of the search
+tasks are drawn from the env's ``target_distribution``, ``target_search_share=0.5``). Every
+variant below recorded before that searched uniformly and pins ``target_search_share=0``
+(:data:`UNIFORM_SEARCH`), so its recorded rows stay reproducible; on the held-out layouts,
+which tell teachers no target, all search is uniform anyway:
 
 ``rl-teacher-mastery-trained-checkpoint``
     the checkpoint trained on mapped returns over the profiles and calibrated students
@@ -25,8 +29,13 @@ cube being learned, else 20 %, ``random_task_ratio="adaptive"``):
 ``rl-teacher-mastery-ratio-0.5``
     a fixed 50 %, the share the checkpoints were trained with;
 ``rl-teacher-mastery-adaptive``
-    the adaptive share named explicitly (the defaults since it was adopted; its rows recorded
-    under this name before that stay reproducible);
+    the adaptive share named explicitly, searching uniformly (the defaults of sessions 12-14);
+``rl-teacher-mastery-uniform-search``
+    the current defaults with every search task uniform (``target_search_share=0``): what the
+    target adds (the same teacher as ``-adaptive``);
+``rl-teacher-mastery-target-search`` / ``rl-teacher-mastery-target-half-search``
+    every / half of the search tasks from the target (the probe of session 15; the half is the
+    defaults since);
 ``rl-teacher-mastery-floor-0.25`` / ``rl-teacher-mastery-floor-0.5``
     the adaptive share with a failure floor (``failure_quantile`` 0.25 / 0.5): below the
     success threshold the map starts at that quantile of the failed returns so far, so a
@@ -57,11 +66,8 @@ import numpy as np
 
 from baselines.registry import register
 from baselines.rl_teacher import ADAPTIVE_SHARE, MasteryRLTeacher
-from teacher_student_env.checks import check_float
-from teacher_student_env.distributions import as_distribution
-from teacher_student_env.spaces import normalise_task
 
-__all__ = ["ABLATIONS", "POLICY_VARIANTS", "HiddenBudget", "HiddenReturns", "InitialFloor", "LastFour", "TargetSearch"]
+__all__ = ["ABLATIONS", "POLICY_VARIANTS", "UNIFORM_SEARCH", "HiddenBudget", "HiddenReturns", "InitialFloor", "LastFour"]
 
 
 class HiddenBudget(MasteryRLTeacher):
@@ -120,58 +126,37 @@ class InitialFloor(MasteryRLTeacher):
         super()._count_failures(failed[:room])
 
 
-class TargetSearch(MasteryRLTeacher):
-    """The adaptive share's search tasks drawn from the env's ``target_distribution`` (the
-    tasks the student is tested on) with probability ``target_share``, else uniform as the
-    defaults (session 15, a probe on the point mass: its target is narrow gates at x = +-3,
-    which uniform search almost never proposes)."""
-
-    name = "rl-teacher-mastery-target-search"
-
-    def __init__(self, task_space, *, target_distribution=None, target_share: float = 1.0, **kwargs) -> None:
-        super().__init__(task_space, **kwargs)
-        if target_distribution is None:
-            raise ValueError(f"{self.name} needs target_distribution (the env's declared knowledge)")
-        self._target = as_distribution(target_distribution, self.task_space, "target_distribution")
-        self.target_distribution = self._target.to_dict()
-        self.target_share = check_float("target_share", target_share, 0.0, 1.0)
-
-    def _search_tasks(self, k: int) -> np.ndarray:
-        out = super()._search_tasks(k)
-        from_target = self.rng.random(k) < self.target_share
-        if from_target.any():
-            tasks = self._target.sample(int(from_target.sum()), self.rng)
-            out[from_target] = normalise_task(tasks, self.task_space)
-        return out
-
-
 #: registry name -> class
 ABLATIONS = {cls.name: cls for cls in (HiddenBudget, HiddenReturns, LastFour)}
 
 for _name, _cls in ABLATIONS.items():
     register(_name, _cls, paper="issue 30 ablation (benchmarks/rl_teacher_ablations.py)",
-             knowledge=("success_threshold",), extra="torch", overwrite=True)
-#: registry name -> keyword arguments of the policy variants
-POLICY_VARIANTS: dict[str, dict[str, object]] = {
-    "rl-teacher-mastery-trained-checkpoint": {"checkpoint": "mastery"},
-    "rl-teacher-mastery-fixed-0.25": {"random_task_ratio": 0.25},
-    "rl-teacher-mastery-ratio-0.5": {"random_task_ratio": 0.5},
-    "rl-teacher-mastery-adaptive": {"random_task_ratio": ADAPTIVE_SHARE},
-    "rl-teacher-mastery-floor-0.25": {"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.25},
-    "rl-teacher-mastery-floor-0.5": {"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.5},
-    "rl-teacher-mastery-floor-0.5-linear": {"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.5,
-                                            "clip_below_floor": False},
-    "rl-teacher-mastery-trained": {"checkpoint": "mastery", "random_task_ratio": 0.5},
-    "rl-teacher-mastery-default-checkpoint": {"checkpoint": "default", "random_task_ratio": 0.5},
-}
-register(InitialFloor.name, InitialFloor, kwargs={"random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.5},
-         paper="issue 30 candidate (benchmarks/rl_teacher_ablations.py)",
-         knowledge=("success_threshold",), extra="torch", overwrite=True)
-for _name, _share in ((TargetSearch.name, 1.0), ("rl-teacher-mastery-target-half-search", 0.5)):
-    register(_name, TargetSearch, kwargs={"target_share": _share},
-             paper="issue 30 probe (benchmarks/rl_teacher_ablations.py)",
              knowledge=("success_threshold", "target_distribution"), extra="torch", overwrite=True)
+#: registry name -> keyword arguments of the policy variants
+#: (the rows recorded under these names searched uniformly: each pins ``target_search_share=0``,
+#: so the runs stay reproducible now that the teacher is told the env's target)
+UNIFORM_SEARCH: dict[str, object] = {"target_search_share": 0.0}
+POLICY_VARIANTS: dict[str, dict[str, object]] = {
+    "rl-teacher-mastery-trained-checkpoint": {**UNIFORM_SEARCH, "checkpoint": "mastery"},
+    "rl-teacher-mastery-fixed-0.25": {**UNIFORM_SEARCH, "random_task_ratio": 0.25},
+    "rl-teacher-mastery-ratio-0.5": {**UNIFORM_SEARCH, "random_task_ratio": 0.5},
+    "rl-teacher-mastery-adaptive": {**UNIFORM_SEARCH, "random_task_ratio": ADAPTIVE_SHARE},
+    "rl-teacher-mastery-floor-0.25": {**UNIFORM_SEARCH, "random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.25},
+    "rl-teacher-mastery-floor-0.5": {**UNIFORM_SEARCH, "random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.5},
+    "rl-teacher-mastery-floor-0.5-linear": {**UNIFORM_SEARCH, "random_task_ratio": ADAPTIVE_SHARE, "failure_quantile": 0.5,
+                                            "clip_below_floor": False},
+    "rl-teacher-mastery-trained": {**UNIFORM_SEARCH, "checkpoint": "mastery", "random_task_ratio": 0.5},
+    "rl-teacher-mastery-default-checkpoint": {**UNIFORM_SEARCH, "checkpoint": "default", "random_task_ratio": 0.5},
+    # session 15: the search share and the target (the defaults: half of it from the target)
+    "rl-teacher-mastery-uniform-search": dict(UNIFORM_SEARCH),
+    "rl-teacher-mastery-target-search": {"target_search_share": 1.0},
+    "rl-teacher-mastery-target-half-search": {"target_search_share": 0.5},
+}
+register(InitialFloor.name, InitialFloor, kwargs={**UNIFORM_SEARCH, "random_task_ratio": ADAPTIVE_SHARE,
+                                                  "failure_quantile": 0.5},
+         paper="issue 30 candidate (benchmarks/rl_teacher_ablations.py)",
+         knowledge=("success_threshold", "target_distribution"), extra="torch", overwrite=True)
 for _name, _kwargs in POLICY_VARIANTS.items():
     register(_name, MasteryRLTeacher, kwargs=_kwargs,
              paper="issue 30 ablation (benchmarks/rl_teacher_ablations.py)",
-             knowledge=("success_threshold",), extra="torch", overwrite=True)
+             knowledge=("success_threshold", "target_distribution"), extra="torch", overwrite=True)

@@ -57,8 +57,10 @@ def variant_name(checkpoint: str, ratio: float | str, failure_quantile: float | 
 
 
 def variant_kwargs(variant: tuple) -> dict[str, Any]:
-    """The teacher's keyword arguments of a :data:`VARIANTS` entry."""
-    kw: dict[str, Any] = {"checkpoint": variant[0], "random_task_ratio": variant[1]}
+    """The teacher's keyword arguments of a :data:`VARIANTS` entry (all search uniformly, as
+    when their columns were recorded: ``target_search_share=0``)."""
+    kw: dict[str, Any] = {"checkpoint": variant[0], "random_task_ratio": variant[1],
+                          "target_search_share": 0.0}
     if len(variant) > 2:
         kw["failure_quantile"] = variant[2]
     if len(variant) > 3:
@@ -69,7 +71,8 @@ def variant_kwargs(variant: tuple) -> dict[str, Any]:
 def parse_variants(text: str) -> tuple[tuple, ...]:
     """``"default@0.25,default@adaptive"`` -> the pairs, each one of :data:`VARIANTS`; a
     registered ``rl-teacher-mastery-*`` name of :mod:`benchmarks.rl_teacher_ablations` (e.g.
-    ``rl-teacher-mastery-target-search``) runs that teacher as registered: ``("registered", name)``."""
+    ``rl-teacher-mastery-target-search``), or ``rl-teacher-mastery`` (the current defaults), runs
+    that teacher as registered: ``("registered", name)``."""
     import benchmarks.rl_teacher_ablations  # noqa: F401  (registers the ablations)
     from baselines.registry import default_registry
 
@@ -78,7 +81,7 @@ def parse_variants(text: str) -> tuple[tuple, ...]:
     for name in filter(None, (t.strip() for t in text.split(","))):
         if name in known:
             out.append(known[name])
-        elif name.startswith("rl-teacher-mastery-") and name in default_registry:
+        elif (name == "rl-teacher-mastery" or name.startswith("rl-teacher-mastery-")) and name in default_registry:
             out.append(("registered", name))
         else:
             raise SystemExit(f"--variants: unknown variant {name!r}; choose from {sorted(known)} "

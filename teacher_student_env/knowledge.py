@@ -44,6 +44,7 @@ __all__ = [
     "accepted_parameters",
     "declared_knowledge",
     "easy_corner_distribution",
+    "is_uniform_target",
     "knowledge",
     "knowledge_source",
     "merge_declared",
@@ -78,6 +79,22 @@ def uniform_target(task_space: spaces.Box) -> GaussianMixture:
     space = as_task_space(task_space)
     span = np.maximum(space.high - space.low, 1e-12)
     return GaussianMixture.gaussian(space, (space.low + space.high) / 2.0, std=span * _UNIFORM_STD)
+
+
+def is_uniform_target(distribution: Any, task_space: spaces.Box) -> bool:
+    """Whether ``distribution`` (a task distribution or its dict) is :func:`uniform_target` of
+    ``task_space`` (to 1e-9 relative): the declaration that the goal is the whole space, as
+    the toy and the walkers make it. A teacher that can search the whole box reads it so."""
+    from .distributions import as_distribution
+
+    space = as_task_space(task_space)
+    dist = as_distribution(distribution, space, "target_distribution")
+    if not isinstance(dist, GaussianMixture) or dist.means.shape[0] != 1:
+        return False
+    ref = uniform_target(space)
+    return bool(np.allclose(dist.means, ref.means, rtol=1e-9, atol=0.0)
+                and np.allclose(dist.covariances, ref.covariances, rtol=1e-9, atol=0.0)
+                and np.allclose(dist.weights, ref.weights, rtol=1e-9, atol=0.0))
 
 
 def easy_corner_distribution(task_space: spaces.Box, corner: Sequence[float],

@@ -108,7 +108,7 @@ def test_a_mastery_checkpoint_refuses_the_plain_rl_teacher(tmp_path):
 
 def test_the_spec_declares_its_knowledge_and_the_run_builder_passes_the_threshold():
     s = baselines.spec("rl-teacher-mastery")
-    assert s.knowledge == ("success_threshold",) and s.class_name == "MasteryRLTeacher"
+    assert s.knowledge == ("success_threshold", "target_distribution") and s.class_name == "MasteryRLTeacher"
     from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
     from teacher_student_env.knowledge import teacher_params_for
 
@@ -116,6 +116,7 @@ def test_the_spec_declares_its_knowledge_and_the_run_builder_passes_the_threshol
     params = teacher_params_for("rl-teacher-mastery", MasteryRLTeacher, declared, {})
     assert params["success_threshold"] == 4.0 and params["return_bounds"] == (0.0, 20.0)
     assert params["success_threshold_unit"] == discounted(0.95)
+    assert params["target_distribution"] == declared["*"]["target_distribution"]
     # the plain RL teacher takes no threshold: its records do not move
     assert "success_threshold" not in teacher_params_for("rl-teacher", RLTeacher, declared, {})
 
@@ -226,8 +227,10 @@ def test_the_ablation_variants_pin_what_they_name():
         "rl-teacher-mastery-trained", "rl-teacher-mastery-trained-checkpoint",
         "rl-teacher-mastery-ratio-0.5", "rl-teacher-mastery-default-checkpoint",
         "rl-teacher-mastery-fixed-0.25", "rl-teacher-mastery-adaptive")}
-    assert (base.return_map, base.random_task_ratio) == ("bounds", "adaptive")
-    assert got["rl-teacher-mastery-adaptive"].get_params() == base.get_params()
+    assert (base.return_map, base.random_task_ratio, base.target_search_share) == ("bounds", "adaptive", 0.5)
+    # the variants recorded before the target search pin uniform search, and nothing else
+    assert got["rl-teacher-mastery-adaptive"].get_params() == {**base.get_params(), "target_search_share": 0.0}
+    assert all(t.target_search_share == 0.0 for t in got.values())
     assert (got["rl-teacher-mastery-fixed-0.25"].return_map,
             got["rl-teacher-mastery-fixed-0.25"].random_task_ratio) == ("bounds", 0.25)
     assert (got["rl-teacher-mastery-trained"].return_map, got["rl-teacher-mastery-trained"].random_task_ratio) == ("mastery", 0.5)
@@ -529,30 +532,83 @@ def test_without_the_clip_a_failure_below_the_floor_reads_negative():
                          **FLOOR_KW).load_state_dict(old)
 
 
-def test_the_target_search_probe_draws_its_search_tasks_from_the_target_and_restores_exactly():
-    """``rl-teacher-mastery-target-search``: the search share's tasks come from the declared
-    target (the point mass's narrow gates at x = +-3), the policy's are unchanged; the half
-    variant draws about half of them there, the defaults almost none; a restored state continues
-    exactly; without a target it is refused by name."""
-    pytest.importorskip("benchmarks.rl_teacher_ablations")
-    from benchmarks.rl_teacher_ablations import TargetSearch
+def test_the_search_share_draws_half_its_tasks_from_a_declared_target_and_restores_exactly():
+    """Told the point mass's target (narrow gates at x = +-3), half of the search share's tasks
+    come from it (``target_search_share=0.5``; 1.0 all of them); the policy's tasks are its
+    own. Without a target, or with ``target_search_share=0``, the search is uniform. A restored
+    state continues exactly; a bad share is refused by name."""
     from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
 
     target = PointMassGateEnv.target_distribution(GATE).to_dict()
-    kw = {**FLOOR_KW, "target_distribution": target}
-    full = baselines.make("rl-teacher-mastery-target-search", GATE, seed=3, **kw)
-    half = baselines.make("rl-teacher-mastery-target-half-search", GATE, seed=3, **kw)
-    plain = baselines.make("rl-teacher-mastery", GATE, seed=3, **FLOOR_KW)
-    assert isinstance(full, TargetSearch) and (full.target_share, half.target_share) == (1.0, 0.5)
     near = {}
-    for name, t in (("full", full), ("half", half), ("plain", plain)):
+    teachers = {share: MasteryRLTeacher(GATE, seed=3, target_distribution=target,
+                                        target_search_share=share, **FLOOR_KW) for share in (1.0, 0.5, 0.0)}
+    teachers[None] = MasteryRLTeacher(GATE, seed=3, **FLOOR_KW)
+    for share, t in teachers.items():
         x = np.array([t.sample_task() for _ in range(1000)])  # empty window: a 50 % search share
-        near[name] = float(np.mean((np.abs(np.abs(x[:, 0]) - 3.0) < 0.1) & (x[:, 1] < 0.6)))
-    assert 0.4 < near["full"] < 0.6 and 0.15 < near["half"] < 0.35 and near["plain"] < 0.02
+        near[share] = float(np.mean((np.abs(np.abs(x[:, 0]) - 3.0) < 0.1) & (x[:, 1] < 0.6)))
+    assert 0.4 < near[1.0] < 0.6 and 0.15 < near[0.5] < 0.35 and near[0.0] < 0.02 and near[None] < 0.02
+    default = MasteryRLTeacher(GATE, seed=3, target_distribution=target, **FLOOR_KW)
+    assert default.target_search_share == 0.5
     for _ in range(30):
-        full.update(full.sample_task(), 0.6)
-    again = baselines.make("rl-teacher-mastery-target-search", GATE, seed=8, **kw)
-    again.load_state_dict(json.loads(json.dumps(full.state_dict(), default=lambda v: v.tolist())))
-    np.testing.assert_array_equal(full.sample_tasks(64), again.sample_tasks(64))
-    with pytest.raises(ValueError, match="target_distribution"):
-        baselines.make("rl-teacher-mastery-target-search", GATE, seed=0, **FLOOR_KW)
+        default.update(default.sample_task(), 0.6)
+    again = MasteryRLTeacher(GATE, seed=8, target_distribution=target, **FLOOR_KW)
+    again.load_state_dict(json.loads(json.dumps(default.state_dict(), default=lambda v: v.tolist())))
+    np.testing.assert_array_equal(default.sample_tasks(64), again.sample_tasks(64))
+    with pytest.raises(ValueError, match="target_search_share"):
+        MasteryRLTeacher(GATE, target_distribution=target, target_search_share=1.5, **FLOOR_KW)
+
+
+def test_a_target_declared_as_the_whole_box_is_searched_as_without_a_target():
+    """The toy and the walkers declare ``uniform_target`` (the uniform's moments, for SPDL and
+    CURROT), which means the whole box: told it, the teacher draws task for task what it draws
+    told no target, so the toy's and the walkers' records do not move."""
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
+    from teacher_student_env.distributions import GaussianMixture
+    from teacher_student_env.knowledge import is_uniform_target, toy_knowledge, uniform_target
+
+    toy = ToyStudent(2, 5, seed=0)
+    walker = make_task_space([0.0, 0.0], [3.0, 6.0])
+    assert is_uniform_target(uniform_target(walker), walker)
+    assert is_uniform_target(uniform_target(walker).to_dict(), walker)
+    assert not is_uniform_target(PointMassGateEnv.target_distribution(GATE), GATE)
+    u = uniform_target(walker)
+    shifted = GaussianMixture.gaussian(walker, u.means[0] + 0.1, std=np.sqrt(np.diag(u.covariances[0])))
+    assert not is_uniform_target(shifted, walker)
+    for space, target, kw in (
+            (toy.task_space, toy_knowledge(toy.task_space)["*"]["target_distribution"], {"max_episodes": 300}),
+            (walker, uniform_target(walker).to_dict(), {"return_bounds": (-150.0, 350.0), "success_threshold": 230.0,
+                                                        "max_episodes": 300})):
+        told = MasteryRLTeacher(space, seed=5, target_distribution=target, **kw)
+        blind = MasteryRLTeacher(space, seed=5, **kw)
+        ret = np.random.default_rng(1)
+        lo, hi = kw.get("return_bounds", (0.0, 1.0))
+        for i in range(60):
+            if i % 3:
+                x, y = told.sample_task(), blind.sample_task()
+                np.testing.assert_array_equal(x, y)
+                r = float(ret.uniform(lo, hi))
+                told.update(x, r)
+                blind.update(y, r)
+            else:
+                x, y = told.sample_tasks(8), blind.sample_tasks(8)
+                np.testing.assert_array_equal(x, y)
+                r = ret.uniform(lo, hi, 8)
+                told.update_many(x, r)
+                blind.update_many(y, r)
+
+
+def test_a_state_saved_before_the_target_search_is_refused_by_the_defaults():
+    """A state saved before the option existed searched uniformly: it loads into a teacher
+    that searches uniformly, and is refused, by name, by the defaults told a target."""
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
+
+    target = PointMassGateEnv.target_distribution(GATE).to_dict()
+    old = MasteryRLTeacher(GATE, seed=0, target_search_share=0.0, **FLOOR_KW)
+    old.update(old.sample_task(), 3.0)
+    state = old.state_dict()
+    state = {**state, "params": {k: v for k, v in state["params"].items()
+                                 if k not in ("target_distribution", "target_search_share")}}
+    MasteryRLTeacher(GATE, seed=1, target_search_share=0.0, **FLOOR_KW).load_state_dict(state)
+    with pytest.raises(ValueError, match="target_search_share"):
+        MasteryRLTeacher(GATE, seed=1, target_distribution=target, **FLOOR_KW).load_state_dict(state)
