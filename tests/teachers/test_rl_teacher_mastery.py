@@ -575,10 +575,14 @@ def test_a_target_declared_as_the_whole_box_is_searched_as_without_a_target():
     u = uniform_target(walker)
     shifted = GaussianMixture.gaussian(walker, u.means[0] + 0.1, std=np.sqrt(np.diag(u.covariances[0])))
     assert not is_uniform_target(shifted, walker)
+    from teacher_student_env.envs.walkers.walker_env import WalkerTrackEnv
+
+    walker_target = WalkerTrackEnv.teacher_defaults(walker)["*"]["target_distribution"]
+    assert is_uniform_target(walker_target, walker)
     for space, target, kw in (
             (toy.task_space, toy_knowledge(toy.task_space)["*"]["target_distribution"], {"max_episodes": 300}),
-            (walker, uniform_target(walker).to_dict(), {"return_bounds": (-150.0, 350.0), "success_threshold": 230.0,
-                                                        "max_episodes": 300})):
+            (walker, walker_target, {"return_bounds": (-150.0, 350.0), "success_threshold": 230.0,
+                                     "max_episodes": 300})):
         told = MasteryRLTeacher(space, seed=5, target_distribution=target, **kw)
         blind = MasteryRLTeacher(space, seed=5, **kw)
         ret = np.random.default_rng(1)
