@@ -563,8 +563,8 @@ def test_a_target_declared_as_the_whole_box_is_searched_as_without_a_target():
     """The toy and the walkers declare ``uniform_target`` (the uniform's moments, for SPDL and
     CURROT), which means the whole box: told it, the teacher draws task for task what it draws
     told no target, so the toy's and the walkers' records do not move."""
-    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
     from teacher_student_env.distributions import GaussianMixture
+    from teacher_student_env.envs.point_mass_gate import PointMassGateEnv
     from teacher_student_env.knowledge import is_uniform_target, toy_knowledge, uniform_target
 
     toy = ToyStudent(2, 5, seed=0)
