@@ -36,6 +36,9 @@ which tell teachers no target, all search is uniform anyway:
 ``rl-teacher-mastery-target-search`` / ``rl-teacher-mastery-target-half-search``
     every / half of the search tasks from the target (the probe of session 15; the half is the
     defaults since);
+``rl-teacher-mastery-no-policy``
+    no policy: every task is a search task, a quarter of them from the target (about the share
+    of target tasks the defaults play), the rest uniform: what the policy adds to the target;
 ``rl-teacher-mastery-floor-0.25`` / ``rl-teacher-mastery-floor-0.5``
     the adaptive share with a failure floor (``failure_quantile`` 0.25 / 0.5): below the
     success threshold the map starts at that quantile of the failed returns so far, so a
@@ -151,6 +154,7 @@ POLICY_VARIANTS: dict[str, dict[str, object]] = {
     "rl-teacher-mastery-uniform-search": dict(UNIFORM_SEARCH),
     "rl-teacher-mastery-target-search": {"target_search_share": 1.0},
     "rl-teacher-mastery-target-half-search": {"target_search_share": 0.5},
+    "rl-teacher-mastery-no-policy": {"random_task_ratio": 1.0, "target_search_share": 0.25},
 }
 register(InitialFloor.name, InitialFloor, kwargs={**UNIFORM_SEARCH, "random_task_ratio": ADAPTIVE_SHARE,
                                                   "failure_quantile": 0.5},

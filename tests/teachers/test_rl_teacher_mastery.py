@@ -231,6 +231,8 @@ def test_the_ablation_variants_pin_what_they_name():
     # the variants recorded before the target search pin uniform search, and nothing else
     assert got["rl-teacher-mastery-adaptive"].get_params() == {**base.get_params(), "target_search_share": 0.0}
     assert all(t.target_search_share == 0.0 for t in got.values())
+    no_policy = baselines.make("rl-teacher-mastery-no-policy", GATE, **kw)
+    assert (no_policy.random_task_ratio, no_policy.target_search_share) == (1.0, 0.25)
     assert (got["rl-teacher-mastery-fixed-0.25"].return_map,
             got["rl-teacher-mastery-fixed-0.25"].random_task_ratio) == ("bounds", 0.25)
     assert (got["rl-teacher-mastery-trained"].return_map, got["rl-teacher-mastery-trained"].random_task_ratio) == ("mastery", 0.5)
