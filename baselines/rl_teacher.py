@@ -759,8 +759,10 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
         target = (None if target_distribution is None
                   else as_distribution(target_distribution, self.task_space, "target_distribution"))
         self.target_distribution = None if target is None else target.to_dict()
-        # a target declared as the whole box (the toy's, the walkers') is searched uniformly
-        self._target = None if target is None or is_uniform_target(target, self.task_space) else target
+        #: the distribution searched, or None to search uniformly: no target, a share of 0, or a
+        #: target declared as the whole box (the toy's, the walkers')
+        self._target = (None if target is None or self.target_search_share == 0.0
+                        or is_uniform_target(target, self.task_space) else target)
         #: with a floor: the window's returns before the map (scaled), and the failed returns'
         #: counts per bin of FLOOR_BIN over [0, threshold)
         self._hist_scaled = np.zeros(0)
@@ -784,7 +786,7 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
         replaced with probability ``target_search_share`` by a draw from the target (with a
         target and a share > 0; else uniform only, drawn as before the option existed)."""
         out = super()._search_tasks(k)
-        if self._target is None or self.target_search_share == 0.0:
+        if self._target is None:
             return out
         from_target = self.rng.random(k) < self.target_search_share
         if from_target.any():
@@ -876,15 +878,16 @@ class MasteryRLTeacher(UnitsMixin, RLTeacher):
     @classmethod
     def _upgrade_state(cls, state: dict[str, Any]) -> dict[str, Any]:
         params = state.get("params")
-        if isinstance(params, dict) and "failure_quantile" not in params:  # saved before it existed
-            params = {**params, "failure_quantile": None}
+        if isinstance(params, dict):
+            # options saved before they existed, with the values that state was run under (before
+            # the target search every search task was uniform, whatever the env declared)
+            for key, added in (("failure_quantile", {"failure_quantile": None}),
+                               ("clip_below_floor", {"clip_below_floor": True}),
+                               ("target_search_share", {"target_distribution": None,
+                                                        "target_search_share": 0.0})):
+                if key not in params:
+                    params = {**params, **added}
             state = {**state, "params": params}
-        if isinstance(params, dict) and "clip_below_floor" not in params:  # saved before it existed
-            params = {**params, "clip_below_floor": True}
-            state = {**state, "params": params}
-        if isinstance(params, dict) and "target_search_share" not in params:  # saved before it existed:
-            # every search task was uniform, whatever the env declared
-            state = {**state, "params": {**params, "target_distribution": None, "target_search_share": 0.0}}
         return super()._upgrade_state(state)
 
 

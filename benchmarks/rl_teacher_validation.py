@@ -81,7 +81,7 @@ def parse_variants(text: str) -> tuple[tuple, ...]:
     for name in filter(None, (t.strip() for t in text.split(","))):
         if name in known:
             out.append(known[name])
-        elif (name == "rl-teacher-mastery" or name.startswith("rl-teacher-mastery-")) and name in default_registry:
+        elif name.startswith("rl-teacher-mastery") and name in default_registry:
             out.append(("registered", name))
         else:
             raise SystemExit(f"--variants: unknown variant {name!r}; choose from {sorted(known)} "
@@ -123,14 +123,13 @@ def run(draws: int, seeds: Sequence[int], workers: int,
                          record_every=c.episodes):
             records.append({**r, "variant": r["teacher"]})
         for v in variants:
-            if v[0] == "registered":  # an ablation's name, run as registered
-                for r in run_all([v[1]], seeds, [c], workers=workers, record_every=c.episodes):
-                    records.append({**r, "variant": v[1]})
-                continue
-            kw = {"rl-teacher-mastery": variant_kwargs(v)}
-            for r in run_all(["rl-teacher-mastery"], seeds, [c], workers=workers,
+            if v[0] == "registered":  # a registered name, run as registered
+                name, kw, label = v[1], {}, v[1]
+            else:
+                name, kw, label = "rl-teacher-mastery", {"rl-teacher-mastery": variant_kwargs(v)}, variant_name(*v)
+            for r in run_all([name], seeds, [c], workers=workers,
                              record_every=c.episodes, per_teacher_kwargs=kw):
-                records.append({**r, "variant": variant_name(*v)})
+                records.append({**r, "variant": label})
     return records, configs
 
 

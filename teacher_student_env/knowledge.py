@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .distributions import GaussianMixture, SampleSet, TaskDistribution
+from .distributions import GaussianMixture, SampleSet, TaskDistribution, as_distribution
 from .spaces import as_task_space, dim_names
 
 __all__ = [
@@ -85,8 +85,6 @@ def is_uniform_target(distribution: Any, task_space: spaces.Box) -> bool:
     """Whether ``distribution`` (a task distribution or its dict) is :func:`uniform_target` of
     ``task_space`` (to 1e-9 relative): the declaration that the goal is the whole space, as
     the toy and the walkers make it. A teacher that can search the whole box reads it so."""
-    from .distributions import as_distribution
-
     space = as_task_space(task_space)
     dist = as_distribution(distribution, space, "target_distribution")
     if not isinstance(dist, GaussianMixture) or dist.means.shape[0] != 1:
